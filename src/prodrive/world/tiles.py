@@ -1,0 +1,167 @@
+"""Map tiles, one per log: a road layout of one scenario family, with the ego's route through it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from prodrive.maps.schema import MapLayers
+from prodrive.world.network import (
+    LANE_WIDTH,
+    SIDEWALK_WIDTH,
+    Junction,
+    NetworkBuilder,
+    Road,
+    _oriented_rect,
+    arc_reference,
+    build_junction,
+    offset_polyline,
+)
+
+FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction", "carpark")
+TILE_SPACING = 3000.0  # [m] between tile origins; tiles never overlap
+
+
+@dataclass
+class Tile:
+    """One log's map area and route.
+
+    Attributes:
+        family: the road family (one of :data:`FAMILIES`).
+        layers: the map rows of this tile (global frame).
+        roads: every road of the tile. junction: the junction, if any.
+        kerbs: kerb polylines (P, 2) next to walkways, for pedestrians.
+        parking_spots: (x, y, heading) poses of car-park / kerb parking spots.
+        ego_lane_ids: ego's lane / connector sequence. route_roadblock_ids: the route.
+        signal_groups, green_time, all_red_time, signal_offset: the fixed-time signal plan (one group per arm).
+    """
+
+    family: str
+    layers: MapLayers
+    roads: list[Road]
+    junction: Junction | None
+    kerbs: list[np.ndarray]
+    parking_spots: list[tuple[float, float, float]]
+    ego_lane_ids: list[int]
+    route_roadblock_ids: list[int]
+    lights: dict[int, int] = field(default_factory=dict)
+    connector_turn: dict[int, str] = field(default_factory=dict)
+    num_signal_groups: int = 0
+    green_time: float = 8.0  # [s]
+    all_red_time: float = 1.0  # [s]
+    signal_offset: float = 0.0  # [s]
+
+    def is_red(self, connector_id: int, t: float) -> bool:
+        """Fixed-time plan: group g is green during its slot of the cycle, red otherwise."""
+        if connector_id not in self.lights:
+            return False
+        slot = self.green_time + self.all_red_time
+        phase = ((t + self.signal_offset) % (slot * self.num_signal_groups)) / slot
+        g = int(phase)
+        return not (g == self.lights[connector_id] and (phase - g) * slot < self.green_time)
+
+
+def _lane_connector(layers: MapLayers, from_lane: int, rbc: int) -> int:
+    for r in layers.layers["lane_connectors"]:
+        if r["exit_lane_fid"] == from_lane and r["lane_group_connector_fid"] == rbc:
+            return int(r["fid"])
+    raise ValueError(f"no connector from lane {from_lane} in roadblock connector {rbc}")
+
+
+def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_base: int, length: float, crs: str) -> Tile:
+    """Build the tile of ``family`` around ``origin``; ``length`` [m] is how far the ego must be able to drive."""
+    b = NetworkBuilder(MapLayers(crs=crs), next_fid=fid_base)
+    heading = float(rng.uniform(-np.pi, np.pi))
+    speed = float(rng.choice([11.1, 13.4, 15.6]))  # 40, 48, 56 km/h
+    kerbs: list[np.ndarray] = []
+    spots: list[tuple[float, float, float]] = []
+    junction = None
+    if family in ("straight", "curve", "carpark"):
+        n_fwd = int(rng.choice([1, 2, 2, 3, 4])) if family != "carpark" else int(rng.choice([1, 2]))
+        n_bwd = int(rng.choice([1, 1, 2, 3])) if n_fwd > 1 else 1
+        total = length + 120.0
+        start = origin - 60.0 * np.array([np.cos(heading), np.sin(heading)])
+        if family == "curve":
+            radius = float(rng.uniform(45.0, 120.0)) * rng.choice([-1, 1])
+            arc = float(rng.uniform(np.pi / 4, np.pi / 2)) * abs(radius)
+            pre = float(rng.uniform(40.0, 90.0))
+            ref = arc_reference(start, heading, [(pre, 0.0), (arc, 1.0 / radius), (max(total - pre - arc, 60.0), 0.0)])
+        else:
+            ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
+        road = b.add_road(ref, n_fwd, n_bwd, speed)
+        kerbs = b.add_sidewalks(road)
+        roads = [road]
+        ego_lane = road.forward.lane_ids[int(rng.integers(n_fwd))]
+        ego_lanes = [ego_lane]
+        route = [road.forward.roadblock_id]
+        if family == "carpark":
+            # A car park on the right of the forward direction, opening onto the road through a gap in the kerb.
+            edge = road.forward.boundaries[-1]
+            s0 = int(len(edge) * 0.35)
+            a, c = edge[s0], edge[min(s0 + 10, len(edge) - 1)]
+            h = float(np.arctan2(*(c - a)[::-1]))
+            depth = 20.0
+            mid = (a + c) / 2 + (depth / 2 + 0.0) * np.array([np.sin(h), -np.cos(h)])
+            lot = _oriented_rect(mid, h, float(np.linalg.norm(c - a)), depth)
+            b.layers.add("carpark_areas", fid=b.fid(), geometry=lot)
+            for k in range(int(np.linalg.norm(c - a) // 3.0) - 1):
+                p = a + (k + 1) * 3.0 * np.array([np.cos(h), np.sin(h)]) + 4.0 * np.array([np.sin(h), -np.cos(h)])
+                spots.append((float(p[0]), float(p[1]), h - np.pi / 2))
+    else:
+        if family == "t_junction":
+            angles = [heading + np.pi, heading, heading + rng.choice([np.pi / 2, -np.pi / 2])]
+        else:
+            angles = [heading + k * np.pi / 2 for k in range(4)]
+        lanes = [(int(rng.choice([1, 2, 2, 3])),) * 2 for _ in angles]
+        lanes = [(n, n) for (n, _) in lanes]
+        max_lanes = max(n for n, _ in lanes)
+        radius = max_lanes * LANE_WIDTH + 6.0 + SIDEWALK_WIDTH
+        arm_len = length * 0.6 + 80.0
+        junction = build_junction(
+            b, origin, angles, lanes, arm_len, radius, signalised=family == "cross_junction" or bool(rng.random() < 0.7),
+            speed_limit=speed,
+        )
+        roads = junction.arms
+        for arm in roads:
+            kerbs.extend(b.add_sidewalks(arm))
+        movements = sorted(junction.movements)
+        i, j = movements[int(rng.integers(len(movements)))]
+        turn = b.connector_turn[next(c for c, _ in _connectors_of(b.layers, junction.movements[(i, j)]))]
+        inc = roads[i].backward
+        n_in = inc.num_lanes
+        k = 0 if turn == "left" else (n_in - 1 if turn == "right" else int(rng.integers(min(n_in, roads[j].forward.num_lanes))))
+        lane_in = inc.lane_ids[k]
+        conn = _lane_connector(b.layers, lane_in, junction.movements[(i, j)])
+        lane_out = next(int(r["entry_lane_fid"]) for r in b.layers.layers["lane_connectors"] if r["fid"] == conn)
+        ego_lanes = [lane_in, conn, lane_out]
+        route = [inc.roadblock_id, junction.movements[(i, j)], roads[j].forward.roadblock_id]
+    tile = Tile(
+        family=family,
+        layers=b.layers,
+        roads=roads,
+        junction=junction,
+        kerbs=kerbs,
+        parking_spots=spots,
+        ego_lane_ids=ego_lanes,
+        route_roadblock_ids=route,
+        lights=dict(b.lights),
+        connector_turn=dict(b.connector_turn),
+        num_signal_groups=len(junction.arms) if junction is not None and junction.signalised else 0,
+        green_time=float(rng.uniform(7.0, 10.0)),
+        signal_offset=float(rng.uniform(0.0, 40.0)),
+    )
+    return tile
+
+
+def _connectors_of(layers: MapLayers, rbc: int) -> list[tuple[int, int]]:
+    return [(int(r["fid"]), int(r["exit_lane_fid"])) for r in layers.layers["lane_connectors"] if r["lane_group_connector_fid"] == rbc]
+
+
+def walkway_union(tile: Tile) -> Polygon:
+    return shapely.unary_union([r["geometry"] for r in tile.layers.layers["walkways"]])
+
+
+__all__ = ["FAMILIES", "TILE_SPACING", "Tile", "build_tile", "offset_polyline", "walkway_union"]
