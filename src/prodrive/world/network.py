@@ -127,15 +127,15 @@ class NetworkBuilder:
         return Road(ref, fwd, bwd)
 
     def add_sidewalks(self, road: Road) -> list[np.ndarray]:
-        """Walkway strips along both outer road edges; returns their kerb-side lines (direction of the reference)."""
+        """Walkway strips along both outer road edges; returns the kerb lines, each with its walkway on its right."""
         kerbs = []
-        for d, flip in ((road.forward, False), (road.backward, True)):
+        for d in (road.forward, road.backward):
             if d is None:
                 continue
             edge = d.boundaries[-1]
             outer = offset_polyline(edge, -SIDEWALK_WIDTH)
             self.layers.add("walkways", fid=self.fid(), geometry=strip_polygon(edge, outer))
-            kerbs.append(edge[::-1] if flip else edge)
+            kerbs.append(edge)
         return kerbs
 
     def connect(

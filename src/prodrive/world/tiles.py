@@ -121,7 +121,7 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
         radius = max_lanes * LANE_WIDTH + 6.0 + SIDEWALK_WIDTH
         arm_len = length * 0.6 + 80.0
         junction = build_junction(
-            b, origin, angles, lanes, arm_len, radius, signalised=family == "cross_junction" or bool(rng.random() < 0.7),
+            b, origin, angles, lanes, arm_len, radius, signalised=True,
             speed_limit=speed,
         )
         roads = junction.arms

@@ -1,0 +1,378 @@
+"""One log of the synthetic world: a tile, background traffic, scripted events, pedestrians and the expert ego."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prodrive.geometry.polyline import PolylinePath
+from prodrive.maps.api import MapAPI
+from prodrive.world.agents import IND_HAZARD, IND_LEFT, IND_RIGHT, LaneChange, PathFollower, TrackRecord
+from prodrive.world.network import LANE_WIDTH
+from prodrive.world.simulation import DT, EgoExpert, path_speed_caps, simulate
+from prodrive.world.tiles import Tile
+
+EVENTS: tuple[str, ...] = (
+    "lead_brake", "cut_in", "pull_out", "stopped_vehicle", "crossing_traffic", "ped_crosswalk", "jaywalk", "static_objects",
+)
+#: Which events each family can host.
+FAMILY_EVENTS: dict[str, tuple[str, ...]] = {
+    "straight": ("lead_brake", "cut_in", "stopped_vehicle", "jaywalk", "static_objects"),
+    "curve": ("lead_brake", "cut_in", "jaywalk", "static_objects"),
+    "t_junction": ("crossing_traffic", "ped_crosswalk", "lead_brake"),
+    "cross_junction": ("crossing_traffic", "ped_crosswalk", "lead_brake"),
+    "carpark": ("pull_out", "lead_brake"),
+}
+_PALETTE = [(200, 30, 30), (30, 60, 160), (230, 230, 230), (40, 40, 40), (150, 150, 160), (20, 110, 60), (220, 180, 40),
+            (120, 70, 30), (90, 20, 90), (60, 140, 200)]
+
+
+def hex_token(rng: np.random.Generator) -> str:
+    return "".join(f"{int(b):02x}" for b in rng.integers(0, 256, size=8))
+
+
+@dataclass
+class LogWorld:
+    """Everything simulated for one log (10 Hz)."""
+
+    tile: Tile
+    events: list[str]
+    ego_states: np.ndarray  # (S, 5) x, y, heading, v, a of the rear axle, global
+    tracks: list[TrackRecord]
+    route_path: PolylinePath
+    num_steps: int
+    info: dict = field(default_factory=dict)
+
+
+def lane_sequence_path(api: MapAPI, lane_ids: list[int]) -> tuple[PolylinePath, list[tuple[float, float, str]]]:
+    """Concatenated baselines of a lane/connector sequence, and each element's (s_start, s_end, id)."""
+    pts: list[np.ndarray] = []
+    spans = []
+    s = 0.0
+    for lid in lane_ids:
+        obj = api.lane_or_connector(str(lid))
+        bl = obj.baseline if not pts else obj.baseline[1:]
+        seg = np.concatenate([pts[-1][-1:], bl]) if pts else bl
+        length = float(np.hypot(*np.diff(seg, axis=0).T).sum())
+        spans.append((s, s + length, str(lid)))
+        s += length
+        pts.append(bl)
+    return PolylinePath.from_points(np.concatenate(pts)), spans
+
+
+def _new_record(rng: np.random.Generator, category: str, steps: int, size: tuple[float, float, float], scripted: bool) -> TrackRecord:
+    color = _PALETTE[int(rng.integers(len(_PALETTE)))] if category == "vehicle" else (
+        (int(rng.integers(40, 200)), int(rng.integers(40, 200)), int(rng.integers(40, 200))) if category == "pedestrian" else (255, 120, 0))
+    return TrackRecord(hex_token(rng), category, *size, xyhv=np.zeros((steps, 4)), valid=np.zeros(steps, dtype=bool),
+                       accel=np.zeros(steps), indicator=np.zeros(steps, dtype=np.int8), color=color, scripted=scripted)
+
+
+def _vehicle_size(rng: np.random.Generator) -> tuple[float, float, float]:
+    if rng.random() < 0.08:
+        return float(rng.uniform(8.0, 11.0)), 2.5, float(rng.uniform(2.8, 3.3))
+    return float(rng.uniform(4.3, 5.1)), float(rng.uniform(1.8, 2.05)), float(rng.uniform(1.45, 1.85))
+
+
+def _script(record: TrackRecord, path: PolylinePath, s0: float, v0: float, v_des: float, steps: int,
+            accel_fn=None, lane_change: LaneChange | None = None, start_step: int = 0, end_s: float | None = None) -> TrackRecord:
+    """Fill ``record`` by driving ``path`` open-loop: accel_fn(t, v) -> a (None: cruise to v_des)."""
+    s, v, a = s0, v0, 0.0
+    pf = PathFollower(record, path, s, v, v_des, lane_change=lane_change)
+    for n in range(steps):
+        t = n * DT
+        pf.s, pf.v = s, v
+        if n >= start_step and s < (end_s if end_s is not None else path.length - 1.0):
+            p = pf.pose(t)
+            record.xyhv[n] = (p[0], p[1], p[2], v)
+            record.valid[n] = True
+            record.accel[n] = a
+        a_cmd = accel_fn(t, v) if accel_fn is not None else None
+        if a_cmd is None:
+            a_cmd = float(np.clip(0.8 * (v_des - v), -2.0, 1.2))
+        a = float(np.clip(a_cmd, a - 5.0 * DT, a + 3.0 * DT))
+        if n < start_step:
+            a = 0.0
+        v_new = max(v + a * DT, 0.0)
+        s += 0.5 * (v + v_new) * DT
+        v = v_new
+    return record
+
+
+def _static(rng, category, steps, size, pose, color=None) -> TrackRecord:
+    r = _new_record(rng, category, steps, size, scripted=True)
+    r.xyhv[:] = (pose[0], pose[1], pose[2], 0.0)
+    r.valid[:] = True
+    if color is not None:
+        r.color = color
+    return r
+
+
+def _walker(rng, steps: int, waypoints: np.ndarray, speed: float, t_start: float, wait_heading: float | None = None) -> TrackRecord:
+    """A pedestrian standing at ``waypoints[0]`` (facing ``wait_heading``) until ``t_start``, then walking the polyline."""
+    r = _new_record(rng, "pedestrian", steps, (float(rng.uniform(0.55, 0.8)), float(rng.uniform(0.55, 0.8)), float(rng.uniform(1.55, 1.9))), True)
+    path = PolylinePath.from_points(waypoints)
+    for n in range(steps):
+        t = n * DT
+        s = max(0.0, (t - t_start) * speed)
+        if s > path.length:
+            continue
+        p = path.interpolate(s)
+        h = p[2] if (t >= t_start or wait_heading is None) else wait_heading
+        r.xyhv[n] = (p[0], p[1], h, speed if t >= t_start else 0.0)
+        r.valid[n] = True
+    return r
+
+
+def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frames: int, events: list[str]) -> LogWorld:
+    """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events."""
+    steps = num_frames * 5
+    duration = steps * DT
+    route_path, spans = lane_sequence_path(api, tile.ego_lane_ids)
+    lane_caps = []
+    ego_stop_lines = []
+    for s0, s1, lid in spans:
+        obj = api.lane_or_connector(lid)
+        if np.isfinite(obj.speed_limit_mps):
+            lane_caps.append((s0, s1, obj.speed_limit_mps))
+        if obj.is_connector and int(lid) in tile.lights:
+            ego_stop_lines.append((s0 - 5.5, int(lid)))
+    first = api.lane_or_connector(str(tile.ego_lane_ids[0]))
+    v_limit = first.speed_limit_mps
+    junction = tile.junction is not None
+    if junction:
+        s_ego = max(5.0, spans[0][1] - float(rng.uniform(25.0, 110.0)))
+    else:
+        s_ego = 30.0
+    v_ego = v_limit * float(rng.uniform(0.7, 0.95))
+    # Lanes of the ego's direction (straight families), for lane changes and neighbouring traffic.
+    adjacent: dict[int, PolylinePath] = {}
+    ego_dir = None
+    for road in tile.roads:
+        for d in (road.forward, road.backward):
+            if d is not None and tile.ego_lane_ids[0] in d.lane_ids:
+                ego_dir = d
+    if ego_dir is not None and not junction:
+        for k, lid in enumerate(ego_dir.lane_ids):
+            adjacent[k] = PolylinePath.from_points(api.lanes[str(lid)].baseline)
+    ego_k = ego_dir.lane_ids.index(tile.ego_lane_ids[0]) if ego_dir is not None else 0
+    ego = EgoExpert(
+        path=route_path, s=s_ego, v=v_ego, v0=v_limit, adjacent_paths=adjacent if not junction else {}, lane_index=ego_k,
+        stop_lines=ego_stop_lines, speed_caps=path_speed_caps(route_path, lane_caps),
+    )
+    scripted: list[TrackRecord] = []
+    followers: list[PathFollower] = []
+    clear_ahead = False  # no background traffic ahead of the ego in its lane
+    info: dict = {}
+    ego_center_s = s_ego + 1.461
+
+    def ego_s_at(t: float) -> float:  # rough ego progress forecast for placing actors
+        return ego_center_s + v_ego * t
+
+    for ev in events:
+        if ev == "lead_brake":
+            clear_ahead = True
+            t_b = float(rng.uniform(2.5, min(12.0, duration - 4.0)))
+            gap0 = v_ego * float(rng.uniform(1.8, 2.6)) + 6.0
+            decel = float(rng.uniform(3.0, 4.5))
+            v_end = float(rng.choice([0.0, 0.0, v_ego * 0.3]))
+            hold = float(rng.uniform(1.5, 4.0))
+            state = {"phase": 0, "t_stop": None}
+
+            def brake(t, v, t_b=t_b, decel=decel, v_end=v_end, hold=hold, st=state, vd=v_ego):
+                if t < t_b:
+                    return None
+                if st["t_stop"] is None and v > v_end + 0.05:
+                    return -decel
+                if st["t_stop"] is None:
+                    st["t_stop"] = t
+                if t < st["t_stop"] + hold:
+                    return float(np.clip(-2.0 * v + 0.0, -decel, 0.0)) if v_end == 0.0 else 0.0
+                return float(np.clip(0.6 * (vd - v), -1.0, 1.0))
+
+            rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), True)
+            scripted.append(_script(rec, route_path, ego_center_s + gap0, v_ego, v_ego, steps, brake))
+            info["lead_brake_time"] = t_b
+        elif ev == "cut_in" and ego_dir is not None and ego_dir.num_lanes > 1 and not junction:
+            side = ego_k + (1 if ego_k == 0 else int(rng.choice([-1, 1]))) if ego_k < ego_dir.num_lanes - 1 else ego_k - 1
+            src = adjacent[side]
+            t_ci = float(rng.uniform(3.0, min(10.0, duration - 5.0)))
+            ahead = float(rng.uniform(8.0, 16.0)) + v_ego * 0.5
+            s_src = ego_s_at(t_ci) + ahead - v_ego * 0.9 * t_ci
+            rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), True)
+            # drive on the source lane, then switch to the ego lane with a smooth lateral transition
+            n_ci = int(t_ci / DT)
+            _script(rec, src, s_src, v_ego * 0.9, v_ego * 0.9, n_ci)
+            rec.indicator[max(0, n_ci - 20) : n_ci + 30] = IND_LEFT if side < ego_k else IND_RIGHT
+            dst = adjacent[ego_k]
+            p_ci = rec.xyhv[n_ci - 1]
+            s_dst = float(dst.project(p_ci[None, :2])[0][0])
+            lc = LaneChange(t0=t_ci, duration=3.0, offset0=LANE_WIDTH * (1 if side < ego_k else -1))
+            slow = v_ego * float(rng.uniform(0.55, 0.8))
+            # from t_ci the actor follows the ego lane, starting laterally on its source lane
+            _retime_tail(rec, dst, s_dst, v_ego * 0.9, slow, n_ci, steps, lc)
+            scripted.append(rec)
+            info["cut_in_time"] = t_ci
+        elif ev == "pull_out" and tile.parking_spots:
+            t_po = float(rng.uniform(3.0, min(9.0, duration - 5.0)))
+            lane = PolylinePath.from_points(api.lanes[str(tile.ego_lane_ids[0])].baseline)
+            target_s = ego_s_at(t_po) + float(rng.uniform(18.0, 28.0))
+            # pick the spot closest behind the merge point
+            spots = np.array(tile.parking_spots)
+            s_spots = lane.project(spots[:, :2])[0]
+            ok = np.nonzero(s_spots < target_s - 8.0)[0]
+            k = int(ok[np.argmax(s_spots[ok])]) if len(ok) else int(np.argmin(s_spots))
+            sp = spots[k]
+            merge = lane.interpolate(max(target_s, s_spots[k] + 10.0))
+            from prodrive.world.network import bezier
+
+            curve = bezier(sp[:2], float(sp[2]) + np.pi, merge[:2], float(merge[2]), num=20)
+            cont = lane.interpolate(np.linspace(lane.project(merge[None, :2])[0][0], lane.length, 60))[:, :2]
+            path = PolylinePath.from_points(np.concatenate([sp[:2][None] - 0.01 * np.array([np.cos(sp[2]), np.sin(sp[2])]), curve[1:], cont[1:]]))
+            rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng)[:2] + (1.6,), True)
+            n_po = int(t_po / DT)
+            _script(rec, path, 0.0, 0.0, v_ego * 0.6, steps, start_step=0,
+                    accel_fn=lambda t, v, t_po=t_po: (None if t >= t_po else 0.0))
+            rec.indicator[max(0, n_po - 25) : n_po + 30] = IND_LEFT
+            scripted.append(rec)
+            for j, spot in enumerate(tile.parking_spots):
+                if j != k and rng.random() < 0.6:
+                    scripted.append(_static(rng, "vehicle", steps, _vehicle_size(rng)[:2] + (1.6,), spot))
+            info["pull_out_time"] = t_po
+        elif ev == "stopped_vehicle" and ego_dir is not None and ego_dir.num_lanes > 1:
+            clear_ahead = True
+            s_stop = ego_center_s + float(rng.uniform(60.0, 110.0))
+            p = route_path.interpolate(s_stop)
+            r = _static(rng, "vehicle", steps, _vehicle_size(rng), p)
+            r.indicator[:] = IND_HAZARD
+            scripted.append(r)
+        elif ev == "static_objects":
+            s0 = ego_center_s + float(rng.uniform(50.0, 100.0))
+            blocking = ego_dir is not None and ego_dir.num_lanes > 1
+            base = route_path if blocking else PolylinePath.from_points(ego_dir.boundaries[-1]) if ego_dir is not None else route_path
+            lat = 0.0 if blocking else 0.6
+            for i in range(6):
+                p = base.interpolate(s0 + 3.0 * i)
+                q = p[:2] + lat * np.array([np.sin(p[2]), -np.cos(p[2])])
+                scripted.append(_static(rng, "traffic_cone", steps, (0.4, 0.4, 0.7), (q[0], q[1], p[2])))
+            pb = base.interpolate(s0 - 2.0)
+            scripted.append(_static(rng, "barrier", steps, (0.5, 2.2, 1.0), (pb[0], pb[1], pb[2]), color=(230, 40, 40)))
+            clear_ahead = clear_ahead or blocking
+        elif ev == "jaywalk" and tile.kerbs:
+            t_j = float(rng.uniform(2.0, min(10.0, duration - 6.0)))
+            s_cross = ego_s_at(t_j) + v_ego * float(rng.uniform(2.2, 3.5)) + 10.0
+            p = route_path.interpolate(s_cross)
+            normal = np.array([-np.sin(p[2]), np.cos(p[2])])
+            right = rng.random() < 0.5  # start from the right kerb (ego side) or the far one
+            # cross the whole road (both directions) from kerb to kerb
+            road_w = sum(d.num_lanes for d in (tile.roads[0].forward, tile.roads[0].backward) if d is not None) * LANE_WIDTH
+            fwd_w = (tile.roads[0].forward.num_lanes if tile.roads[0].forward is not None else 0) * LANE_WIDTH
+            kerb_r = p[:2] - normal * (fwd_w - LANE_WIDTH * (ego_k + 0.5) + 0.8)
+            kerb_l = kerb_r + normal * (road_w + 1.6)
+            a_pt, b_pt = (kerb_r, kerb_l) if right else (kerb_l, kerb_r)
+            heading = float(np.arctan2(*(b_pt - a_pt)[::-1]))
+            scripted.append(_walker(rng, steps, np.stack([a_pt, b_pt]), float(rng.uniform(1.2, 1.6)), t_j, wait_heading=heading))
+            info["jaywalk_time"] = t_j
+        elif ev == "ped_crosswalk" and tile.junction is not None and tile.junction.crosswalk_axes:
+            for _ in range(int(rng.integers(2, 6))):
+                a_pt, b_pt = tile.junction.crosswalk_axes[int(rng.integers(len(tile.junction.crosswalk_axes)))]
+                if rng.random() < 0.5:
+                    a_pt, b_pt = b_pt, a_pt
+                a_out = a_pt + (a_pt - b_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
+                b_out = b_pt + (b_pt - a_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
+                heading = float(np.arctan2(*(b_out - a_out)[::-1]))
+                scripted.append(_walker(rng, steps, np.stack([a_out, b_out]), float(rng.uniform(1.1, 1.6)),
+                                        float(rng.uniform(0.5, duration - 6.0)), wait_heading=heading))
+    # Pedestrians strolling on walkways.
+    for kerb in tile.kerbs:
+        path = PolylinePath.from_points(kerb)
+        for _ in range(int(rng.integers(0, 3))):
+            s0 = float(rng.uniform(0, path.length))
+            walk_dir = rng.choice([-1, 1])
+            pts = path.interpolate(np.clip(s0 + walk_dir * np.linspace(0, 60, 13), 0, path.length))[:, :2]
+            h = path.interpolate(s0)[2]
+            pts = pts + 1.6 * np.array([np.sin(h), -np.cos(h)])
+            if np.hypot(*(pts[-1] - pts[0])) > 5:
+                scripted.append(_walker(rng, steps, pts, float(rng.uniform(1.0, 1.5)), 0.0))
+    # Background traffic: every lane of every road, plus entries over time.
+    followers = _background_traffic(rng, tile, api, steps, ego, clear_ahead, scripted)
+    simulate(tile, ego, followers, scripted, steps)
+    tracks = scripted + [f.record for f in followers]
+    return LogWorld(tile, list(events), np.asarray(ego.states), tracks, route_path, steps, info)
+
+
+def _retime_tail(rec, dst, s_dst, v_start, v_slow, n_ci, steps, lc) -> None:
+    s, v, a = s_dst, v_start, 0.0
+    pf = PathFollower(rec, dst, s, v, v_slow, lane_change=lc)
+    for n in range(n_ci, steps):
+        t = n * DT
+        pf.s, pf.v = s, v
+        if s >= dst.length - 1.0:
+            rec.valid[n:] = False
+            break
+        p = pf.pose(t)
+        rec.xyhv[n] = (p[0], p[1], p[2], v)
+        rec.valid[n] = True
+        rec.accel[n] = a
+        a_cmd = float(np.clip(0.8 * (v_slow - v), -2.5, 1.0))
+        a = float(np.clip(a_cmd, a - 4.0 * DT, a + 3.0 * DT))
+        v_new = max(v + a * DT, 0.0)
+        s += 0.5 * (v + v_new) * DT
+        v = v_new
+
+
+def _background_traffic(rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert, clear_ahead: bool,
+                        scripted: list[TrackRecord]) -> list[PathFollower]:
+    routes: list[list[int]] = []
+    if tile.junction is None:
+        for road in tile.roads:
+            for d in (road.forward, road.backward):
+                if d is not None:
+                    routes.extend([[lid] for lid in d.lane_ids])
+    else:
+        for (i, j), rbc in tile.junction.movements.items():
+            for c in api.roadblock_connectors[str(rbc)].interior_ids:
+                conn = api.lane_connectors[c]
+                routes.append([int(conn.incoming_ids[0]), int(c), int(conn.outgoing_ids[0])])
+    ego_lane = tile.ego_lane_ids[0]
+    ego_xy = ego.rear_pose(0.0)[:2]
+    followers: list[PathFollower] = []
+    placed: list[np.ndarray] = [ego_xy] + [r.xyhv[0, :2] for r in scripted if r.valid[0]]
+    rng_routes = rng.permutation(len(routes))
+    density = float(rng.uniform(0.5, 1.0))
+    for ri in rng_routes:
+        lanes = routes[ri]
+        path, spans = lane_sequence_path(api, lanes)
+        caps, stops = [], []
+        for s0, s1, lid in spans:
+            obj = api.lane_or_connector(lid)
+            if np.isfinite(obj.speed_limit_mps):
+                caps.append((s0, s1, obj.speed_limit_mps))
+            if obj.is_connector and int(lid) in tile.lights:
+                stops.append((s0 - 5.5, int(lid)))
+        caps = path_speed_caps(path, caps)
+        v_lim = api.lane_or_connector(str(lanes[0])).speed_limit_mps
+        on_ego_lane = lanes[0] == ego_lane
+        s = float(rng.uniform(5.0, 30.0))
+        first_lane_len = spans[0][1]
+        limit = first_lane_len if tile.junction is not None else path.length - 20.0
+        while s < limit:
+            xy = path.interpolate(s)[:2]
+            s_rel = float(ego.path.project(xy[None])[0][0]) - ego.s if on_ego_lane else 0.0
+            skip = on_ego_lane and ((clear_ahead and s_rel > -8.0) or (-14.0 < s_rel < 18.0))
+            if not skip and min(np.hypot(*(xy - p)) for p in placed) > 9.0 and rng.random() < density:
+                rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), False)
+                f = PathFollower(rec, path, s, v_lim * float(rng.uniform(0.6, 0.9)), v_lim * float(rng.uniform(0.8, 1.05)),
+                                 stop_lines=stops, speed_caps=caps, idm_T=float(rng.uniform(1.2, 1.8)))
+                followers.append(f)
+                placed.append(xy)
+            s += float(rng.uniform(18.0, 45.0))
+        # later arrivals at the start of the route
+        t = float(rng.uniform(2.0, 8.0))
+        while t < steps * DT - 2.0 and not (on_ego_lane and clear_ahead):
+            rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), False)
+            f = PathFollower(rec, path, 0.0, v_lim * 0.8, v_lim * float(rng.uniform(0.8, 1.05)), stop_lines=stops,
+                             speed_caps=caps, start_time=t, active=False)
+            followers.append(f)
+            t += float(rng.uniform(4.0, 10.0)) / density
+    return followers

@@ -1,0 +1,342 @@
+"""The 10 Hz traffic simulation: reactive IDM path followers, scripted actors, and the privileged expert ego."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prodrive.geometry.polyline import PolylinePath
+from prodrive.world.agents import IND_LEFT, IND_OFF, IND_RIGHT, LaneChange, PathFollower, TrackRecord, idm_accel
+from prodrive.world.tiles import Tile
+
+DT = 0.1  # [s] simulation step
+EGO_LENGTH, EGO_WIDTH, EGO_REAR_TO_CENTER = 5.176, 2.297, 1.461  # Pacifica [m]
+LOOKAHEAD = 70.0  # [m]
+
+
+def project_window(path: PolylinePath, s_lo: float, s_hi: float, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Project (A, 2) points onto the part of ``path`` with arc length in [s_lo, s_hi].
+
+    Returns:
+        s (A,) arc length [m], lateral (A,) signed offset (left +) [m], heading (A,) path heading there [rad].
+    """
+    i0 = max(int(np.searchsorted(path.s, s_lo, side="right")) - 1, 0)
+    i1 = min(int(np.searchsorted(path.s, s_hi, side="left")) + 1, len(path.s) - 1)
+    p0, p1 = path.xy[i0:i1], path.xy[i0 + 1 : i1 + 1]
+    if len(p0) == 0:
+        p0, p1 = path.xy[-2:-1], path.xy[-1:]
+        i0 = len(path.s) - 2
+    d = p1 - p0  # (S, 2)
+    dd = np.maximum((d * d).sum(-1), 1e-12)
+    rel = pts[:, None, :] - p0[None]  # (A, S, 2)
+    t = np.clip((rel * d).sum(-1) / dd, 0.0, 1.0)
+    near = p0 + d * t[..., None]
+    dist2 = ((pts[:, None, :] - near) ** 2).sum(-1)
+    k = np.argmin(dist2, axis=1)
+    ar = np.arange(len(pts))
+    s = path.s[i0 + k] + t[ar, k] * np.sqrt(dd[k])
+    relk = rel[ar, k]
+    cross = d[k, 0] * relk[:, 1] - d[k, 1] * relk[:, 0]
+    lateral = np.sign(cross) * np.sqrt(dist2[ar, k])
+    return s, lateral, np.arctan2(d[k, 1], d[k, 0])
+
+
+@dataclass
+class Obstacles:
+    """Boxes the controllers react to at one step: (A,) arrays, box centres, global frame."""
+
+    x: np.ndarray
+    y: np.ndarray
+    h: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    v: np.ndarray
+    owner: np.ndarray  # id of the participant (to skip oneself)
+    lookahead_time: np.ndarray  # [s] how far in the future this sample lies (0 for current states)
+
+    @staticmethod
+    def concat(parts: list["Obstacles"]) -> "Obstacles":
+        parts = [p for p in parts if len(p.x)]
+        if not parts:
+            z = np.zeros(0)
+            return Obstacles(z, z, z, z, z, z, np.zeros(0, dtype=int), z)
+        return Obstacles(*(np.concatenate([getattr(p, f) for p in parts]) for f in Obstacles.__dataclass_fields__))
+
+
+def find_leader(path: PolylinePath, s_self: float, half_length: float, half_width: float, obs: Obstacles, self_id: int,
+                margin: float = 0.35) -> tuple[float, float]:
+    """Nearest blocking obstacle ahead along ``path``: (gap [m] bumper to bumper, its speed along the path [m/s])."""
+    if len(obs.x) == 0:
+        return np.inf, 0.0
+    sel = obs.owner != self_id
+    if not sel.any():
+        return np.inf, 0.0
+    pts = np.stack([obs.x[sel], obs.y[sel]], -1)
+    s_c, lat, hp = project_window(path, s_self - 5.0, s_self + LOOKAHEAD, pts)
+    dh = obs.h[sel] - hp
+    c, s = np.abs(np.cos(dh)), np.abs(np.sin(dh))
+    eff_w = c * obs.width[sel] + s * obs.length[sel]
+    eff_l = c * obs.length[sel] + s * obs.width[sel]
+    v_along = obs.v[sel] * np.cos(dh)
+    ahead = (s_c > s_self + 0.5) & (s_c < s_self + LOOKAHEAD) & (np.abs(lat) < half_width + eff_w / 2 + margin)
+    if not ahead.any():
+        return np.inf, 0.0
+    gap = s_c - s_self - half_length - eff_l / 2
+    # A future sample stands in for where the leader is now at its current speed (anticipation of known futures).
+    tau = obs.lookahead_time[sel]
+    gap = gap - np.maximum(v_along, 0.0) * tau
+    gap = np.where(ahead, gap, np.inf)
+    i = int(np.argmin(gap))
+    return float(gap[i]), float(max(v_along[i], 0.0))
+
+
+def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: float, v: float, t: float) -> float:
+    """Gap [m] to the first red stop line ahead that the vehicle can still stop for (inf otherwise)."""
+    for s_stop, cid in stop_lines:
+        gap = s_stop - s_front
+        if gap < -0.5:
+            continue
+        if tile.is_red(cid, t) and v * v / (2.0 * max(gap, 0.1)) < 4.0:
+            return max(gap, 0.0)
+        if gap >= 0:
+            return np.inf
+    return np.inf
+
+
+def path_speed_caps(path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 2.0) -> list[tuple[float, float, float]]:
+    """Speed caps from curvature (v <= sqrt(a_lat / |kappa|)) over windows of the path, plus lane limits."""
+    h = np.unwrap(path.interpolate(np.arange(0.0, path.length, 2.0))[:, 2])
+    if len(h) < 3:
+        return list(lane_speed)
+    kappa = np.abs(np.gradient(h, 2.0))
+    caps = list(lane_speed)
+    for i in np.nonzero(kappa > 1e-3)[0]:
+        caps.append((2.0 * i - 2.0, 2.0 * i + 2.0, float(np.sqrt(a_lat / kappa[i]))))
+    return caps
+
+
+@dataclass
+class EgoExpert:
+    """The privileged human driver: IDM with anticipation of scripted actors' true futures, jerk-limited, lane changes.
+
+    State is at the rear axle along ``path``.
+    """
+
+    path: PolylinePath
+    s: float
+    v: float
+    v0: float
+    adjacent_paths: dict[int, PolylinePath] = field(default_factory=dict)  # lane index -> rear-axle path
+    lane_index: int = 0
+    a: float = 0.0
+    lane_change: LaneChange | None = None
+    old_path: PolylinePath | None = None
+    old_s: float = 0.0
+    stop_lines: list[tuple[float, int]] = field(default_factory=list)
+    speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
+    T: float = 1.6
+    s0: float = 3.5
+    a_max: float = 1.3
+    b: float = 2.0
+    a_min: float = -3.8
+    jerk_up: float = 2.0
+    jerk_down: float = 3.0
+    states: list[tuple[float, float, float, float, float]] = field(default_factory=list)  # x, y, h, v, a (rear axle)
+
+    def rear_pose(self, t: float) -> np.ndarray:
+        p = self.path.interpolate(self.s)
+        off, doff = self._offset(t)
+        h = p[2]
+        xy = p[:2] + off * np.array([-np.sin(h), np.cos(h)])
+        return np.array([xy[0], xy[1], h + (np.arctan2(doff, max(self.v, 0.5)) if doff else 0.0)])
+
+    def _offset(self, t: float) -> tuple[float, float]:
+        lc = self.lane_change
+        if lc is None:
+            return 0.0, 0.0
+        u = (t - lc.t0) / lc.duration
+        if u >= 1.0 or u <= 0.0:
+            return (lc.offset0, 0.0) if u <= 0.0 else (0.0, 0.0)
+        from prodrive.world.agents import smoothstep5
+
+        return float(lc.offset0 * (1 - smoothstep5(u))), float(-lc.offset0 * 30 * u**2 * (1 - u) ** 2 / lc.duration)
+
+    def desired_speed(self) -> float:
+        v0 = self.v0
+        for a, b, vmax in self.speed_caps:
+            # look ahead by the comfortable braking distance so curves are entered at the capped speed
+            if self.s < b and self.s + 8.0 + self.v * self.v / (2 * 1.5) > a:
+                v0 = min(v0, vmax)
+        return v0
+
+    def step(self, t: float, tile: Tile, obs: Obstacles) -> None:
+        half_l, half_w = EGO_LENGTH / 2, EGO_WIDTH / 2
+        s_c = self.s + EGO_REAR_TO_CENTER
+        gap, v_lead = find_leader(self.path, s_c, half_l, half_w, obs, self_id=-1, margin=0.5)
+        if self.lane_change is not None and self.old_path is not None and t < self.lane_change.t0 + 0.6 * self.lane_change.duration:
+            s_old = float(project_window(self.old_path, self.old_s - 5, self.old_s + 60, self.rear_pose(t)[None, :2])[0][0])
+            g2, v2 = find_leader(self.old_path, s_old + EGO_REAR_TO_CENTER, half_l, half_w, obs, -1, 0.5)
+            if g2 < gap:
+                gap, v_lead = g2, v2
+        red = red_light_gap(tile, self.stop_lines, self.s + EGO_REAR_TO_CENTER + half_l, self.v, t)
+        if red < gap:
+            gap, v_lead = red, 0.0
+        self._maybe_change_lane(t, obs)
+        a_cmd = idm_accel(self.v, self.desired_speed(), gap, v_lead, self.T, self.s0, self.a_max, self.b)
+        a_cmd = float(np.clip(a_cmd, self.a_min, self.a_max))
+        # braking fades out as the car comes to rest, so stopping has no jerk spike
+        a_cmd = max(a_cmd, -self.v / 1.3 - 0.05)
+        release = self.jerk_up if self.a >= 0.0 else 3.0  # releasing the brake may be quicker than accelerating
+        a = float(np.clip(a_cmd, self.a - self.jerk_down * DT, self.a + release * DT))
+        if self.v <= 0.0 and a < 0.0:
+            a = 0.0
+        self.a = a
+        v_new = max(self.v + a * DT, 0.0)
+        self.s += 0.5 * (self.v + v_new) * DT
+        self.v = v_new
+        self.old_s += self.v * DT
+
+    def _maybe_change_lane(self, t: float, obs: Obstacles) -> None:
+        if self.lane_change is not None and t < self.lane_change.t0 + self.lane_change.duration:
+            return
+        if not self.adjacent_paths or len(obs.x) == 0:
+            return
+        s_c = self.s + EGO_REAR_TO_CENTER
+        pts = np.stack([obs.x, obs.y], -1)
+        s_o, lat, _ = project_window(self.path, s_c, s_c + 80.0, pts)
+        blockers = (obs.v < 0.5) & (np.abs(lat) < 2.2) & (s_o > s_c + 15.0) & (s_o < s_c + 70.0) & (obs.lookahead_time == 0)
+        if not blockers.any():
+            return
+        s_block = float(s_o[blockers].min())
+        for idx in sorted(self.adjacent_paths, key=lambda k: (abs(k - self.lane_index), k)):
+            if abs(idx - self.lane_index) != 1:
+                continue
+            cand = self.adjacent_paths[idx]
+            s_new = float(project_window(cand, self.s - 10, self.s + 10, self.rear_pose(t)[None, :2])[0][0])
+            s_n, lat_n, _ = project_window(cand, s_new - 30.0, s_block + 40.0, pts)
+            busy = (np.abs(lat_n) < 2.6) & (s_n > s_new - 30.0) & (s_n < s_block + 35.0)
+            if busy.any():
+                continue
+            pose = self.rear_pose(t)
+            _, lat0, _ = project_window(cand, s_new - 1, s_new + 1, pose[None, :2])
+            self.old_path, self.old_s = self.path, self.s
+            self.path, self.s, self.lane_index = cand, s_new, idx
+            self.lane_change = LaneChange(t0=t, duration=4.5, offset0=float(lat0[0]))
+            self.stop_lines = []
+            return
+
+    def record(self, t: float) -> None:
+        p = self.rear_pose(t)
+        self.states.append((float(p[0]), float(p[1]), float(p[2]), self.v, self.a))
+
+    def lane_change_indicator(self, t: float) -> int:
+        lc = self.lane_change
+        if lc is None or not (lc.t0 - 1.0 <= t <= lc.t0 + lc.duration):
+            return IND_OFF
+        return IND_LEFT if lc.offset0 < 0 else IND_RIGHT
+
+
+def ego_box_center(rear: np.ndarray) -> np.ndarray:
+    """(..., 3) box-centre pose of the ego from its rear-axle pose."""
+    c = rear.copy()
+    c[..., 0] += EGO_REAR_TO_CENTER * np.cos(rear[..., 2])
+    c[..., 1] += EGO_REAR_TO_CENTER * np.sin(rear[..., 2])
+    return c
+
+
+def follower_obstacles(followers: list[PathFollower], step: int, t: float) -> Obstacles:
+    act = [f for f in followers if f.active and t >= 0]
+    if not act:
+        return Obstacles.concat([])
+    poses = np.stack([f.pose(t) for f in act])
+    return Obstacles(
+        poses[:, 0], poses[:, 1], poses[:, 2],
+        np.array([f.record.length for f in act]), np.array([f.record.width for f in act]),
+        np.array([f.v for f in act]), np.array([id(f) for f in act]), np.zeros(len(act)),
+    )
+
+
+def record_obstacles(records: list[TrackRecord], step: int, taus: tuple[float, ...]) -> Obstacles:
+    """Scripted / static participants at ``step`` and at future offsets ``taus`` [s] (their futures are known)."""
+    parts = []
+    for tau in taus:
+        k = step + int(round(tau / DT))
+        sel = [r for r in records if k < len(r.valid) and r.valid[k]]
+        if not sel:
+            continue
+        xyhv = np.stack([r.xyhv[k] for r in sel])
+        parts.append(
+            Obstacles(xyhv[:, 0], xyhv[:, 1], xyhv[:, 2], np.array([r.length for r in sel]), np.array([r.width for r in sel]),
+                      xyhv[:, 3], np.array([id(r) for r in sel]), np.full(len(sel), tau))
+        )
+    return Obstacles.concat(parts)
+
+
+def simulate(tile: Tile, ego: EgoExpert, followers: list[PathFollower], scripted: list[TrackRecord], num_steps: int) -> None:
+    """Run the closed loop for ``num_steps`` steps, filling every follower's record and the ego's states."""
+    anticip = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+    for n in range(num_steps):
+        t = n * DT
+        _activate_arrivals(followers, ego, t)
+        ego_pose = ego_box_center(ego.rear_pose(t))
+        ego_obs = Obstacles(np.array([ego_pose[0]]), np.array([ego_pose[1]]), np.array([ego_pose[2]]),
+                            np.array([EGO_LENGTH]), np.array([EGO_WIDTH]), np.array([ego.v]), np.array([-1]), np.zeros(1))
+        fol = follower_obstacles(followers, n, t)
+        now = record_obstacles(scripted, n, (0.0,))
+        everything = Obstacles.concat([ego_obs, fol, now])
+        # record current states first (so step n holds the state at time t), then advance
+        for f in followers:
+            _record_follower(f, n, t)
+        ego.record(t)
+        for f in followers:
+            if f.active:
+                _step_follower(f, tile, everything, t)
+        ego.step(t, tile, Obstacles.concat([fol, record_obstacles(scripted, n, anticip)]))
+
+
+def _record_follower(f: PathFollower, n: int, t: float) -> None:
+    r = f.record
+    if not f.active:
+        return
+    p = f.pose(t)
+    r.xyhv[n] = (p[0], p[1], p[2], f.v)
+    r.accel[n] = f.a
+    r.valid[n] = f.s < f.path.length - 1.0
+    lc = f.lane_change
+    if lc is not None and lc.t0 - 2.0 <= t <= lc.t0 + lc.duration * 0.8:
+        r.indicator[n] = IND_LEFT if lc.offset0 < 0 else IND_RIGHT
+
+
+def _step_follower(f: PathFollower, tile: Tile, obs: Obstacles, t: float) -> None:
+    if f.s >= f.path.length - 1.0:
+        f.active = False
+        f.start_time = -1.0
+        return
+    hl, hw = f.record.length / 2, f.record.width / 2
+    gap, v_lead = find_leader(f.path, f.s, hl, hw, obs, id(f))
+    red = red_light_gap(tile, f.stop_lines, f.s + hl, f.v, t)
+    if red < gap:
+        gap, v_lead = red, 0.0
+    a = idm_accel(f.v, f.desired_speed(), gap, v_lead, f.idm_T, f.idm_s0, f.idm_a, f.idm_b)
+    a = float(np.clip(a, -6.0, f.idm_a))
+    a = float(np.clip(a, f.a - 4.0 * DT, f.a + 3.0 * DT))
+    if f.v <= 0.0 and a < 0:
+        a = 0.0
+    f.a = a
+    v_new = max(f.v + a * DT, 0.0)
+    f.s += 0.5 * (f.v + v_new) * DT
+    f.v = v_new
+
+
+def _activate_arrivals(followers: list[PathFollower], ego: EgoExpert, t: float) -> None:
+    """Start waiting arrivals whose entry is free (no vehicle within 14 m of the path start); else retry later."""
+    for f in followers:
+        if f.active or f.start_time < 0 or t < f.start_time:
+            continue
+        start = f.path.xy[0]
+        others = [g.pose(t)[:2] for g in followers if g.active] + [ego.rear_pose(t)[:2]]
+        if min(float(np.hypot(*(start - o))) for o in others) > 14.0:
+            f.active = True
+        else:
+            f.start_time = t + 0.5
