@@ -45,7 +45,7 @@ def write_gpkg(path: str | Path, layers: MapLayers) -> None:
     """Write a map location to ``path`` (overwrites). All layers of :data:`LAYER_SCHEMAS` are written, empty ones too."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     if tmp.exists():
         tmp.unlink()
     pyogrio.set_gdal_config_options({"OGR_CURRENT_DATE": _FIXED_DATE})

@@ -20,8 +20,8 @@ EVENTS: tuple[str, ...] = (
 FAMILY_EVENTS: dict[str, tuple[str, ...]] = {
     "straight": ("lead_brake", "cut_in", "stopped_vehicle", "jaywalk", "static_objects"),
     "curve": ("lead_brake", "cut_in", "jaywalk", "static_objects"),
-    "t_junction": ("crossing_traffic", "ped_crosswalk", "lead_brake"),
-    "cross_junction": ("crossing_traffic", "ped_crosswalk", "lead_brake"),
+    "t_junction": ("crossing_traffic", "ped_crosswalk"),
+    "cross_junction": ("crossing_traffic", "ped_crosswalk"),
     "carpark": ("pull_out", "lead_brake"),
 }
 _PALETTE = [(200, 30, 30), (30, 60, 160), (230, 230, 230), (40, 40, 40), (150, 150, 160), (20, 110, 60), (220, 180, 40),

@@ -1,0 +1,50 @@
+"""Configuration and presets of the synthetic world generator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from prodrive.world.calibration import LidarConfig
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """What ``prodrive world`` generates.
+
+    Attributes:
+        preset: name of the preset this config came from.
+        num_train_logs / num_test_logs: logs per split. frames_per_log: 2 Hz frames per log (scenes = frames - 13).
+        camera_width / camera_height: rendered resolution [px] (intrinsics scale from nuPlan's 1920 x 1080).
+        lidar: the LiDAR rig. family_weights: relative frequency of each road family.
+        secondary_event_prob: chance of a second, independent event (jaywalker, roadwork) on road families.
+        max_attempts: re-simulations allowed for a log whose expert collides (then the log is reported).
+    """
+
+    preset: str = "ci"
+    num_train_logs: int = 4
+    num_test_logs: int = 2
+    frames_per_log: int = 24
+    camera_width: int = 384
+    camera_height: int = 216
+    lidar: LidarConfig = field(default_factory=lambda: LidarConfig(num_azimuths=360))
+    family_weights: tuple[tuple[str, float], ...] = (
+        ("straight", 0.25), ("curve", 0.2), ("t_junction", 0.2), ("cross_junction", 0.2), ("carpark", 0.15),
+    )
+    secondary_event_prob: float = 0.3
+    max_attempts: int = 8
+
+
+PRESETS: dict[str, WorldConfig] = {
+    "ci": WorldConfig(),
+    "small": WorldConfig(preset="small", num_train_logs=86, num_test_logs=18, frames_per_log=60, camera_width=480,
+                         camera_height=270, lidar=LidarConfig(num_azimuths=450)),
+    "full": WorldConfig(preset="full", num_train_logs=852, num_test_logs=128, frames_per_log=60, camera_width=640,
+                        camera_height=360, lidar=LidarConfig(num_azimuths=720)),
+}
+
+
+def world_config(preset: str, **overrides) -> WorldConfig:
+    """The preset ``preset`` with field overrides (unknown fields raise ``TypeError``)."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown world preset {preset!r}; choose from {sorted(PRESETS)}")
+    return replace(PRESETS[preset], **overrides)

@@ -1,0 +1,199 @@
+"""``prodrive world``: generate a synthetic NAVSIM-layout dataset (maps, logs, sensor blobs, scene filters)."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import multiprocessing as mp
+import os
+from collections import Counter
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from prodrive import __version__
+from prodrive.data.atomic import atomic_write_text
+from prodrive.data.scene_filter import SceneFilter, save_scene_filter
+from prodrive.data.writer import write_log
+from prodrive.datatypes.enums import MAP_LOCATIONS
+from prodrive.maps.api import MapAPI
+from prodrive.maps.gpkg import write_maps_root
+from prodrive.maps.schema import MapLayers
+from prodrive.world.calibration import build_camera_rig
+from prodrive.world.checks import expert_collisions
+from prodrive.world.config import WorldConfig
+from prodrive.world.frames import build_frames, render_sensors
+from prodrive.world.scenario import FAMILY_EVENTS, build_log_world
+from prodrive.world.tiles import FAMILIES, TILE_SPACING, Tile, build_tile
+
+#: Synthetic filter name -> NAVSIM data split folder.
+SYNTHETIC_SPLITS: dict[str, str] = {"synthetic_train": "trainval", "synthetic_test": "test"}
+MAP_VERSION_TAG = "9.99.0"
+_LOCATION_GRID = {  # UTM CRS and a plausible origin per nuPlan city
+    "us-nv-las-vegas-strip": ("EPSG:32611", (664000.0, 3996000.0)),
+    "us-ma-boston": ("EPSG:32619", (330000.0, 4690000.0)),
+    "us-pa-pittsburgh-hazelwood": ("EPSG:32617", (585000.0, 4477000.0)),
+    "sg-one-north": ("EPSG:32648", (365000.0, 143000.0)),
+}
+SECONDARY_EVENTS = ("jaywalk", "static_objects")
+NUM_SCENE_FRAMES = 14
+
+
+@dataclass(frozen=True)
+class LogSpec:
+    """Everything that determines one log (so a worker can rebuild it from scratch)."""
+
+    split: str  # synthetic filter name
+    index: int
+    log_name: str
+    family: str
+    events: tuple[str, ...]
+    location: str
+    tile_index: int
+    seed: int
+    start_us: int
+
+
+def _log_name(start_us: int, vehicle: int, index: int) -> str:
+    t = dt.datetime.fromtimestamp(start_us / 1e6, tz=dt.timezone.utc)
+    return f"{t:%Y.%m.%d.%H.%M.%S}_veh-{vehicle:02d}_{index * 100:05d}_{index * 100 + 99:05d}"
+
+
+def plan_logs(cfg: WorldConfig, seed: int) -> list[LogSpec]:
+    """Deterministic list of logs: families round-robin in a shuffled order, events per family, cities round-robin."""
+    rng = np.random.default_rng([seed, 0])
+    names, weights = zip(*cfg.family_weights)
+    weights = np.asarray(weights) / np.sum(weights)
+    specs = []
+    tile_counter = Counter()
+    for split_idx, (split, n) in enumerate((("synthetic_train", cfg.num_train_logs), ("synthetic_test", cfg.num_test_logs))):
+        # stratified: each family gets round(n * w) logs (at least one when n >= number of families)
+        counts = np.floor(weights * n).astype(int)
+        if n >= len(names):
+            counts = np.maximum(counts, 1)
+        while counts.sum() < n:
+            counts[int(np.argmax(weights * n - counts))] += 1
+        while counts.sum() > n:
+            counts[int(np.argmax(counts))] -= 1
+        families = [f for f, c in zip(names, counts) for _ in range(c)]
+        families = [families[i] for i in rng.permutation(len(families))]
+        for i, family in enumerate(families):
+            options = FAMILY_EVENTS[family]
+            events = [options[(i + split_idx) % len(options)]]
+            if family in ("straight", "curve") and rng.random() < cfg.secondary_event_prob:
+                extra = str(rng.choice([e for e in SECONDARY_EVENTS if e not in events]))
+                events.append(extra)
+            location = MAP_LOCATIONS[(i + 2 * split_idx) % len(MAP_LOCATIONS)]
+            start_us = 1_620_000_000_000_000 + (split_idx * 2_000 + i) * 3_600_000_000 + int(rng.integers(0, 3_000_000_000))
+            specs.append(LogSpec(split, i, _log_name(start_us, int(rng.integers(10, 50)), i), family, tuple(events), location,
+                                 tile_counter[location], int(rng.integers(0, 2**31 - 1)), start_us))
+            tile_counter[location] += 1
+    return specs
+
+
+def build_spec_tile(spec: LogSpec, cfg: WorldConfig, attempt: int = 0) -> Tile:
+    crs, (ox, oy) = _LOCATION_GRID[spec.location]
+    k = spec.tile_index
+    origin = np.array([ox + (k % 10) * TILE_SPACING, oy + (k // 10) * TILE_SPACING])
+    rng = np.random.default_rng([spec.seed, 1])  # the map does not change between attempts
+    length = cfg.frames_per_log * 0.5 * 16.0 + 40.0
+    return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs)
+
+
+def generate_log(args: tuple[LogSpec, WorldConfig, str]) -> dict:
+    """Worker: simulate (re-trying while the expert collides), write the pickle and the sensor blobs of one log."""
+    spec, cfg, out = args
+    import cv2
+
+    cv2.setNumThreads(1)
+    tile = build_spec_tile(spec, cfg)
+    api = MapAPI.from_layers(spec.location, tile.layers)
+    world = None
+    collisions: list = []
+    attempt = 0
+    for attempt in range(cfg.max_attempts):
+        rng = np.random.default_rng([spec.seed, 2, attempt])
+        world = build_log_world(rng, tile, api, cfg.frames_per_log, list(spec.events))
+        collisions = expert_collisions(world)
+        if not collisions:
+            break
+    rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
+    rng = np.random.default_rng([spec.seed, 3])
+    frames = build_frames(rng, world, spec.log_name, spec.location, spec.start_us, rig, vehicle_name=f"veh-{spec.index % 50:02d}")
+    data_split = SYNTHETIC_SPLITS[spec.split]
+    root = Path(out)
+    render_sensors(np.random.default_rng([spec.seed, 4]), world, frames, root / "sensor_blobs" / data_split, rig, cfg.lidar)
+    write_log(root / "navsim_logs" / data_split, spec.log_name, frames)
+    return {
+        "log_name": spec.log_name, "split": spec.split, "family": spec.family, "events": list(spec.events),
+        "location": spec.location, "num_frames": len(frames), "num_scenes": max(0, len(frames) - NUM_SCENE_FRAMES + 1),
+        "attempts": attempt + 1, "expert_collision_steps": len(collisions),
+        "num_agents": int(sum(t.valid.any() for t in world.tracks)),
+    }
+
+
+def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: int | None = None, progress: bool = True) -> dict:
+    """Generate the whole dataset under ``out``; returns the manifest (also written as ``world.json``)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    specs = plan_logs(cfg, seed)
+    # Maps: every tile of a location goes into that location's GPKG; each city needs at least one connector.
+    maps: dict[str, MapLayers] = {}
+    for spec in specs:
+        tile = build_spec_tile(spec, cfg)
+        maps.setdefault(spec.location, MapLayers(crs=tile.layers.crs)).extend(tile.layers)
+    depot_index = 90
+    for loc in MAP_LOCATIONS:
+        if loc not in maps or not maps[loc].layers["lane_connectors"]:
+            depot = LogSpec("synthetic_train", -1, "depot", "cross_junction", (), loc, depot_index, seed + 7, 0)
+            tile = build_spec_tile(depot, cfg)
+            maps.setdefault(loc, MapLayers(crs=tile.layers.crs)).extend(tile.layers)
+    write_maps_root(out / "maps", maps, version=MAP_VERSION_TAG)
+    workers = workers or min(len(specs), os.cpu_count() or 1)
+    jobs = [(s, cfg, str(out)) for s in specs]
+    results: list[dict] = []
+    bar = tqdm(total=len(jobs), desc="generating logs", unit="log", disable=not progress)
+    if workers > 1:
+        with mp.get_context("spawn" if os.name == "nt" else "fork").Pool(workers) as pool:
+            for r in pool.imap_unordered(generate_log, jobs):
+                results.append(r)
+                bar.update()
+    else:
+        for job in jobs:
+            results.append(generate_log(job))
+            bar.update()
+    bar.close()
+    results.sort(key=lambda r: (r["split"], r["log_name"]))
+    for split, data_split in SYNTHETIC_SPLITS.items():
+        logs = [r["log_name"] for r in results if r["split"] == split]
+        save_scene_filter(out / "scene_filters" / f"{split}.yaml", SceneFilter(frame_interval=1, log_names=tuple(logs)))
+    manifest = {
+        "format": "navsim-v1.1",
+        "generator": f"prodrive {__version__}",
+        "preset": cfg.preset,
+        "seed": seed,
+        "config": asdict(cfg),
+        "camera": {"width": cfg.camera_width, "height": cfg.camera_height},
+        "map_version": MAP_VERSION_TAG,
+        "splits": {
+            split: {"data_split": ds, "scene_filter": f"scene_filters/{split}.yaml",
+                    "num_logs": sum(r["split"] == split for r in results),
+                    "num_scenes": sum(r["num_scenes"] for r in results if r["split"] == split)}
+            for split, ds in SYNTHETIC_SPLITS.items()
+        },
+        "mix": {
+            split: {
+                "families": dict(sorted(Counter(r["family"] for r in results if r["split"] == split).items())),
+                "events": dict(sorted(Counter(e for r in results if r["split"] == split for e in r["events"]).items())),
+            }
+            for split in SYNTHETIC_SPLITS
+        },
+        "logs": {r["log_name"]: r for r in results},
+    }
+    atomic_write_text(out / "world.json", json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n")
+    return manifest
+
+
+__all__ = ["FAMILIES", "SYNTHETIC_SPLITS", "generate_world", "plan_logs"]
