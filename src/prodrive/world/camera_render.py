@@ -43,7 +43,7 @@ def _fill(img: np.ndarray, cam: CameraCalibration, pts_ego: np.ndarray, color) -
     uv = _project(cam, pc)
     if (uv[:, 0].max() < 0) or (uv[:, 0].min() > cam.width) or (uv[:, 1].max() < 0) or (uv[:, 1].min() > cam.height):
         return
-    uv = np.clip(uv, -4 * cam.width, 5 * cam.width)
+    uv = np.clip(uv, -1.0e6, 1.0e6)  # keeps fixed-point coordinates inside int32; exact for on-screen edges
     cv2.fillPoly(img, [np.round(uv * (1 << _SHIFT)).astype(np.int32)], color=tuple(int(c) for c in color), lineType=cv2.LINE_AA, shift=_SHIFT)
 
 

@@ -1,0 +1,1 @@
+"""Headless matplotlib renders of scenes: BEV (map, agents, trajectories) and camera grids."""
