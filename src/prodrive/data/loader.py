@@ -37,6 +37,25 @@ def list_log_files(navsim_log_path: Path) -> list[Path]:
     return entries
 
 
+def scene_windows(frames: object, scene_filter: SceneFilter, source: str) -> list[tuple[str, list[dict]]]:
+    """(token, window) of every window of one log the filter keeps (before token / max_scenes selection)."""
+    if not isinstance(frames, list):
+        raise DataFormatError(f"{source}: a log pickle must hold a list of frame dicts, got {type(frames).__name__}")
+    n, hist = scene_filter.num_frames, scene_filter.num_history_frames
+    out = []
+    for i in range(0, len(frames), scene_filter.frame_interval):
+        window = frames[i : i + n]
+        if len(window) < n:
+            break
+        cur = window[hist - 1]
+        if not isinstance(cur, dict) or "token" not in cur or "roadblock_ids" not in cur:
+            raise DataFormatError(f"{source}: frame {i + hist - 1} lacks 'token' or 'roadblock_ids'")
+        if scene_filter.has_route and len(cur["roadblock_ids"]) == 0:
+            continue
+        out.append((cur["token"], window))
+    return out
+
+
 def filter_scenes(navsim_log_path: Path, scene_filter: SceneFilter) -> tuple[dict[str, list[dict]], dict[str, Path]]:
     """Token -> frame window for every scene the filter selects, and token -> source pickle."""
     files = list_log_files(Path(navsim_log_path))
@@ -47,23 +66,11 @@ def filter_scenes(navsim_log_path: Path, scene_filter: SceneFilter) -> tuple[dic
             raise SceneNotFoundError(f"{navsim_log_path}: scene filter names {len(missing)} logs without a pickle, e.g. {missing[:3]}")
         files = [p for p in files if p.stem in wanted]
     wanted_tokens = set(scene_filter.tokens) if scene_filter.tokens is not None else None
-    n, hist = scene_filter.num_frames, scene_filter.num_history_frames
     scenes: dict[str, list[dict]] = {}
     sources: dict[str, Path] = {}
     for path in files:
         frames = load_pickle(path)
-        if not isinstance(frames, list):
-            raise DataFormatError(f"{path}: a log pickle must hold a list of frame dicts, got {type(frames).__name__}")
-        for i in range(0, len(frames), scene_filter.frame_interval):
-            window = frames[i : i + n]
-            if len(window) < n:
-                break
-            cur = window[hist - 1]
-            if not isinstance(cur, dict) or "token" not in cur or "roadblock_ids" not in cur:
-                raise DataFormatError(f"{path}: frame {i + hist - 1} lacks 'token' or 'roadblock_ids'")
-            if scene_filter.has_route and len(cur["roadblock_ids"]) == 0:
-                continue
-            token = cur["token"]
+        for token, window in scene_windows(frames, scene_filter, str(path)):
             if wanted_tokens is not None and token not in wanted_tokens:
                 continue
             if token in scenes:

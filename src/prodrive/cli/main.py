@@ -1,0 +1,119 @@
+"""``prodrive``: the command-line interface."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from prodrive import __version__
+from prodrive.cli.common import add_data_args, resolve_data, scene_loader
+from prodrive.errors import ProdriveError
+
+
+def _cmd_world(args: argparse.Namespace) -> int:
+    from prodrive.world.config import world_config
+    from prodrive.world.generator import generate_world
+
+    overrides = {}
+    if args.train_logs is not None:
+        overrides["num_train_logs"] = args.train_logs
+    if args.test_logs is not None:
+        overrides["num_test_logs"] = args.test_logs
+    if args.width is not None:
+        overrides["camera_width"], overrides["camera_height"] = args.width, round(args.width * 9 / 16)
+    cfg = world_config(args.preset, **overrides)
+    t0 = time.perf_counter()
+    manifest = generate_world(cfg, args.out, seed=args.seed, workers=args.workers)
+    dt = time.perf_counter() - t0
+    scenes = sum(s["num_scenes"] for s in manifest["splits"].values())
+    print(f"wrote {args.out}: {scenes} scenes in {dt:.1f} s ({scenes / dt:.1f} scenes/s)")
+    for split, s in manifest["splits"].items():
+        mix = manifest["mix"][split]
+        print(f"  {split} ({s['data_split']}): {s['num_logs']} logs, {s['num_scenes']} scenes")
+        print(f"    families: {mix['families']}")
+        print(f"    events:   {mix['events']}")
+    bad = [n for n, r in manifest["logs"].items() if r["expert_collision_steps"]]
+    if bad:
+        print(f"WARNING: the expert collides in {len(bad)} log(s) after all attempts: {bad}", file=sys.stderr)
+    return 0
+
+
+def _cmd_viz_scene(args: argparse.Namespace) -> int:
+    from prodrive.datatypes.sensors import SensorConfig
+    from prodrive.viz.scene import save_scene_png
+
+    loader = scene_loader(args, SensorConfig.build_all_sensors([3]))
+    token = args.token or loader.tokens[0]
+    out = save_scene_png(loader.get_scene_from_token(token), args.out)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_viz_families(args: argparse.Namespace) -> int:
+    from prodrive.viz.families import save_family_pictures
+
+    for p in save_family_pictures(Path(args.data), Path(args.out_dir), args.split):
+        print(f"wrote {p}")
+    return 0
+
+
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from prodrive.data.doctor import run_doctor
+
+    paths, scene_filter = resolve_data(args)
+    print(f"checking {paths.navsim_logs} (sensors: {args.sensors}, maps: {paths.maps_root})")
+    report = run_doctor(paths, scene_filter, sensors=args.sensors, deep=args.deep)
+    print(report.format())
+    return 0 if report.ok else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
+    p.add_argument("--version", action="version", version=f"prodrive {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    w = sub.add_parser("world", help="generate a synthetic NAVSIM-format world")
+    w.add_argument("--preset", choices=["ci", "small", "full"], default="ci")
+    w.add_argument("--out", required=True)
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    w.add_argument("--train-logs", type=int, default=None)
+    w.add_argument("--test-logs", type=int, default=None)
+    w.add_argument("--width", type=int, default=None, help="camera width [px] (height = width * 9 / 16)")
+    w.set_defaults(func=_cmd_world)
+
+    v = sub.add_parser("viz", help="pictures of scenes")
+    vsub = v.add_subparsers(dest="viz_command", required=True)
+    vs = vsub.add_parser("scene", help="BEV beside the camera images of one scene")
+    add_data_args(vs, split_default="synthetic_test")
+    vs.add_argument("--token", help="scene token (default: the first scene)")
+    vs.add_argument("--out", required=True)
+    vs.set_defaults(func=_cmd_viz_scene)
+    vf = vsub.add_parser("families", help="one picture per scenario family of a synthetic world")
+    vf.add_argument("--data", required=True)
+    vf.add_argument("--split", default="synthetic_train")
+    vf.add_argument("--out-dir", required=True)
+    vf.set_defaults(func=_cmd_viz_families)
+
+    d = sub.add_parser("doctor", help="check a dataset split is complete")
+    add_data_args(d)
+    d.add_argument("--sensors", choices=["none", "current", "history", "all"], default="history",
+                   help="which frames' sensor files must exist (default: the agent's history frames)")
+    d.add_argument("--deep", action="store_true", help="also decode every checked image and point cloud")
+    d.set_defaults(func=_cmd_doctor)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ProdriveError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

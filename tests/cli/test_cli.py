@@ -1,0 +1,28 @@
+import shutil
+
+from prodrive.cli.main import main
+
+
+def test_doctor_exit_codes(ci_world, tmp_path, capsys):
+    assert main(["doctor", "--data", str(ci_world), "--split", "synthetic_test"]) == 0
+    assert "OK" in capsys.readouterr().out
+    root = tmp_path / "w"
+    shutil.copytree(ci_world, root)
+    next((root / "sensor_blobs" / "test").rglob("*.pcd")).unlink()
+    assert main(["doctor", "--data", str(root), "--split", "synthetic_test", "--sensors", "all"]) == 1
+    assert "sensor file missing" in capsys.readouterr().out
+    assert main(["doctor", "--data", str(root), "--split", "no_such_split"]) == 2
+
+
+def test_viz_scene_and_families_write_pictures(ci_world, tmp_path):
+    out = tmp_path / "s.png"
+    assert main(["viz", "scene", "--data", str(ci_world), "--split", "synthetic_test", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    assert main(["viz", "families", "--data", str(ci_world), "--out-dir", str(tmp_path / "fam")]) == 0
+    assert len(list((tmp_path / "fam").glob("*.png"))) >= 3
+
+
+def test_world_command_reports_the_mix(tmp_path, capsys):
+    assert main(["world", "--preset", "ci", "--out", str(tmp_path / "w"), "--train-logs", "1", "--test-logs", "1", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "families" in out and "scenes/s" in out

@@ -1,0 +1,73 @@
+import filecmp
+import json
+
+import numpy as np
+import pytest
+
+from prodrive.world.camera_render import clip_near, render_camera
+from prodrive.world.calibration import LidarConfig, build_camera_rig
+from prodrive.world.config import world_config
+from prodrive.world.generator import generate_world, plan_logs
+from prodrive.world.lidar_sim import simulate_lidar
+from prodrive.world.scenery import RenderBox
+
+
+def _tree_identical(a, b) -> bool:
+    cmp = filecmp.dircmp(a, b)
+    if cmp.left_only or cmp.right_only or cmp.diff_files or cmp.funny_files:
+        return False
+    same, diff, err = filecmp.cmpfiles(a, b, cmp.common_files, shallow=False)
+    return not diff and not err and all(_tree_identical(a / d, b / d) for d in cmp.common_dirs)
+
+
+def test_same_preset_and_seed_give_byte_identical_files(tmp_path):
+    cfg = world_config("ci", num_train_logs=1, num_test_logs=1, frames_per_log=16)
+    generate_world(cfg, tmp_path / "a", seed=5, workers=1, progress=False)
+    generate_world(cfg, tmp_path / "b", seed=5, workers=2, progress=False)
+    assert _tree_identical(tmp_path / "a", tmp_path / "b")
+    generate_world(cfg, tmp_path / "c", seed=6, workers=1, progress=False)
+    assert not _tree_identical(tmp_path / "a", tmp_path / "c")
+
+
+def test_ci_world_meets_its_size_and_has_disjoint_splits(ci_manifest):
+    s = ci_manifest["splits"]
+    assert s["synthetic_train"]["num_scenes"] >= 40 and s["synthetic_test"]["num_scenes"] >= 20
+    train = {n for n, r in ci_manifest["logs"].items() if r["split"] == "synthetic_train"}
+    test = {n for n, r in ci_manifest["logs"].items() if r["split"] == "synthetic_test"}
+    assert train and test and not train & test
+    assert all(r["expert_collision_steps"] == 0 for r in ci_manifest["logs"].values())
+
+
+def test_plans_cover_every_family_and_report_the_mix():
+    specs = plan_logs(world_config("small"), seed=0)
+    fam = {s.family for s in specs if s.split == "synthetic_train"}
+    assert fam == {"straight", "curve", "t_junction", "cross_junction", "carpark"}
+    tiles = {(s.location, s.tile_index) for s in specs}
+    assert len(tiles) == len(specs)  # every log has its own map area
+
+
+def test_near_plane_clipping_keeps_the_visible_part():
+    quad = np.array([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 3.0], [-1.0, 0.0, 3.0]])
+    out = clip_near(quad, 0.5)
+    assert len(out) == 4 and out[:, 2].min() == pytest.approx(0.5)
+
+
+def test_a_box_ahead_is_drawn_in_the_front_camera_centre():
+    cam = build_camera_rig(192, 108)["CAM_F0"]
+    box = RenderBox(np.array([12.0, 0.0, 0.8]), 0.0, (4.5, 2.0, 1.6), "vehicle", (250, 0, 250))
+    img = render_camera(cam, np.zeros(3), [], [box])
+    px = img[54:70, 90:102].reshape(-1, 3).astype(int)
+    assert ((px[:, 0] > 100) & (px[:, 2] > 100) & (px[:, 1] < 60)).any()
+    behind = render_camera(build_camera_rig(192, 108)["CAM_B0"], np.zeros(3), [], [box])
+    assert not ((behind[..., 0] > 200) & (behind[..., 2] > 200) & (behind[..., 1] < 60)).any()
+
+
+def test_lidar_hits_the_ground_and_a_box_at_the_right_range():
+    cfg = LidarConfig(num_azimuths=360)
+    box = RenderBox(np.array([10.0, 0.0, 1.0]), 0.0, (4.0, 2.0, 2.0), "vehicle", (0, 0, 0))
+    pc = simulate_lidar(np.random.default_rng(0), cfg, np.zeros(3), [], [box])
+    assert pc.shape[0] == 6 and pc.dtype == np.float32
+    hit = pc[:, (np.abs(pc[1]) < 0.5) & (pc[2] > 0.3)]
+    assert hit.shape[1] > 0 and np.median(hit[0]) == pytest.approx(8.0, abs=0.15)  # rear face at x = 8 m
+    ground = pc[:, pc[2] < 0.1]
+    assert np.abs(ground[2]).max() < 0.2 and np.hypot(ground[0], ground[1]).max() <= cfg.max_range + 0.5
