@@ -1,0 +1,109 @@
+"""Scorer configuration (field names and defaults identical to navsim v1.1 ``PDMScorerConfig``) and constants."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum, IntEnum
+
+
+class ScoringMode(str, Enum):
+    """``navsim``: reproduce navsim v1.1 to float64 round-off, quirks included.
+    ``stable``: a true first-difference jerk regulariser and linear solves instead of ``pinv`` (navsim#52, #136)."""
+
+    NAVSIM = "navsim"
+    STABLE = "stable"
+
+
+@dataclass(frozen=True)
+class PDMScorerConfig:
+    """Mirrors navsim/planning/simulation/planner/pdm_planner/scoring/pdm_scorer.py@v1.1 ``PDMScorerConfig``."""
+
+    progress_weight: float = 5.0
+    ttc_weight: float = 5.0
+    comfortable_weight: float = 2.0
+    driving_direction_weight: float = 0.0
+    driving_direction_horizon: float = 1.0  # [s]
+    driving_direction_compliance_threshold: float = 2.0  # [m]
+    driving_direction_violation_threshold: float = 6.0  # [m]
+    stopped_speed_threshold: float = 5e-03  # [m/s] (ttc)
+    progress_distance_threshold: float = 5.0  # [m]
+    mode: ScoringMode = ScoringMode.NAVSIM
+
+
+@dataclass(frozen=True)
+class VehicleParameters:
+    """nuPlan ``get_pacifica_parameters()``; derived quantities computed as nuPlan does."""
+
+    width: float = 2.297  # [m]
+    front_length: float = 4.049  # [m] rear axle to front bumper
+    rear_length: float = 1.127  # [m] rear axle to rear bumper
+    wheel_base: float = 3.089  # [m]
+    cog_position_from_rear_axle: float = 1.67  # [m]
+    height: float = 1.777  # [m]
+
+    @property
+    def length(self) -> float:
+        return self.front_length + self.rear_length
+
+    @property
+    def half_length(self) -> float:
+        return self.length / 2.0
+
+    @property
+    def half_width(self) -> float:
+        return self.width / 2.0
+
+    @property
+    def rear_axle_to_center(self) -> float:
+        return abs(self.half_length - self.rear_length)
+
+
+PACIFICA = VehicleParameters()
+NUM_POSES = 40  # simulated steps (4 s at 0.1 s)
+INTERVAL = 0.1  # [s] proposal sampling
+SIM_DT = 100_000 * 1e-6  # [s] nuPlan TimePoint difference of 0.1 s, as the simulator sees it
+NUM_OBS_FRAMES = 51  # GT observation maps at 0.0 ... 5.0 s
+
+
+class StateIndex(IntEnum):
+    """Columns of the 11-D state array (navsim ``StateIndex``)."""
+
+    X = 0
+    Y = 1
+    HEADING = 2
+    VELOCITY_X = 3
+    VELOCITY_Y = 4
+    ACCELERATION_X = 5
+    ACCELERATION_Y = 6
+    STEERING_ANGLE = 7
+    STEERING_RATE = 8
+    ANGULAR_VELOCITY = 9
+    ANGULAR_ACCELERATION = 10
+
+
+class BBCoordsIndex(IntEnum):
+    FRONT_LEFT = 0
+    REAR_LEFT = 1
+    REAR_RIGHT = 2
+    FRONT_RIGHT = 3
+    CENTER = 4
+
+
+class EgoAreaIndex(IntEnum):
+    MULTIPLE_LANES = 0
+    NON_DRIVABLE_AREA = 1
+    ONCOMING_TRAFFIC = 2
+
+
+class MapType(IntEnum):
+    """Polygon types of the drivable-area map (nuPlan SemanticMapLayer subset)."""
+
+    ROADBLOCK = 0
+    LANE = 1
+    LANE_CONNECTOR = 2
+    INTERSECTION = 3
+    CARPARK_AREA = 4
+    DRIVABLE_AREA = 5
+
+
+AGENT_TYPES = frozenset({"vehicle", "pedestrian", "bicycle", "ego"})

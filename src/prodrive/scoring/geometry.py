@@ -1,0 +1,225 @@
+"""Batch-polymorphic torch geometry with shapely/GEOS semantics where the PDM score depends on them.
+
+Every function accepts leading batch dimensions. Conventions follow navsim/nuPlan: polygons are (..., 4, 2)
+corner arrays FL, RL, RR, FR (closed implicitly); "intersects" includes touching; point-in-polygon uses
+shapely ``contains`` semantics (a point on the boundary is outside).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from prodrive.scoring.config import BBCoordsIndex, StateIndex, VehicleParameters
+
+HALF_PI = math.pi / 2.0
+
+
+def normalize_angle(angle: torch.Tensor) -> torch.Tensor:
+    """navsim ``normalize_angle``: arctan2(sin, cos), in [-pi, pi]."""
+    return torch.atan2(torch.sin(angle), torch.cos(angle))
+
+
+def principal_value(angle: torch.Tensor) -> torch.Tensor:
+    """nuPlan ``principal_value``: (angle + pi) mod 2 pi - pi (Python modulo semantics)."""
+    return torch.remainder(angle + math.pi, 2.0 * math.pi) - math.pi
+
+
+def translate_lon_and_lat(centers: torch.Tensor, headings: torch.Tensor, lon: float, lat: float) -> torch.Tensor:
+    """navsim ``translate_lon_and_lat`` (same operation order: lat * cos(h + pi/2) + lon * cos(h))."""
+    hp = headings + HALF_PI
+    dx = (lat * torch.cos(hp)) + (lon * torch.cos(headings))
+    dy = (lat * torch.sin(hp)) + (lon * torch.sin(headings))
+    return centers + torch.stack([dx, dy], dim=-1)
+
+
+def ego_coords(states: torch.Tensor, vehicle: VehicleParameters) -> torch.Tensor:
+    """Ego box corners and centre from rear-axle states (navsim ``state_array_to_coords_array``).
+
+    Args:
+        states: (..., 11) state arrays (``StateIndex``); global frame.
+
+    Returns:
+        (..., 5, 2) FL, RL, RR, FR, centre [m].
+    """
+    h = states[..., StateIndex.HEADING]
+    c, s = torch.cos(h), torch.sin(h)
+    r2c = vehicle.rear_axle_to_center
+    centers = states[..., : StateIndex.HEADING] + torch.stack([r2c * c, r2c * s], dim=-1)
+    hl, hw = vehicle.half_length, vehicle.half_width
+    out = torch.empty(states.shape[:-1] + (5, 2), dtype=states.dtype, device=states.device)
+    out[..., BBCoordsIndex.CENTER, :] = centers
+    out[..., BBCoordsIndex.FRONT_LEFT, :] = translate_lon_and_lat(centers, h, hl, hw)
+    out[..., BBCoordsIndex.FRONT_RIGHT, :] = translate_lon_and_lat(centers, h, hl, -hw)
+    out[..., BBCoordsIndex.REAR_LEFT, :] = translate_lon_and_lat(centers, h, -hl, hw)
+    out[..., BBCoordsIndex.REAR_RIGHT, :] = translate_lon_and_lat(centers, h, -hl, -hw)
+    return out
+
+
+def _axes(poly: torch.Tensor) -> torch.Tensor:
+    """(..., V, 2) edge normals of a closed polygon (unnormalised)."""
+    e = torch.roll(poly, shifts=-1, dims=-2) - poly
+    return torch.stack([-e[..., 1], e[..., 0]], dim=-1)
+
+
+def _project(poly: torch.Tensor, axes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Min / max of the projections of (..., V, 2) vertices on (..., X, 2) axes: (..., X) each."""
+    p = torch.einsum("...vd,...xd->...xv", poly, axes)
+    return p.amin(-1), p.amax(-1)
+
+
+def convex_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Separating-axis test of two convex polygons (touching counts as intersecting).
+
+    Args:
+        a: (..., Va, 2), b: (..., Vb, 2) vertices in order (a 2-vertex "polygon" is a segment).
+
+    Returns:
+        (...,) bool.
+    """
+    batch = torch.broadcast_shapes(a.shape[:-2], b.shape[:-2])
+    a = a.expand(batch + a.shape[-2:])
+    b = b.expand(batch + b.shape[-2:])
+    axes = torch.cat([_axes(a), _axes(b)], dim=-2)
+    amin, amax = _project(a, axes)
+    bmin, bmax = _project(b, axes)
+    separated = (amax < bmin) | (bmax < amin)
+    # a zero axis (degenerate edge) never separates
+    zero = (axes == 0).all(-1)
+    return ~(separated & ~zero).any(-1)
+
+
+def segment_intersects_polygon(p0: torch.Tensor, p1: torch.Tensor, poly: torch.Tensor) -> torch.Tensor:
+    """Whether segment p0-p1 (..., 2) intersects convex polygon (..., V, 2) (boundary included)."""
+    seg = torch.stack([p0, p1], dim=-2)
+    return convex_intersects(seg, poly)
+
+
+def ring_edges(ring: torch.Tensor) -> torch.Tensor:
+    """(..., V, 2) ring vertices (not repeated) to (..., V, 2, 2) edges."""
+    return torch.stack([ring, torch.roll(ring, shifts=-1, dims=-2)], dim=-2)
+
+
+def points_in_polygons(points: torch.Tensor, edges: torch.Tensor, edge_valid: torch.Tensor, max_elements: int = 2_000_000) -> torch.Tensor:
+    """Chunked :func:`points_in_polygons_dense` (bounded memory: about ``max_elements`` point-edge pairs at once)."""
+    q = points.shape[0]
+    per = max(1, max_elements // max(1, edges.shape[0] * edges.shape[1]))
+    if q <= per:
+        return points_in_polygons_dense(points, edges, edge_valid)
+    return torch.cat([points_in_polygons_dense(points[i : i + per], edges, edge_valid) for i in range(0, q, per)], dim=0)
+
+
+def points_in_polygons_dense(points: torch.Tensor, edges: torch.Tensor, edge_valid: torch.Tensor) -> torch.Tensor:
+    """Strict point-in-polygon (shapely ``contains``) by crossing number, boundary points excluded.
+
+    Holes need no special case: their edges are extra edges of the polygon, so crossing parity handles them.
+
+    Args:
+        points: (Q, 2) query points [m].
+        edges: (M, E, 2, 2) polygon edges (start, end); edge_valid: (M, E) real edges.
+
+    Returns:
+        (Q, M) bool.
+    """
+    a = edges[..., 0, :][None]  # (1, M, E, 2)
+    b = edges[..., 1, :][None]
+    p = points[:, None, None, :]  # (Q, 1, 1, 2)
+    ay, by, py = a[..., 1], b[..., 1], p[..., 1]
+    straddle = (ay > py) != (by > py)
+    dy = by - ay
+    safe_dy = torch.where(dy == 0, torch.ones_like(dy), dy)
+    x_cross = (b[..., 0] - a[..., 0]) * (py - ay) / safe_dy + a[..., 0]
+    crosses = straddle & (p[..., 0] < x_cross) & edge_valid[None]
+    inside = (crosses.sum(-1) % 2) == 1
+    cross = (b[..., 0] - a[..., 0]) * (py - ay) - (b[..., 1] - ay) * (p[..., 0] - a[..., 0])
+    within_box = (
+        (p[..., 0] >= torch.minimum(a[..., 0], b[..., 0])) & (p[..., 0] <= torch.maximum(a[..., 0], b[..., 0]))
+        & (py >= torch.minimum(ay, by)) & (py <= torch.maximum(ay, by))
+    )
+    on_edge = (cross == 0) & within_box & edge_valid[None]
+    return inside & ~on_edge.any(-1)
+
+
+def quad_centroid(poly: torch.Tensor) -> torch.Tensor:
+    """Area centroid of (..., V, 2) simple polygons with GEOS's ``Centroid`` arithmetic (triangle fan from vertex 0).
+
+    Returns:
+        (..., 2).
+    """
+    ring = torch.cat([poly, poly[..., :1, :]], dim=-2)  # closed, as GEOS stores it
+    base = ring[..., :1, :]
+    p1, p2 = ring[..., :-1, :], ring[..., 1:, :]
+    cx = base[..., 0] + p1[..., 0] + p2[..., 0]
+    cy = base[..., 1] + p1[..., 1] + p2[..., 1]
+    a2 = (p1[..., 0] - base[..., 0]) * (p2[..., 1] - base[..., 1]) - (p2[..., 0] - base[..., 0]) * (p1[..., 1] - base[..., 1])
+    # GEOS weighs by a sign from the ring orientation; it cancels in the ratio, so accumulate in ring order
+    area2 = ring_signed_area2(poly)
+    sign = torch.where(area2 > 0, -torch.ones_like(area2), torch.ones_like(area2))[..., None]  # CCW rings: negative
+    cg_x = _seq_sum(sign * a2 * cx)
+    cg_y = _seq_sum(sign * a2 * cy)
+    asum = _seq_sum(sign * a2)
+    return torch.stack([cg_x / 3.0 / asum, cg_y / 3.0 / asum], dim=-1)
+
+
+def ring_signed_area2(poly: torch.Tensor) -> torch.Tensor:
+    """Twice the signed (CCW positive) area of (..., V, 2) rings (shoelace)."""
+    x, y = poly[..., 0], poly[..., 1]
+    return (x * torch.roll(y, -1, -1) - torch.roll(x, -1, -1) * y).sum(-1)
+
+
+def _seq_sum(v: torch.Tensor) -> torch.Tensor:
+    """Left-to-right sum over the last dim (the accumulation order of GEOS loops)."""
+    out = v[..., 0].clone()
+    for i in range(1, v.shape[-1]):
+        out = out + v[..., i]
+    return out
+
+
+def project_on_linestring(points: torch.Tensor, line: torch.Tensor) -> torch.Tensor:
+    """Arc length of the nearest point of a polyline (GEOS ``LengthIndexedLine.project``: first minimum wins).
+
+    Args:
+        points: (..., 2). line: (N, 2) vertices (repeated vertices allowed).
+
+    Returns:
+        (...,) distance along the line [m].
+    """
+    A, B = line[:-1], line[1:]  # (S, 2)
+    d = B - A
+    len2 = (d * d).sum(-1)
+    seg_len = torch.sqrt(len2)
+    start = torch.cat([torch.zeros(1, dtype=line.dtype, device=line.device), torch.cumsum(seg_len, 0)[:-1]])
+    p = points[..., None, :]  # (..., 1, 2)
+    safe = torch.where(len2 == 0, torch.ones_like(len2), len2)
+    r = ((p[..., 0] - A[:, 0]) * d[:, 0] + (p[..., 1] - A[:, 1]) * d[:, 1]) / safe  # (..., S)
+    r = torch.where(len2 == 0, torch.zeros_like(r), r)
+    dist_a = torch.hypot(p[..., 0] - A[:, 0], p[..., 1] - A[:, 1])
+    dist_b = torch.hypot(p[..., 0] - B[:, 0], p[..., 1] - B[:, 1])
+    s = ((A[:, 1] - p[..., 1]) * d[:, 0] - (A[:, 0] - p[..., 0]) * d[:, 1]) / safe
+    dist_mid = torch.abs(s) * seg_len
+    dist = torch.where(r <= 0, dist_a, torch.where(r >= 1, dist_b, dist_mid))
+    measure = torch.where(r <= 0, start, torch.where(r <= 1, start + r * seg_len, start + seg_len))
+    k = torch.argmin(dist, dim=-1)  # first minimum, as GEOS's strict '<'
+    return torch.gather(measure, -1, k[..., None])[..., 0]
+
+
+def agent_relative_angle(ego_pose: torch.Tensor, agent_xy: torch.Tensor) -> torch.Tensor:
+    """nuPlan ``get_agent_relative_angle``: arccos of the heading / direction dot product, unclamped (NaN possible).
+
+    Args:
+        ego_pose: (..., 3) rear axle x, y, heading. agent_xy: (..., 2).
+    """
+    dx = agent_xy[..., 0] - ego_pose[..., 0]
+    dy = agent_xy[..., 1] - ego_pose[..., 1]
+    n = torch.sqrt(dx * dx + dy * dy)
+    dot = torch.cos(ego_pose[..., 2]) * (dx / n) + torch.sin(ego_pose[..., 2]) * (dy / n)
+    return torch.arccos(dot)
+
+
+def is_agent_ahead(ego_pose: torch.Tensor, agent_xy: torch.Tensor, angle_tolerance: float = 30.0) -> torch.Tensor:
+    return agent_relative_angle(ego_pose, agent_xy) < math.radians(angle_tolerance)
+
+
+def is_agent_behind(ego_pose: torch.Tensor, agent_xy: torch.Tensor, angle_tolerance: float = 150.0) -> torch.Tensor:
+    return agent_relative_angle(ego_pose, agent_xy) > math.radians(angle_tolerance)
