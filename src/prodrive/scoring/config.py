@@ -28,6 +28,14 @@ class PDMScorerConfig:
     stopped_speed_threshold: float = 5e-03  # [m/s] (ttc)
     progress_distance_threshold: float = 5.0  # [m]
     mode: ScoringMode = ScoringMode.NAVSIM
+    # How the tracker's regularised normal equations (symmetric positive definite) are solved. navsim uses
+    # numpy pinv; "cholesky" gives the same solution to float64 round-off about 10x faster; "pinv" is a
+    # (symmetric) pseudo-inverse like navsim's.
+    lstsq_solver: str = "cholesky"
+
+    def __post_init__(self) -> None:
+        if self.lstsq_solver not in ("cholesky", "pinv"):
+            raise ValueError(f"lstsq_solver must be 'cholesky' or 'pinv', got {self.lstsq_solver!r}")
 
 
 @dataclass(frozen=True)

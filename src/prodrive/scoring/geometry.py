@@ -65,11 +65,40 @@ def _axes(poly: torch.Tensor) -> torch.Tensor:
 
 def _project(poly: torch.Tensor, axes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Min / max of the projections of (..., V, 2) vertices on (..., X, 2) axes: (..., X) each."""
-    p = torch.einsum("...vd,...xd->...xv", poly, axes)
+    p = poly[..., None, :, 0] * axes[..., :, None, 0] + poly[..., None, :, 1] * axes[..., :, None, 1]  # (..., X, V)
     return p.amin(-1), p.amax(-1)
 
 
 def convex_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """:func:`convex_intersects_dense` with exact early-outs.
+
+    Pairs whose axis-aligned boxes are disjoint, or that are separated along the normals of ``a``'s first two
+    edges (a subset of the SAT axes, so this never changes the answer), are rejected before the full test.
+    """
+    batch = torch.broadcast_shapes(a.shape[:-2], b.shape[:-2])
+    amin, amax = a.amin(-2), a.amax(-2)  # (..., 2)
+    bmin, bmax = b.amin(-2), b.amax(-2)
+    overlap = ((amax >= bmin) & (bmax >= amin)).all(-1).expand(batch)
+    out = torch.zeros(batch, dtype=torch.bool, device=a.device)
+    idx = torch.nonzero(overlap, as_tuple=True)
+    if len(idx[0]) == 0:
+        return out
+    ae = a.expand(batch + a.shape[-2:])[idx]  # (P, Va, 2)
+    be = b.expand(batch + b.shape[-2:])[idx]
+    axes = _axes(ae[:, :3])[:, :2]  # normals of edges 0 and 1 of a
+    lo_a, hi_a = _project(ae, axes)
+    lo_b, hi_b = _project(be, axes)
+    sep = ((hi_a < lo_b) | (hi_b < lo_a)) & ~(axes == 0).all(-1)
+    keep = ~sep.any(-1)
+    sel = torch.nonzero(keep, as_tuple=True)[0]
+    if len(sel):
+        res = torch.zeros(len(ae), dtype=torch.bool, device=a.device)
+        res[sel] = convex_intersects_dense(ae[sel], be[sel])
+        out[idx] = res
+    return out
+
+
+def convex_intersects_dense(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Separating-axis test of two convex polygons (touching counts as intersecting).
 
     Args:
@@ -223,3 +252,35 @@ def is_agent_ahead(ego_pose: torch.Tensor, agent_xy: torch.Tensor, angle_toleran
 
 def is_agent_behind(ego_pose: torch.Tensor, agent_xy: torch.Tensor, angle_tolerance: float = 150.0) -> torch.Tensor:
     return agent_relative_angle(ego_pose, agent_xy) > math.radians(angle_tolerance)
+
+
+def boxes_hit_objects(ego: torch.Tensor, obj: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Which ego polygons intersect which objects, per time step, computed sparsely.
+
+    Args:
+        ego: (K, T, 4, 2) ego polygons of K proposals. obj: (T, A, 4, 2) object polygons. valid: (T, A).
+
+    Returns:
+        (K, T, A) bool; exact (the prefilters only drop pairs that cannot intersect).
+    """
+    k, t = ego.shape[:2]
+    a = obj.shape[1]
+    out = torch.zeros((k, t, a), dtype=torch.bool, device=ego.device)
+    if a == 0 or k == 0:
+        return out
+    emin, emax = ego.amin(-2), ego.amax(-2)  # (K, T, 2)
+    umin, umax = emin.amin(0), emax.amax(0)  # (T, 2) union over proposals
+    omin, omax = obj.amin(-2), obj.amax(-2)  # (T, A, 2)
+    near = ((umax[:, None] >= omin) & (omax >= umin[:, None])).all(-1) & valid  # (T, A)
+    ti, ai = torch.nonzero(near, as_tuple=True)
+    if len(ti) == 0:
+        return out
+    box = ((emax[:, ti] >= omin[ti, ai][None]) & (omax[ti, ai][None] >= emin[:, ti])).all(-1)  # (K, C)
+    ki, ci = torch.nonzero(box, as_tuple=True)
+    if len(ki) == 0:
+        return out
+    ae = ego[ki, ti[ci]]  # (P, 4, 2)
+    be = obj[ti[ci], ai[ci]]
+    hit = convex_intersects_dense(ae, be)
+    out[ki[hit], ti[ci][hit], ai[ci][hit]] = True
+    return out

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import torch
 
 from prodrive.scoring.config import BBCoordsIndex, EgoAreaIndex, MapType, PDMScorerConfig, StateIndex
-from prodrive.scoring.geometry import convex_intersects, is_agent_ahead, is_agent_behind, points_in_polygons, project_on_linestring, quad_centroid
+from prodrive.scoring.geometry import boxes_hit_objects, convex_intersects, is_agent_ahead, is_agent_behind, points_in_polygons, project_on_linestring, quad_centroid
 
 TTC_OFFSETS = (0, 3, 6, 9)  # [steps of 0.1 s], hard-coded in navsim
 EGO_STOPPED_SPEED = 5e-2  # [m/s] collision classification (<=)
@@ -35,6 +35,7 @@ class SceneTensors:
     obs_stopped: torch.Tensor  # (A,)
     obs_red_light: torch.Tensor  # (A,)
     obs_collision_score: torch.Tensor  # (A,)
+    polygon_index: object = None  # PolygonIndex of the map polygons
 
 
 def _isin(types: torch.Tensor, wanted: tuple) -> torch.Tensor:
@@ -55,15 +56,33 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, scene: SceneTensors) -
     """
     k, t = coords.shape[:2]
     pts = torch.cat([coords, states[..., None, : StateIndex.HEADING]], dim=-2)  # (K, T, 6, 2): 4 corners, centre, rear axle
-    inside = points_in_polygons(pts.reshape(-1, 2), scene.map_edges, scene.map_edge_valid).reshape(k, t, 6, -1)  # (K, T, 6, M)
-    corners = inside[:, :, :4]  # (K, T, 4, M)
     lanes = _isin(scene.map_types, LANE_TYPES)
     drivable = _isin(scene.map_types, DRIVABLE_TYPES)
+    is_inter = scene.map_types == int(MapType.INTERSECTION)
+    m = scene.map_types.shape[0]
+    if scene.polygon_index is not None:
+        idx = scene.polygon_index
+        pad = m - idx.num_polygons
+
+        def test(p: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+            r = idx.contains(p.reshape(-1, 2), mask[: idx.num_polygons])
+            if pad > 0:  # batch padding polygons contain nothing
+                r = torch.cat([r, torch.zeros((r.shape[0], pad), dtype=torch.bool, device=r.device)], 1)
+            return r
+
+        # corners against lanes and drivable areas, centre against on-route lanes, rear axle against intersections
+        corners = test(pts[:, :, :4], lanes | drivable).reshape(k, t, 4, m)
+        center = test(pts[:, :, 4], scene.map_on_route).reshape(k, t, m)
+        rear_in = test(pts[:, :, 5], is_inter).reshape(k, t, m)
+        inside = None
+    else:
+        inside = points_in_polygons(pts.reshape(-1, 2), scene.map_edges, scene.map_edge_valid).reshape(k, t, 6, -1)
+        corners, center, rear_in = inside[:, :, :4], inside[:, :, 4], inside[:, :, 5]
     lane_counts = (corners & lanes).sum(-2)  # (K, T, M) corners inside each lane
     multiple = ((lane_counts > 0).sum(-1) > 1) & ~((lane_counts == 4) & lanes).any(-1)
     non_drivable = ~((corners & drivable).any(-1)).all(-1)
-    oncoming = ~(inside[:, :, 4] & scene.map_on_route).any(-1)
-    in_intersection = (inside[:, :, 5] & (scene.map_types == int(MapType.INTERSECTION))).any(-1)
+    oncoming = ~(center & scene.map_on_route).any(-1)
+    in_intersection = (rear_in & is_inter).any(-1)
     return torch.stack([multiple, non_drivable, oncoming], dim=-1), in_intersection
 
 
@@ -84,20 +103,22 @@ def no_at_fault_collisions(coords, states, areas, scene: SceneTensors) -> tuple[
     ego = coords[:, :, :4]  # (K, T, 4, 2)
     obj = scene.obs_corners[:t]  # (T, A, 4, 2)
     valid = scene.obs_valid[:t] & ~scene.obs_red_light[None]  # (T, A)
-    hits = convex_intersects(ego[:, :, None], obj[None]) & valid[None]  # (K, T, A)
-    speed = torch.hypot(states[..., StateIndex.VELOCITY_X], states[..., StateIndex.VELOCITY_Y])  # (K, T)
-    ego_stopped = (speed <= EGO_STOPPED_SPEED)[..., None]
-    centroid = quad_centroid(obj)  # (T, A, 2)
-    behind = is_agent_behind(states[:, :, None, :3], centroid[None])  # (K, T, A)
-    fl, fr = coords[:, :, BBCoordsIndex.FRONT_LEFT], coords[:, :, BBCoordsIndex.FRONT_RIGHT]
-    seg = torch.stack([fl, fr], dim=-2)[:, :, None].expand(-1, -1, obj.shape[1], -1, -1)
-    front = convex_intersects(seg, obj[None].expand(k, -1, -1, -1, -1))  # (K, T, A)
-    track_stopped = scene.obs_stopped[None, None]
-    lateral_fault = (areas[..., EgoAreaIndex.MULTIPLE_LANES] | areas[..., EgoAreaIndex.NON_DRIVABLE_AREA])[..., None]
+    hits = boxes_hit_objects(ego, obj, valid)  # (K, T, A)
+    has, first = _first_true(hits, dim=1)  # (K, A) the first contact decides (ignore lists are permanent)
+    kk = torch.arange(k, device=coords.device)[:, None].expand_as(first)
+    aa = torch.arange(obj.shape[1], device=coords.device)[None].expand_as(first)
+    st = states[kk, first]  # (K, A, 11) ego state at the first contact
+    ob = obj[first, aa]  # (K, A, 4, 2) object polygon then
+    ego_stopped = torch.hypot(st[..., StateIndex.VELOCITY_X], st[..., StateIndex.VELOCITY_Y]) <= EGO_STOPPED_SPEED
+    behind = is_agent_behind(st[..., :3], quad_centroid(ob))
+    cf = coords[kk, first]  # (K, A, 5, 2)
+    front = convex_intersects(torch.stack([cf[..., BBCoordsIndex.FRONT_LEFT, :], cf[..., BBCoordsIndex.FRONT_RIGHT, :]], -2), ob)
+    track_stopped = scene.obs_stopped[None].expand_as(first)
+    ar = areas[kk, first]  # (K, A, 3)
+    lateral_fault = ar[..., EgoAreaIndex.MULTIPLE_LANES] | ar[..., EgoAreaIndex.NON_DRIVABLE_AREA]
     active = ~ego_stopped & ~track_stopped & ~behind
     at_fault = ~ego_stopped & (track_stopped | (active & front) | (active & ~front & lateral_fault))
-    has, first = _first_true(hits, dim=1)  # (K, A)
-    counted = has & torch.gather(at_fault, 1, first[:, None])[:, 0]
+    counted = has & at_fault
     score = torch.where(counted, scene.obs_collision_score[None], torch.ones_like(counted, dtype=coords.dtype))
     nc = score.amin(-1)
     t_first, agent = _first_event(counted, first)
@@ -148,23 +169,25 @@ def time_to_collision(coords, states, areas, in_intersection, scene: SceneTensor
     ego = coords[:, :, :4]
     rear = states[..., :3]
     fault_area = (areas[..., EgoAreaIndex.MULTIPLE_LANES] | areas[..., EgoAreaIndex.NON_DRIVABLE_AREA] | in_intersection)
-    hits_all, viol_all = [], []
+    hits_all = []
+    moving = (speed >= config.stopped_speed_threshold)[..., None]
     for off in TTC_OFFSETS:
         dt = float(off) * interval
         proj = ego + dxy[:, :, None, :] * dt  # (K, T, 4, 2)
         obj = scene.obs_corners[off : off + t]  # (T, A, 4, 2)
         valid = scene.obs_valid[off : off + t] & ~scene.obs_red_light[None]
-        hit = convex_intersects(proj[:, :, None], obj[None]) & valid[None]  # (K, T, A)
-        hit = hit & (speed >= config.stopped_speed_threshold)[..., None]
-        centroid = quad_centroid(obj)  # (T, A, 2)
-        ahead = is_agent_ahead(rear[:, :, None], centroid[None])
-        behind = is_agent_behind(rear[:, :, None], centroid[None])
-        hits_all.append(hit)
-        viol_all.append(ahead | (fault_area[..., None] & ~behind))
-    hits = torch.stack(hits_all, dim=2).reshape(k, t * len(TTC_OFFSETS), -1)  # (K, T*4, A), time-major order
-    viol = torch.stack(viol_all, dim=2).reshape(k, t * len(TTC_OFFSETS), -1)
-    has, first = _first_true(hits, dim=1)
-    counted = has & torch.gather(viol, 1, first[:, None])[:, 0]
+        hits_all.append(boxes_hit_objects(proj, obj, valid) & moving)  # (K, T, A)
+    n_off = len(TTC_OFFSETS)
+    hits = torch.stack(hits_all, dim=2).reshape(k, t * n_off, -1)  # (K, T*4, A), time-major as navsim loops
+    has, first = _first_true(hits, dim=1)  # (K, A)
+    step = torch.div(first, n_off, rounding_mode="floor")
+    off_idx = torch.as_tensor(TTC_OFFSETS, device=coords.device)[first % n_off]
+    aa = torch.arange(hits.shape[-1], device=coords.device)[None].expand_as(first)
+    kk = torch.arange(k, device=coords.device)[:, None].expand_as(first)
+    centroid = quad_centroid(scene.obs_corners[step + off_idx, aa])  # (K, A, 2) object at t + offset
+    r = rear[kk, step]  # (K, A, 3) ego rear axle at t
+    viol = is_agent_ahead(r, centroid) | (fault_area[kk, step] & ~is_agent_behind(r, centroid))
+    counted = has & viol
     ttc = (~counted.any(-1)).to(coords.dtype)
-    t_first, agent = _first_event(counted, torch.div(first, len(TTC_OFFSETS), rounding_mode="floor"))
+    t_first, agent = _first_event(counted, step)
     return ttc, t_first, agent

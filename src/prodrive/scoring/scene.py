@@ -50,6 +50,25 @@ class ScoringScene:
     def num_objects(self) -> int:
         return len(self.obs_tokens)
 
+    def polygon_index(self):
+        """The (cached) :class:`~prodrive.scoring.polygon_index.PolygonIndex` of the drivable-area polygons."""
+        cached = self.__dict__.get("_polygon_index")
+        if cached is None:
+            from prodrive.scoring.polygon_index import PolygonIndex
+
+            edges = []
+            for rings in self.map_rings:
+                parts = []
+                for r in rings:
+                    r = np.asarray(r, dtype=np.float64)
+                    if len(r) > 1 and np.array_equal(r[0], r[-1]):
+                        r = r[:-1]
+                    parts.append(np.stack([r, np.roll(r, -1, axis=0)], axis=1))
+                edges.append(np.concatenate(parts) if parts else np.zeros((0, 2, 2)))
+            cached = PolygonIndex.build(edges, dtype=self.ego_state.dtype, device=self.ego_state.device)
+            self.__dict__["_polygon_index"] = cached
+        return cached
+
     def to(self, device: torch.device | str) -> "ScoringScene":
         kw = {f.name: (getattr(self, f.name).to(device) if isinstance(getattr(self, f.name), torch.Tensor) else getattr(self, f.name))
               for f in fields(self)}
@@ -139,6 +158,7 @@ class SceneBatch:
     obs_red_light: torch.Tensor
     obs_collision_score: torch.Tensor
     obs_tokens: list[list[str]]
+    polygon_indices: list = field(default_factory=list)
 
     @property
     def size(self) -> int:
@@ -199,4 +219,5 @@ class SceneBatch:
             map_edges=torch.as_tensor(edges, dtype=dt, device=dev), map_edge_valid=torch.as_tensor(ev, device=dev),
             map_types=types, map_on_route=route, obs_corners=corners, obs_valid=valid, obs_is_agent=is_agent,
             obs_stopped=stopped, obs_red_light=red, obs_collision_score=score, obs_tokens=[s.obs_tokens for s in scenes],
+            polygon_indices=[s.polygon_index() for s in scenes],
         )

@@ -67,11 +67,13 @@ class PDMSubscores:
 
 
 def _scene_tensors(batch: SceneBatch, b: int) -> SceneTensors:
+    a = max(1, len(batch.obs_tokens[b]))  # drop the batch's object padding for this scene
     return SceneTensors(
         centerline=batch.centerline[b], map_edges=batch.map_edges[b], map_edge_valid=batch.map_edge_valid[b],
-        map_types=batch.map_types[b], map_on_route=batch.map_on_route[b], obs_corners=batch.obs_corners[b],
-        obs_valid=batch.obs_valid[b], obs_stopped=batch.obs_stopped[b], obs_red_light=batch.obs_red_light[b],
-        obs_collision_score=batch.obs_collision_score[b],
+        map_types=batch.map_types[b], map_on_route=batch.map_on_route[b], obs_corners=batch.obs_corners[b, :, :a],
+        obs_valid=batch.obs_valid[b, :, :a], obs_stopped=batch.obs_stopped[b, :a], obs_red_light=batch.obs_red_light[b, :a],
+        obs_collision_score=batch.obs_collision_score[b, :a],
+        polygon_index=batch.polygon_indices[b] if batch.polygon_indices else None,
     )
 
 
@@ -111,11 +113,15 @@ def score_proposals(
     proposals = proposals.to(dtype=batch.ego_state.dtype, device=batch.device)
     bsz, k = proposals.shape[:2]
     out: dict[str, list] = {}
+    # references of every scene (index 0 of each scene = PDM-Closed), then one batched closed-loop simulation
+    refs = torch.stack([
+        torch.cat([batch.pdm_closed_reference[b][None],
+                   reference_poses(proposals[b], batch.ego_state[b].expand(k, -1), batch.time_us[b])], dim=0)
+        for b in range(bsz)
+    ])  # (B, K + 1, 41, 3)
+    all_states = simulate(refs, batch.ego_state[:, None, :], config.mode, vehicle, config.lstsq_solver)  # (B, K + 1, 41, 11)
     for b in range(bsz):
-        ego = batch.ego_state[b]
-        ref = reference_poses(proposals[b], ego.expand(k, -1), batch.time_us[b])  # (K, 41, 3)
-        refs = torch.cat([batch.pdm_closed_reference[b][None], ref], dim=0)  # index 0 = PDM-Closed
-        states = simulate(refs, ego, config.mode, vehicle)  # (K + 1, 41, 11)
+        states = all_states[b]
         m = _metrics(states, _scene_tensors(batch, b), config, vehicle)
         multi = m["nc"] * m["dac"]
         raw = m["progress"] * multi

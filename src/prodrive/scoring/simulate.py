@@ -10,7 +10,7 @@ from prodrive.scoring.tracker import LQRTracker
 
 
 def simulate(reference: torch.Tensor, initial_state: torch.Tensor, mode: ScoringMode = ScoringMode.NAVSIM,
-             vehicle: VehicleParameters = PACIFICA) -> torch.Tensor:
+             vehicle: VehicleParameters = PACIFICA, solver: str = "cholesky") -> torch.Tensor:
     """Track reference poses with the batch LQR + kinematic bicycle for 40 steps of 0.1 s.
 
     Args:
@@ -22,7 +22,7 @@ def simulate(reference: torch.Tensor, initial_state: torch.Tensor, mode: Scoring
     batch = reference.shape[:-2]
     ref = reference.reshape(-1, reference.shape[-2], 3)
     init = initial_state.expand(batch + initial_state.shape[-1:]).reshape(-1, initial_state.shape[-1])
-    tracker = LQRTracker.fit(ref, INTERVAL, vehicle.wheel_base, mode)
+    tracker = LQRTracker.fit(ref, INTERVAL, vehicle.wheel_base, mode, solver)
     out = [init]
     cur = init
     for i in range(NUM_POSES):

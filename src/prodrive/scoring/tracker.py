@@ -38,11 +38,18 @@ def _banded_difference_matrix(rows: int, mode: ScoringMode, dtype, device) -> to
     return m
 
 
-def _solve(mat: torch.Tensor, rhs: torch.Tensor, mode: ScoringMode) -> torch.Tensor:
-    """(mat)^-1 rhs: pinv as numpy does it (rcond 1e-15) in navsim mode, a linear solve in stable mode."""
-    if mode == ScoringMode.NAVSIM:
-        return torch.linalg.pinv(mat, rtol=1e-15) @ rhs
-    return torch.linalg.solve(mat, rhs)
+def _solve_spd(mat: torch.Tensor, rhs: torch.Tensor, solver: str) -> torch.Tensor:
+    """mat^-1 rhs for (N, n, n) symmetric positive-definite ``mat`` and (N, n) ``rhs``.
+
+    ``pinv``: a pseudo-inverse with numpy's cut-off (rcond 1e-15), as navsim; ``cholesky``: a Cholesky solve.
+    The regularisers make ``mat`` positive definite, so both equal the inverse up to float64 round-off.
+    """
+    if solver == "pinv":
+        return torch.einsum("bij,bj->bi", torch.linalg.pinv(mat, rtol=1e-15, hermitian=True), rhs)
+    chol, info = torch.linalg.cholesky_ex(mat)
+    if bool((info != 0).any()):
+        return torch.einsum("bij,bj->bi", torch.linalg.pinv(mat, rtol=1e-15, hermitian=True), rhs)
+    return torch.cholesky_solve(rhs[..., None], chol)[..., 0]
 
 
 def _profile(initial: torch.Tensor, derivatives: torch.Tensor, dt: float) -> torch.Tensor:
@@ -51,7 +58,7 @@ def _profile(initial: torch.Tensor, derivatives: torch.Tensor, dt: float) -> tor
     return initial[..., None] + torch.cat([torch.zeros_like(c[..., :1]), c], dim=-1)
 
 
-def velocity_curvature_profiles(poses: torch.Tensor, dt: float, mode: ScoringMode) -> tuple[torch.Tensor, torch.Tensor]:
+def velocity_curvature_profiles(poses: torch.Tensor, dt: float, mode: ScoringMode, solver: str = "cholesky") -> tuple[torch.Tensor, torch.Tensor]:
     """Velocity and curvature profiles of reference poses.
 
     Args:
@@ -78,10 +85,7 @@ def velocity_curvature_profiles(poses: torch.Tensor, dt: float, mode: ScoringMod
     R = torch.cat([torch.zeros((m - 2, 1), dtype=poses.dtype, device=poses.device), band], dim=1)
     At = A.transpose(1, 2)
     lhs = At @ A + JERK_PENALTY * (R.T @ R)
-    if mode == ScoringMode.NAVSIM:
-        x = torch.einsum("bij,bj->bi", torch.linalg.pinv(lhs, rtol=1e-15) @ At, y)
-    else:
-        x = torch.linalg.solve(lhs, torch.einsum("bij,bj->bi", At, y))
+    x = _solve_spd(lhs, torch.einsum("bij,bj->bi", At, y), solver)
     velocity = _profile(x[:, 0], x[:, 1:], dt)  # (N, M)
     # curvature fit: heading increments ~ v_k dt (kappa_0 + dt sum kappa_dot)
     Ac = torch.tril(torch.ones((m, m), dtype=poses.dtype, device=poses.device)).expand(n, m, m).clone()
@@ -92,10 +96,7 @@ def velocity_curvature_profiles(poses: torch.Tensor, dt: float, mode: ScoringMod
     Q[0, 0] = INITIAL_CURVATURE_PENALTY
     Act = Ac.transpose(1, 2)
     lhs_c = Act @ Ac + Q
-    if mode == ScoringMode.NAVSIM:
-        xc = torch.einsum("bij,bj->bi", torch.linalg.pinv(lhs_c, rtol=1e-15) @ Act, dheading)
-    else:
-        xc = torch.linalg.solve(lhs_c, torch.einsum("bij,bj->bi", Act, dheading))
+    xc = _solve_spd(lhs_c, torch.einsum("bij,bj->bi", Act, dheading), solver)
     curvature = _profile(xc[:, 0], xc[:, 1:], dt)
     return velocity, curvature
 
@@ -111,8 +112,8 @@ class LQRTracker:
     wheel_base: float
 
     @classmethod
-    def fit(cls, poses: torch.Tensor, dt: float, wheel_base: float, mode: ScoringMode) -> "LQRTracker":
-        v, k = velocity_curvature_profiles(poses, dt, mode)
+    def fit(cls, poses: torch.Tensor, dt: float, wheel_base: float, mode: ScoringMode, solver: str = "cholesky") -> "LQRTracker":
+        v, k = velocity_curvature_profiles(poses, dt, mode, solver)
         return cls(poses, v, k, dt, wheel_base)
 
     def commands(self, i: int, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -147,26 +148,27 @@ class LQRTracker:
     def _lateral(self, e0: torch.Tensor, v: torch.Tensor, accel: torch.Tensor, kappa: torch.Tensor) -> torch.Tensor:
         dt, L = self.dt, self.wheel_base
         v_prof = _profile(v, accel[:, None].expand(-1, TRACKING_HORIZON), dt)[:, :TRACKING_HORIZON]  # (N, 10)
-        n = e0.shape[0]
-        A = torch.eye(3, dtype=e0.dtype, device=e0.device).expand(n, 3, 3).clone()
-        Bm = torch.zeros((n, 3, 1), dtype=e0.dtype, device=e0.device)
-        g = torch.zeros((n, 3), dtype=e0.dtype, device=e0.device)
-        in_matrix = torch.zeros((3, 1), dtype=e0.dtype, device=e0.device)
-        in_matrix[2, 0] = dt
-        for k in range(TRACKING_HORIZON):
-            S = torch.eye(3, dtype=e0.dtype, device=e0.device).expand(n, 3, 3).clone()
-            S[:, 0, 1] = v_prof[:, k] * dt
-            S[:, 1, 2] = v_prof[:, k] * dt / L
-            aff = torch.zeros((n, 3), dtype=e0.dtype, device=e0.device)
-            aff[:, 1] = -v_prof[:, k] * kappa[:, k] * dt
-            A = S @ A
-            Bm = S @ Bm + in_matrix
-            g = torch.einsum("bij,bj->bi", S, g) + aff
-        ez = torch.einsum("bij,bj->bi", A, e0) + g
+        # Compose the 10 steps e_{k+1} = S_k e_k + [0, 0, dt] u + [0, c_k, 0] with S_k = I + a_k E01 + b_k E12.
+        # The product stays unit upper triangular, so the composition reduces to prefix sums over the horizon
+        # (same terms as navsim's 3x3 matrix products, summed in a different association: float64 round-off).
+        a = v_prof * dt  # (N, 10)
+        b = v_prof * dt / L
+        c = -v_prof * kappa * dt
+        zero = torch.zeros_like(a[:, :1])
+        b_before = torch.cat([zero, torch.cumsum(b, -1)[:, :-1]], -1)  # A12 before step k
+        b2_before = torch.arange(TRACKING_HORIZON, dtype=a.dtype, device=a.device) * dt  # B2 before step k
+        b1_inc = b * b2_before
+        b1_before = torch.cat([zero, torch.cumsum(b1_inc, -1)[:, :-1]], -1)
+        g1_before = torch.cat([zero, torch.cumsum(c, -1)[:, :-1]], -1)
+        A01, A12, A02 = a.sum(-1), b.sum(-1), (a * b_before).sum(-1)
+        B = torch.stack([(a * b1_before).sum(-1), b1_inc.sum(-1), torch.full_like(A01, TRACKING_HORIZON * dt)], -1)
+        g = torch.stack([(a * g1_before).sum(-1), c.sum(-1), torch.zeros_like(A01)], -1)
+        ez = torch.stack([e0[:, 0] + A01 * e0[:, 1] + A02 * e0[:, 2], e0[:, 1] + A12 * e0[:, 2], e0[:, 2]], -1) + g
+        Bm = B
         ang = ez[:, 1:]
         ez = torch.cat([ez[:, :1], torch.atan2(torch.sin(ang), torch.cos(ang))], dim=1)
         q = torch.tensor(Q_LATERAL, dtype=e0.dtype, device=e0.device)
-        bq = Bm[:, :, 0] * q  # (N, 3) = B^T Q
-        inv = -1.0 / ((bq * Bm[:, :, 0]).sum(-1) + R_LATERAL)
+        bq = Bm * q  # (N, 3) = B^T Q
+        inv = -1.0 / ((bq * Bm).sum(-1) + R_LATERAL)
         tail = (bq * ez).sum(-1)
         return inv * tail
