@@ -69,6 +69,33 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _cmd_score(args: argparse.Namespace) -> int:
+    import json
+
+    import torch
+
+    from prodrive.data.atomic import atomic_write_text
+    from prodrive.scoring import PDMScorerConfig, SceneBatch, ScoringMode, score_proposals
+    from prodrive.scoring.interchange import load_interchange, load_trajectories
+
+    scene = load_interchange(args.metric_cache, device=args.device)
+    trajs = load_trajectories(args.trajectories)
+    names = list(trajs)
+    props = torch.tensor([trajs[n] for n in names], dtype=torch.float64, device=args.device)[None]
+    cfg = PDMScorerConfig(mode=ScoringMode(args.mode), lstsq_solver=args.solver)
+    res = score_proposals(props, SceneBatch.collate([scene]), cfg)
+    out = {n: res.result(0, k) for k, n in enumerate(names)}
+    atomic_write_text(args.out, json.dumps(out, indent=2) + "\n")
+    width = max(len(n) for n in names)
+    print(f"{'trajectory':<{width}}    NC   DAC   DDC   TTC     EP     C   PDMS")
+    for n, r in out.items():
+        print(f"{n:<{width}} {r['no_at_fault_collisions']:5.2f} {r['drivable_area_compliance']:5.2f} "
+              f"{r['driving_direction_compliance']:5.2f} {r['time_to_collision_within_bound']:5.2f} {r['ego_progress']:6.4f} "
+              f"{r['comfort']:5.2f} {r['score']:6.4f}")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
     p.add_argument("--version", action="version", version=f"prodrive {__version__}")
@@ -96,6 +123,15 @@ def build_parser() -> argparse.ArgumentParser:
     vf.add_argument("--split", default="synthetic_train")
     vf.add_argument("--out-dir", required=True)
     vf.set_defaults(func=_cmd_viz_families)
+
+    sc = sub.add_parser("score", help="score named trajectories against one metric cache (interchange JSON)")
+    sc.add_argument("--metric-cache", required=True, help="metric cache in the interchange format (pdm_score_v1.md §10)")
+    sc.add_argument("--trajectories", required=True, help="JSON {name: 8 x [x, y, heading]} in the ego rear-axle frame")
+    sc.add_argument("--out", required=True)
+    sc.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
+    sc.add_argument("--solver", choices=["cholesky", "pinv"], default="cholesky")
+    sc.add_argument("--device", default="cpu")
+    sc.set_defaults(func=_cmd_score)
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)
