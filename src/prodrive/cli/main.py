@@ -96,6 +96,13 @@ def _cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from prodrive.cli.demo import run_demo
+
+    run_demo(Path(args.out), quick=args.quick, seed=args.seed, workers=args.workers)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
     p.add_argument("--version", action="version", version=f"prodrive {__version__}")
@@ -132,6 +139,13 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--solver", choices=["cholesky", "pinv"], default="cholesky")
     sc.add_argument("--device", default="cpu")
     sc.set_defaults(func=_cmd_score)
+
+    dm = sub.add_parser("demo", help="the main job end to end (world -> checks -> pictures -> report)")
+    dm.add_argument("--out", default="demo_out")
+    dm.add_argument("--quick", action="store_true", help="the smallest world (a few minutes less)")
+    dm.add_argument("--seed", type=int, default=0)
+    dm.add_argument("--workers", type=int, default=None)
+    dm.set_defaults(func=_cmd_demo)
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)

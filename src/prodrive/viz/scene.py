@@ -54,11 +54,11 @@ def plot_scene(scene: Scene, title: str | None = None, frame_idx: int | None = N
     return fig
 
 
-def save_scene_png(scene: Scene, out: str | Path, title: str | None = None) -> Path:
+def save_scene_png(scene: Scene, out: str | Path, title: str | None = None, dpi: int = 90) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig = plot_scene(scene, title)
-    fig.savefig(out, dpi=90, bbox_inches="tight")
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return out
 

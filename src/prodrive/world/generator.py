@@ -79,9 +79,11 @@ def plan_logs(cfg: WorldConfig, seed: int) -> list[LogSpec]:
             counts[int(np.argmax(counts))] -= 1
         families = [f for f, c in zip(names, counts) for _ in range(c)]
         families = [families[i] for i in rng.permutation(len(families))]
+        seen = Counter()
         for i, family in enumerate(families):
             options = FAMILY_EVENTS[family]
-            events = [options[(i + split_idx) % len(options)]]
+            events = [options[(seen[family] + split_idx) % len(options)]]  # each family cycles through its events
+            seen[family] += 1
             if family in ("straight", "curve") and rng.random() < cfg.secondary_event_prob:
                 extra = str(rng.choice([e for e in SECONDARY_EVENTS if e not in events]))
                 events.append(extra)
@@ -131,6 +133,7 @@ def generate_log(args: tuple[LogSpec, WorldConfig, str]) -> dict:
         "location": spec.location, "num_frames": len(frames), "num_scenes": max(0, len(frames) - NUM_SCENE_FRAMES + 1),
         "attempts": attempt + 1, "expert_collision_steps": len(collisions),
         "num_agents": int(sum(t.valid.any() for t in world.tracks)),
+        "focus_time": round(float(world.info.get("focus_time", 0.0)), 1),
     }
 
 

@@ -298,7 +298,26 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
     followers = _background_traffic(rng, tile, api, steps, ego, clear_ahead, scripted)
     simulate(tile, ego, followers, scripted, steps)
     tracks = scripted + [f.record for f in followers]
-    return LogWorld(tile, list(events), np.asarray(ego.states), tracks, route_path, steps, info)
+    ego_states = np.asarray(ego.states)
+    info["focus_time"] = _focus_time(events, info, ego_states, tile, scripted)
+    return LogWorld(tile, list(events), ego_states, tracks, route_path, steps, info)
+
+
+def _focus_time(events, info, ego_states, tile, scripted) -> float:
+    """When the log's primary event is best seen (for pictures): its onset, or the approach to it."""
+    ev = events[0] if events else ""
+    for key in ("lead_brake_time", "cut_in_time", "pull_out_time", "jaywalk_time"):
+        if key.startswith(ev) and key in info:
+            return float(info[key])
+    xy = ego_states[:, :2]
+    if tile.junction is not None:
+        d = np.hypot(*(xy - tile.junction.center).T)
+        return float(max(0.0, np.argmin(np.abs(d - 25.0)) * DT))
+    statics = [r for r in scripted if r.valid.all() and (r.xyhv[:, 3] == 0).all()]
+    if statics:
+        d = np.min([np.hypot(*(xy - r.xyhv[0, :2]).T) for r in statics], axis=0)
+        return float(np.argmax(d < 35.0) * DT) if (d < 35.0).any() else 0.0
+    return 0.5 * len(ego_states) * DT
 
 
 def _retime_tail(rec, dst, s_dst, v_start, v_slow, n_ci, steps, lc) -> None:
