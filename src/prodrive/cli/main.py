@@ -72,6 +72,7 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
 def _cmd_score(args: argparse.Namespace) -> int:
     import json
 
+    import numpy as np
     import torch
 
     from prodrive.data.atomic import atomic_write_text
@@ -81,7 +82,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
     scene = load_interchange(args.metric_cache, device=args.device)
     trajs = load_trajectories(args.trajectories)
     names = list(trajs)
-    props = torch.tensor([trajs[n] for n in names], dtype=torch.float64, device=args.device)[None]
+    props = torch.tensor(np.stack([trajs[n] for n in names]), dtype=torch.float64, device=args.device)[None]
     cfg = PDMScorerConfig(mode=ScoringMode(args.mode), lstsq_solver=args.solver)
     res = score_proposals(props, SceneBatch.collate([scene]), cfg)
     out = {n: res.result(0, k) for k, n in enumerate(names)}

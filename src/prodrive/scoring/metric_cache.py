@@ -1,0 +1,140 @@
+"""Build a scene's metric cache (navsim ``MetricCacheProcessor.compute_metric_cache``) as a :class:`ScoringScene`.
+
+Inputs are plain: the ego state, the annotated objects of the current and 10 future frames (global box centres),
+the road graph, the route roadblock ids and the traffic lights. Output: the scene for the scorer plus its §10
+interchange block (which is what ``prodrive cache-metrics`` stores).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from shapely.geometry import Point
+
+from prodrive.scoring.config import PACIFICA, PDMScorerConfig
+from prodrive.scoring.interpolate import resample_states
+from prodrive.scoring.observation import TrackedBox, forecast_objects, interpolate_gt
+from prodrive.scoring.pdm_closed import (
+    DiscretePath,
+    ForecastWorld,
+    extend_best,
+    footprint,
+    red_light_polygons,
+    select_proposal,
+    unroll_proposals,
+)
+from prodrive.scoring.road_graph import RoadGraph
+from prodrive.scoring.route import centerline_points, correct_route, drivable_area, route_lane_dict, starting_lane, tokens_intersecting
+from prodrive.scoring.scene import ScoringScene
+from prodrive.scoring.simulate import simulate
+
+
+@dataclass(frozen=True)
+class EgoInput:
+    """The ego at the current frame: rear-axle pose (global), ego-frame velocity / acceleration, time [us]."""
+
+    x: float
+    y: float
+    heading: float
+    vx: float
+    vy: float
+    ax: float
+    ay: float
+    time_us: int
+
+    @property
+    def state_array(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.heading, self.vx, self.vy, self.ax, self.ay, 0.0, 0.0, 0.0, 0.0])
+
+    @property
+    def center(self) -> np.ndarray:
+        d = PACIFICA.rear_axle_to_center
+        return np.array([self.x + d * np.cos(self.heading), self.y + d * np.sin(self.heading)])
+
+
+def _forecast_scene(world: ForecastWorld, polygons, route_ids, centerline_xy, ego: EgoInput) -> ScoringScene:
+    """The forecast world as a scoring scene (red lights and objects touching the ego are on the ignore list)."""
+    keep = [t for t in world.tokens if t in world.objects and t not in world.collided]
+    obs = []
+    for t in range(51):
+        frame = []
+        for tok in keep:
+            o = world.objects[tok]
+            frame.append({"token": tok, "type": "vehicle" if o.is_agent else "generic_object",
+                          "polygon": np.asarray(world.polygon(t, tok).exterior.coords)[:4].tolist(),
+                          "is_agent_instance": o.is_agent, "unique_velocity": [o.speed, 0.0] if o.is_agent else None})
+        obs.append(frame)
+    return ScoringScene.build(ego_state=ego.state_array, time_us=ego.time_us, pdm_closed_reference=np.zeros((41, 3)),
+                              centerline=centerline_xy, polygons=polygons, route_lane_ids=route_ids, observation=obs)
+
+
+def build_metric_cache(ego: EgoInput, frames: list[list[TrackedBox]], graph: RoadGraph, route_roadblock_ids: list[str],
+                       traffic_lights: list[tuple[str, bool]], config: PDMScorerConfig = PDMScorerConfig()) -> tuple[ScoringScene, dict]:
+    """Run route correction, PDM-Closed and the GT interpolation for one scene.
+
+    Args:
+        frames: objects of the current frame and the 10 future frames (11 lists), global.
+        traffic_lights: (lane connector id, is_red) of the current frame.
+
+    Returns:
+        (scene for the scorer, §10 interchange block).
+    """
+    if len(frames) != 11:
+        raise ValueError(f"metric caching needs the current and 10 future frames, got {len(frames)}")
+    rear = np.array([ego.x, ego.y, ego.heading])
+    route_ids = correct_route(rear, graph, [str(r) for r in route_roadblock_ids])
+    lanes = route_lane_dict(graph, route_ids)
+    if not lanes:
+        raise ValueError("the route has no lanes (route roadblock ids not on the map?)")
+    drivable = drivable_area(graph, ego.center, 100.0)
+    polygons = [(tok, typ, [np.asarray(p.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in p.interiors]) for tok, typ, p in drivable]
+    ego_poly = footprint(rear)
+    lane = starting_lane(rear, ego.center, ego_poly, lanes, tokens_intersecting(drivable, rear))
+    cl_states = centerline_points(lane, graph, route_ids, lanes)
+    centerline = DiscretePath(cl_states)
+    objects_t0 = forecast_objects(frames[0], ego.center)
+    world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
+    states, _, ctx = unroll_proposals(rear, ego.vx, centerline, lane.speed_limit, world)
+    fscene = _forecast_scene(world, polygons, list(lanes), centerline.states[:, :2], ego)
+    from prodrive.scoring.scene import SceneBatch
+    from prodrive.scoring.score import _scene_tensors
+
+    ref = torch.as_tensor(states[:, : 41, :3], dtype=torch.float64)
+    sim = simulate(ref, torch.as_tensor(ego.state_array, dtype=torch.float64)[None], config.mode, PACIFICA, config.lstsq_solver)
+    best, _ = select_proposal(sim, _scene_tensors(SceneBatch.collate([fscene]), 0), config)
+    traj = extend_best(ctx, world, best)  # (51, 11) path poses, velocities 0
+    knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
+    pdm_ref = resample_states(torch.as_tensor(traj[:, :3], dtype=torch.float64), knots, ego.time_us).numpy()
+    pdm_states = np.zeros((41, 11))
+    pdm_states[:, :3] = pdm_ref
+    observation = interpolate_gt(frames)
+    block = {
+        "time_us": int(ego.time_us), "ego_state_array": ego.state_array.tolist(), "pdm_closed_states_10hz": pdm_states.tolist(),
+        "centerline": centerline.states.tolist(), "route_lane_ids": list(lanes),
+        "drivable_area_map": [{"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in polygons],
+        "observation_10hz": observation,
+        "pdm_closed": {"proposal": int(best), "route_roadblock_ids": route_ids, "starting_lane": lane.id},
+    }
+    scene = ScoringScene.build(ego_state=ego.state_array, time_us=ego.time_us, pdm_closed_reference=pdm_ref,
+                               centerline=centerline.states[:, :2], polygons=polygons, route_lane_ids=list(lanes), observation=observation)
+    return scene, block
+
+
+def golden_scene_inputs(data: dict) -> tuple[EgoInput, list[list[TrackedBox]], RoadGraph, list[str], list[tuple[str, bool]]]:
+    """The inputs of :func:`build_metric_cache` from a golden ``scenes/<name>.json``."""
+    e = data["ego"]
+    ego = EgoInput(e["x"], e["y"], e["heading"], e["vx"], e["vy"], e["ax"], e["ay"], int(e.get("time_us", 0)))
+    frames: list[list[TrackedBox]] = [[] for _ in range(11)]
+    for a in data["agents"]:
+        for f, st in enumerate(a["states"][:11]):
+            if st is None:
+                continue
+            frames[f].append(TrackedBox(str(a["token"]), str(a["type"]), st[0], st[1], st[2], a["length"], a["width"], a["height"], st[3], st[4]))
+    lights = [(str(t["lane_connector_id"]), bool(t["red"])) for t in data.get("traffic_lights", [])]
+    return ego, frames, RoadGraph.from_golden_map(data["map"]), [str(r) for r in data["route_roadblock_ids"]], lights
+
+
+def point(x: float, y: float) -> Point:
+    return Point(x, y)

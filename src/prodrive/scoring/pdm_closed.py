@@ -1,0 +1,226 @@
+"""PDM-Closed, the rule-based reference planner navsim caches per scene (…/pdm_planner/*@v1.1).
+
+Three paths (the route centreline and copies at -1 / +1 m) times five IDM policies give 15 proposals, unrolled
+against a constant-velocity forecast of the t = 0 objects and red lights on the route, re-simulated with the
+LQR tracker + bicycle, scored by the PDM scorer (EP normalised over all 15) and the best one extended to 5 s.
+The arithmetic and the quirks (leading-agent vector shared by a path's proposals, the zero leading state at the
+first step) follow navsim's ``PDMGenerator`` and ``BatchIDMPolicy``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+import shapely.ops
+import torch
+from shapely.geometry import LineString, Point, Polygon
+
+from prodrive.scoring.config import AGENT_TYPES, PACIFICA, PDMScorerConfig
+from prodrive.scoring.observation import ForecastObject, box_corners
+from prodrive.scoring.road_graph import GraphLane
+
+SPEED_LIMIT_FRACTIONS = (0.2, 0.4, 0.6, 0.8, 1.0)
+FALLBACK_TARGET_VELOCITY = 15.0  # [m/s]
+MIN_GAP, HEADWAY, ACCEL_MAX, DECEL_MAX = 1.0, 1.5, 1.5, 3.0
+LATERAL_OFFSETS = (-1.0, 1.0)  # [m]
+TRAJECTORY_POSES, PROPOSAL_POSES, INTERVAL = 50, 40, 0.1
+RED_LIGHT = "red_light"
+
+
+class DiscretePath:
+    """navsim ``PDMPath``: unwrapped-heading states, cumulative progress, shapely linestring."""
+
+    def __init__(self, states: np.ndarray):
+        self.raw = np.asarray(states, dtype=np.float64)  # (N, 3) with the original headings
+        self.states = self.raw.copy()
+        self.states[:, 2] = np.unwrap(self.states[:, 2], axis=0)
+        d = np.diff(self.raw[:, :2], axis=0)
+        self.progress = np.cumsum(np.append(0.0, np.linalg.norm(d.T, axis=0)), dtype=np.float64)
+        self.linestring = LineString(self.states[:, :2])
+
+    @property
+    def length(self) -> float:
+        return float(self.progress[-1])
+
+    def project(self, point) -> float:
+        return float(self.linestring.project(point))
+
+    def interpolate(self, distances) -> np.ndarray:
+        d = np.clip(np.asarray(distances, dtype=np.float64), 1e-5, self.length)
+        x = self.progress
+        idx = np.clip(np.searchsorted(x, d, side="left"), 1, len(x) - 1)
+        lo, hi = idx - 1, idx
+        with np.errstate(invalid="ignore", divide="ignore"):
+            slope = (self.states[hi] - self.states[lo]) / (x[hi] - x[lo])[..., None]
+            out = slope * (d - x[lo])[..., None] + self.states[lo]
+        out[..., 2] = np.arctan2(np.sin(out[..., 2]), np.cos(out[..., 2]))
+        out[np.isnan(out)] = 0.0
+        return out
+
+    def substring(self, start: float, end: float) -> LineString:
+        start, end = np.clip(start, 0.0, self.length), np.clip(end, 0.0, self.length)
+        inside = (start <= self.progress) & (self.progress <= end)
+        coords = self.states[inside, :2]
+        if len(coords) > 1:
+            return LineString(coords)
+        return shapely.ops.substring(self.linestring, start, end)
+
+    def parallel(self, offset: float) -> "DiscretePath":
+        theta = self.raw[:, 2] + np.pi / 2
+        return DiscretePath(np.stack([self.raw[:, 0] + np.cos(theta) * offset, self.raw[:, 1] + np.sin(theta) * offset, self.raw[:, 2]], 1))
+
+
+def footprint(rear: np.ndarray) -> Polygon:
+    """nuPlan ``CarFootprint.build_from_rear_axle(...).oriented_box.geometry`` of the Pacifica."""
+    d = PACIFICA.rear_axle_to_center
+    cx, cy = rear[0] + d * np.cos(rear[2]), rear[1] + d * np.sin(rear[2])
+    return Polygon(box_corners(cx, cy, rear[2], PACIFICA.length, PACIFICA.width))
+
+
+@dataclass
+class ForecastWorld:
+    """26 occupancy maps (t = 0, 0.2, ..., 5.0 s) of the forecast; 10 Hz index i uses map i // 2."""
+
+    tokens: list[str]
+    polygons: list[list[Polygon]]  # [map][object]
+    trees: list[shapely.STRtree]
+    objects: dict[str, ForecastObject]
+    collided: list[str]
+
+    @classmethod
+    def build(cls, objects: list[ForecastObject], red_lights: list[tuple[str, Polygon]], ego_polygon: Polygon) -> "ForecastWorld":
+        tokens = [o.token for o in objects] + [t for t, _ in red_lights]
+        polys = []
+        for sample in np.arange(0, TRAJECTORY_POSES + 2, 2):
+            dt = float(sample) * INTERVAL
+            polys.append([Polygon(o.corners + dt * o.dxy[None]) for o in objects] + [p for _, p in red_lights])
+        trees = [shapely.STRtree(p, node_capacity=10) for p in polys]
+        collided = []
+        for i in trees[0].query(ego_polygon, predicate="intersects"):
+            tok = tokens[int(i)]
+            if RED_LIGHT in tok and not ego_polygon.within(polys[0][int(i)]):
+                continue
+            collided.append(tok)
+        return cls(tokens, polys, trees, {o.token: o for o in objects}, collided)
+
+    def intersecting(self, t: int, geom) -> list[str]:
+        k = t // 2
+        return [self.tokens[int(i)] for i in self.trees[k].query(geom, predicate="intersects")]
+
+    def polygon(self, t: int, token: str) -> Polygon:
+        return self.polygons[t // 2][self.tokens.index(token)]
+
+
+def _leading_velocity(ego_heading: float, ob: ForecastObject | None) -> float:
+    if ob is None or not ob.is_agent:
+        return 0.0
+    rel = np.arctan2(np.sin(ob.heading - ego_heading), np.cos(ob.heading - ego_heading))
+    return float(np.cos(rel) * ob.speed - np.sin(rel) * 0.0 + 0.0)
+
+
+def unroll_proposals(rear: np.ndarray, vx: float, centerline: DiscretePath, speed_limit: float | None,
+                     world: ForecastWorld) -> tuple[np.ndarray, list[DiscretePath], dict]:
+    """IDM unrolling of the 15 proposals to 4 s. Returns states (15, 51, 11) (x, y, heading filled up to t = 40)."""
+    paths = [centerline] + [centerline.parallel(o) for o in LATERAL_OFFSETS]
+    fr = np.asarray(SPEED_LIMIT_FRACTIONS)
+    target = fr * (speed_limit if speed_limit is not None else FALLBACK_TARGET_VELOCITY)
+    n_lon = len(fr)
+    n = len(paths) * n_lon
+    state = np.zeros((n, TRAJECTORY_POSES + 1, 11))
+    idm = np.zeros((n, TRAJECTORY_POSES + 1, 2))
+    lead = np.zeros((n, TRAJECTORY_POSES + 1, 3))
+    ctx = {"paths": paths, "target": target, "state": state, "idm": idm, "lead": lead, "corridor": {}, "n_lon": n_lon}
+    for lat, path in enumerate(paths):
+        idcs = list(range(lat * n_lon, (lat + 1) * n_lon))
+        prog = path.project(Point(rear[0], rear[1]))
+        idm[idcs, 0, 0] = prog
+        idm[idcs, 0, 1] = vx
+        state[idcs, 0, :3] = path.interpolate([prog])[0]
+        for t in range(1, PROPOSAL_POSES + 1):
+            _step(ctx, world, idcs, lat, t)
+    return state, paths, ctx
+
+
+def _corridor(ctx, lat: int, first_idx: int) -> Polygon:
+    if lat not in ctx["corridor"]:
+        start = ctx["idm"][first_idx, 0, 0]
+        end = start + abs(float(np.max(ctx["target"]))) * TRAJECTORY_POSES * INTERVAL
+        line = ctx["paths"][lat].substring(start, end)
+        ctx["corridor"][lat] = line.buffer(PACIFICA.width / 2, cap_style="square")
+    return ctx["corridor"][lat]
+
+
+def _step(ctx, world: ForecastWorld, idcs: list[int], lat: int, t: int) -> None:
+    state, idm, lead, path = ctx["state"], ctx["idm"], ctx["lead"], ctx["paths"][lat]
+    # 1. leading agents (refreshed on even steps; one vector shared by the proposals of this path, as navsim)
+    if t % 2 != 0:
+        lead[idcs, t] = lead[idcs, t - 1]
+    else:
+        vec = np.zeros(3)
+        progress = {}
+        for tok in world.intersecting(t, _corridor(ctx, lat, idcs[0])):
+            if tok not in world.collided:
+                progress[tok] = path.project(world.polygon(t, tok).centroid)
+        for p in idcs:
+            cur = idm[p, t - 1, 0]
+            ahead = {k: v for k, v in progress.items() if v > cur}
+            if ahead:
+                ego_poly = footprint(state[p, t - 1, :3])
+                dists = [ego_poly.distance(world.polygon(t, k)) for k in ahead]
+                j = int(np.argmin(dists))
+                nearest = list(ahead)[j]
+                vec[0] = cur + dists[j]
+                if RED_LIGHT not in nearest:
+                    vec[1] = _leading_velocity(state[p, t - 1, 2], world.objects.get(nearest))
+            else:
+                vec[0] = ctx["paths"][lat].linestring.length
+                vec[2] = PACIFICA.length / 2
+            lead[p, t] = vec
+    # 2. IDM (exponent 10), explicit Euler
+    lon = [p % ctx["n_lon"] for p in idcs]
+    x, v = idm[idcs, t - 1, 0], idm[idcs, t - 1, 1]
+    x_lead, v_lead, l_r = lead[idcs, t, 0], lead[idcs, t, 1], lead[idcs, t, 2]
+    v0 = ctx["target"][lon]
+    s_star = MIN_GAP + v * HEADWAY + (v * (v - v_lead)) / (2 * np.sqrt(ACCEL_MAX * DECEL_MAX))
+    s_alpha = np.maximum(x_lead - x - l_r, MIN_GAP)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v_dot = ACCEL_MAX * (1 - (v / v0) ** 10 - (s_star / s_alpha) ** 2)
+    v_dot = np.clip(v_dot, -DECEL_MAX, ACCEL_MAX)
+    idm[idcs, t, 0] = x + INTERVAL * v
+    idm[idcs, t, 1] = v + INTERVAL * v_dot
+    # 3. poses on the path
+    state[idcs, t, :3] = path.interpolate(idm[idcs, t, 0])
+
+
+def extend_best(ctx, world: ForecastWorld, best: int) -> np.ndarray:
+    """Unroll the chosen proposal from 4 s to 5 s; returns its (51, 11) states."""
+    lat = best // ctx["n_lon"]
+    for t in range(PROPOSAL_POSES + 1, TRAJECTORY_POSES + 1):
+        _step(ctx, world, [best], lat, t)
+    return ctx["state"][best]
+
+
+def select_proposal(states_sim: torch.Tensor, scene_tensors, config: PDMScorerConfig) -> tuple[int, torch.Tensor]:
+    """navsim ``PDMScorer.score_proposals`` over all proposals (EP normalised by the best of them) and argmax."""
+    from prodrive.scoring.score import _metrics
+
+    m = _metrics(states_sim, scene_tensors, config, PACIFICA)
+    multi = m["nc"] * m["dac"]
+    raw = m["progress"] * multi
+    mx = raw.max()
+    if mx > config.progress_distance_threshold:
+        ep = raw / mx
+    else:
+        ep = (multi != 0).to(raw.dtype)
+    w = (config.progress_weight, config.ttc_weight, config.comfortable_weight, config.driving_direction_weight)
+    scores = multi * (w[0] * ep + w[1] * m["ttc"] + w[2] * m["comfort"] + w[3] * m["ddc"]) / sum(w)
+    return int(torch.argmax(scores)), scores
+
+
+def red_light_polygons(traffic_lights: list[tuple[str, bool]], route_lanes: dict[str, GraphLane]) -> list[tuple[str, Polygon]]:
+    return [(f"{RED_LIGHT}_{cid}", route_lanes[str(cid)].polygon) for cid, red in traffic_lights if red and str(cid) in route_lanes]
+
+
+__all__ = ["AGENT_TYPES", "DiscretePath", "ForecastWorld", "extend_best", "footprint", "red_light_polygons", "select_proposal", "unroll_proposals"]
