@@ -52,4 +52,4 @@ def test_single_frame_tracks_persist_and_tracks_exist_between_sightings():
     present = [any(o["token"] == "car" for o in fr) for fr in obs]
     assert present == [10 <= t <= 30 for t in range(51)]
     car_t25 = next(o for o in obs[25] if o["token"] == "car")
-    assert np.mean(np.array(car_t25["polygon"])[:, 0]) == pytest.approx(12.5)
+    assert np.mean(np.array(car_t25["polygon"])[:, 0]) == pytest.approx(25.0)  # between 15 m (1.5 s) and 30 m (3 s)
