@@ -104,6 +104,34 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_cache_metrics(args: argparse.Namespace) -> int:
+    from prodrive.evaluation.cache import CacheJob, cache_metrics
+
+    paths, scene_filter = resolve_data(args)
+    m = cache_metrics(CacheJob(paths, scene_filter, Path(args.out)), workers=args.workers, backend=args.backend)
+    c = m["counts"]
+    print(f"{m['expected']} scenes: {c['ok']} cached now, {c['cached']} already cached, {c['failed']} failed "
+          f"({m['seconds']:.1f} s); manifest {Path(args.out) / 'manifest.json'}")
+    for f in m["failed"][:10]:
+        print(f"  failed {f['log_name']}/{f['token']}: {f['error']}", file=sys.stderr)
+    return 1 if c["failed"] else 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from prodrive.agents import build_agent
+    from prodrive.evaluation.evaluate import EvalJob, evaluate_agent, format_table
+    from prodrive.scoring import PDMScorerConfig, ScoringMode
+
+    paths, scene_filter = resolve_data(args)
+    agent = build_agent(args.agent, args.checkpoint)
+    job = EvalJob(paths, scene_filter, Path(args.metric_cache), Path(args.out), allow_partial=args.allow_partial)
+    summary = evaluate_agent(agent, job, PDMScorerConfig(mode=ScoringMode(args.mode)))
+    print(format_table([summary]))
+    for fam, v in summary["per_family"].items():
+        print(f"  {fam:<16} PDMS {100 * v['pdms']:5.1f} over {v['scenes']} scenes")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
     p.add_argument("--version", action="version", version=f"prodrive {__version__}")
@@ -147,6 +175,23 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--seed", type=int, default=0)
     dm.add_argument("--workers", type=int, default=None)
     dm.set_defaults(func=_cmd_demo)
+
+    cm = sub.add_parser("cache-metrics", help="build the metric cache (PDM-Closed, GT world, map) of every scene of a split")
+    add_data_args(cm)
+    cm.add_argument("--out", required=True)
+    cm.add_argument("--workers", type=int, default=None)
+    cm.add_argument("--backend", choices=["process", "ray"], default="process")
+    cm.set_defaults(func=_cmd_cache_metrics)
+
+    ev = sub.add_parser("eval", help="run an agent over a split and score it (navsim PDMS)")
+    add_data_args(ev)
+    ev.add_argument("--agent", required=True)
+    ev.add_argument("--checkpoint", default=None)
+    ev.add_argument("--metric-cache", required=True)
+    ev.add_argument("--out", required=True)
+    ev.add_argument("--allow-partial", action="store_true", help="report instead of failing when scenes are missing/failed")
+    ev.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
+    ev.set_defaults(func=_cmd_eval)
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)

@@ -222,7 +222,7 @@ def build_junction(
             for k, lid in enumerate(inc.lane_ids):
                 c = inc.centerlines[k]
                 end, h = c[-1], np.arctan2(*(c[-1] - c[-2])[::-1])
-                back = end - 5.5 * np.array([np.cos(h), np.sin(h)])
+                back = end - 0.5 * np.array([np.cos(h), np.sin(h)])  # stop line at the junction mouth
                 stop = _oriented_rect(back, h, 0.6, LANE_WIDTH)
                 stop_ids[lid] = b.layers.add("stop_polygons", fid=b.fid(), geometry=stop, stop_polygon_type_fid=2)
         edges = []
@@ -231,9 +231,9 @@ def build_junction(
         if arm.backward is not None:
             edges.append(arm.backward.boundaries[-1][::-1])
         if len(edges) == 2:
-            # both edges run outward from the junction; the crosswalk spans s in [1, 4.5] m from the arm start
-            p_r = edges[0][0] + (edges[0][1] - edges[0][0]) / np.linalg.norm(edges[0][1] - edges[0][0]) * 2.75
-            p_l = edges[1][0] + (edges[1][1] - edges[1][0]) / np.linalg.norm(edges[1][1] - edges[1][0]) * 2.75
+            # both edges run outward from the junction; the crosswalk lies just inside the mouth, past the stop line
+            p_r = edges[0][0] - (edges[0][1] - edges[0][0]) / np.linalg.norm(edges[0][1] - edges[0][0]) * 2.75
+            p_l = edges[1][0] - (edges[1][1] - edges[1][0]) / np.linalg.norm(edges[1][1] - edges[1][0]) * 2.75
             mid, across = (p_r + p_l) / 2, p_l - p_r
             ang_across = float(np.arctan2(across[1], across[0]))
             poly = _oriented_rect(mid, ang_across, float(np.linalg.norm(across)), 3.5)

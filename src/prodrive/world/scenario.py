@@ -136,7 +136,7 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
         if np.isfinite(obj.speed_limit_mps):
             lane_caps.append((s0, s1, obj.speed_limit_mps))
         if obj.is_connector and int(lid) in tile.lights:
-            ego_stop_lines.append((s0 - 5.5, int(lid)))
+            ego_stop_lines.append((s0 - 0.5, int(lid)))
     first = api.lane_or_connector(str(tile.ego_lane_ids[0]))
     v_limit = first.speed_limit_mps
     junction = tile.junction is not None
@@ -144,7 +144,7 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
         s_ego = max(5.0, spans[0][1] - float(rng.uniform(25.0, 110.0)))
     else:
         s_ego = 30.0
-    v_ego = v_limit * float(rng.uniform(0.7, 0.95))
+    v_ego = v_limit * float(rng.uniform(0.85, 1.0))
     # Lanes of the ego's direction (straight families), for lane changes and neighbouring traffic.
     adjacent: dict[int, PolylinePath] = {}
     ego_dir = None
@@ -368,7 +368,7 @@ def _background_traffic(rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert
             if np.isfinite(obj.speed_limit_mps):
                 caps.append((s0, s1, obj.speed_limit_mps))
             if obj.is_connector and int(lid) in tile.lights:
-                stops.append((s0 - 5.5, int(lid)))
+                stops.append((s0 - 0.5, int(lid)))
         caps = path_speed_caps(path, caps)
         v_lim = api.lane_or_connector(str(lanes[0])).speed_limit_mps
         on_ego_lane = lanes[0] == ego_lane

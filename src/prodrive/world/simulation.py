@@ -13,6 +13,7 @@ from prodrive.world.tiles import Tile
 DT = 0.1  # [s] simulation step
 EGO_LENGTH, EGO_WIDTH, EGO_REAR_TO_CENTER = 5.176, 2.297, 1.461  # Pacifica [m]
 LOOKAHEAD = 70.0  # [m]
+STOP_LINE_MARGIN = 0.7  # [m] front bumper to stop line when waiting at a red light
 
 
 def project_window(path: PolylinePath, s_lo: float, s_hi: float, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -104,7 +105,7 @@ def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: floa
     return np.inf
 
 
-def path_speed_caps(path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 2.0) -> list[tuple[float, float, float]]:
+def path_speed_caps(path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 3.0) -> list[tuple[float, float, float]]:
     """Speed caps from curvature (v <= sqrt(a_lat / |kappa|)) over windows of the path, plus lane limits."""
     h = np.unwrap(path.interpolate(np.arange(0.0, path.length, 2.0))[:, 2])
     if len(h) < 3:
@@ -137,7 +138,7 @@ class EgoExpert:
     speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
     T: float = 1.6
     s0: float = 3.5
-    a_max: float = 1.3
+    a_max: float = 1.5
     b: float = 2.0
     a_min: float = -3.8
     jerk_up: float = 2.0
@@ -180,6 +181,8 @@ class EgoExpert:
             if g2 < gap:
                 gap, v_lead = g2, v2
         red = red_light_gap(tile, self.stop_lines, self.s + EGO_REAR_TO_CENTER + half_l, self.v, t)
+        if np.isfinite(red):
+            red += self.s0 - STOP_LINE_MARGIN  # stop right at the line, not a jam distance before it
         if red < gap:
             gap, v_lead = red, 0.0
         self._maybe_change_lane(t, obs)
@@ -316,6 +319,8 @@ def _step_follower(f: PathFollower, tile: Tile, obs: Obstacles, t: float) -> Non
     hl, hw = f.record.length / 2, f.record.width / 2
     gap, v_lead = find_leader(f.path, f.s, hl, hw, obs, id(f))
     red = red_light_gap(tile, f.stop_lines, f.s + hl, f.v, t)
+    if np.isfinite(red):
+        red += f.idm_s0 - STOP_LINE_MARGIN
     if red < gap:
         gap, v_lead = red, 0.0
     a = idm_accel(f.v, f.desired_speed(), gap, v_lead, f.idm_T, f.idm_s0, f.idm_a, f.idm_b)

@@ -88,7 +88,11 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
             radius = float(rng.uniform(45.0, 120.0)) * rng.choice([-1, 1])
             arc = float(rng.uniform(np.pi / 4, np.pi / 2)) * abs(radius)
             pre = float(rng.uniform(40.0, 90.0))
-            ref = arc_reference(start, heading, [(pre, 0.0), (arc, 1.0 / radius), (max(total - pre - arc, 60.0), 0.0)])
+            # clothoid-like transitions (curvature ramps over 30 m), as real roads have: a step in curvature would
+            # make any tracked path swing wide at the curve entry
+            ramp = [(3.0, 1.0 / radius * (k + 0.5) / 10) for k in range(10)]
+            ref = arc_reference(start, heading, [(pre, 0.0), *ramp, (arc, 1.0 / radius), *ramp[::-1],
+                                                 (max(total - pre - arc - 60.0, 60.0), 0.0)])
         else:
             ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
         road = b.add_road(ref, n_fwd, n_bwd, speed)

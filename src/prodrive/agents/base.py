@@ -1,0 +1,33 @@
+"""The agent interface (navsim/agents/abstract_agent.py@v1.1 semantics, without the devkit)."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+from prodrive.datatypes.scene import AgentInput, Scene
+from prodrive.datatypes.sensors import SensorConfig
+from prodrive.datatypes.trajectory import Trajectory
+
+
+class AbstractAgent(ABC):
+    """An agent maps an :class:`AgentInput` to a :class:`Trajectory` (8 poses x 0.5 s, current rear-axle frame).
+
+    Privileged agents set ``requires_scene`` (they also get the :class:`Scene`) or ``requires_metric_cache``
+    (they also get the scene's metric cache block). Learned agents additionally implement feature/target builders
+    and ``forward`` (issue 4).
+    """
+
+    requires_scene: bool = False
+    requires_metric_cache: bool = False
+
+    @abstractmethod
+    def name(self) -> str: ...
+
+    def initialize(self) -> None:
+        """Called once per worker before inference (load checkpoints here)."""
+
+    @abstractmethod
+    def get_sensor_config(self) -> SensorConfig: ...
+
+    @abstractmethod
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory: ...

@@ -1,0 +1,64 @@
+"""Rule-based and privileged baselines (navsim constant_velocity_agent.py and human_agent.py; PDM-Closed)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from prodrive.agents.base import AbstractAgent
+from prodrive.datatypes.scene import AgentInput, Scene
+from prodrive.datatypes.sensors import SensorConfig
+from prodrive.datatypes.trajectory import Trajectory, TrajectorySampling
+from prodrive.geometry.se2 import absolute_to_relative_poses
+
+SAMPLING = TrajectorySampling(time_horizon=4.0, interval_length=0.5)
+
+
+class ConstantVelocityAgent(AbstractAgent):
+    """Drives straight along the current heading at the current speed."""
+
+    def name(self) -> str:
+        return "constant_velocity"
+
+    def get_sensor_config(self) -> SensorConfig:
+        return SensorConfig.build_no_sensors()
+
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        speed = float(np.linalg.norm(agent_input.ego_statuses[-1].ego_velocity))
+        t = SAMPLING.interval_length * np.arange(1, SAMPLING.num_poses + 1)
+        return Trajectory(np.stack([speed * t, np.zeros_like(t), np.zeros_like(t)], axis=1), SAMPLING)
+
+
+class HumanAgent(AbstractAgent):
+    """Replays the logged future (privileged: needs the scene)."""
+
+    requires_scene = True
+
+    def name(self) -> str:
+        return "human"
+
+    def get_sensor_config(self) -> SensorConfig:
+        return SensorConfig.build_no_sensors()
+
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        if scene is None:
+            raise ValueError("the human agent needs the scene")
+        return scene.get_future_trajectory(SAMPLING.num_poses)
+
+
+class PDMClosedAgent(AbstractAgent):
+    """Returns the cached PDM-Closed trajectory at 0.5 s steps in the ego frame (privileged: reads the metric cache)."""
+
+    requires_metric_cache = True
+
+    def name(self) -> str:
+        return "pdm_closed"
+
+    def get_sensor_config(self) -> SensorConfig:
+        return SensorConfig.build_no_sensors()
+
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        if metric_cache is None:
+            raise ValueError("the PDM-Closed agent needs the metric cache")
+        ref = np.asarray(metric_cache["pdm_closed_states_10hz"], dtype=np.float64)[:, :3]  # (41, 3) global, 10 Hz
+        ego = np.asarray(metric_cache["ego_state_array"], dtype=np.float64)[:3]
+        return Trajectory(absolute_to_relative_poses(ego, ref[5::5]), SAMPLING)

@@ -1,0 +1,23 @@
+"""Agents by name (explicit registry, no import-time side effects)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from prodrive.agents.base import AbstractAgent
+from prodrive.agents.baselines import ConstantVelocityAgent, HumanAgent, PDMClosedAgent
+from prodrive.errors import ConfigError
+
+AGENTS: dict[str, Callable[..., AbstractAgent]] = {
+    "constant_velocity": ConstantVelocityAgent,
+    "human": HumanAgent,
+    "pdm_closed": PDMClosedAgent,
+}
+
+
+def build_agent(name: str, checkpoint: str | None = None) -> AbstractAgent:
+    if name not in AGENTS:
+        raise ConfigError(f"unknown agent {name!r}; available: {sorted(AGENTS)}")
+    if checkpoint is not None:
+        raise ConfigError(f"agent {name!r} takes no checkpoint")
+    return AGENTS[name]()

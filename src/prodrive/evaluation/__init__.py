@@ -1,0 +1,1 @@
+"""Metric caching over splits, running agents, strict accounting of scenes, PDMS tables and reports."""

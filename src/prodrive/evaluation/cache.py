@@ -1,0 +1,148 @@
+"""``prodrive cache-metrics``: one metric cache per scene (§10 interchange JSON, gzip), resumable and parallel.
+
+Layout: ``<out>/<log_name>/<token>.json.gz`` plus ``<out>/manifest.json`` (counts, versions, config and a hash of
+every cache file). Files are written atomically; finished scenes are skipped on a rerun; failures are recorded
+per scene in the manifest, never dropped.
+"""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from prodrive import __version__
+from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
+from prodrive.data.loader import SceneLoader
+from prodrive.data.paths import DataPaths
+from prodrive.data.scene_filter import SceneFilter
+from prodrive.errors import DataFormatError
+
+CACHE_FORMAT = "prodrive-metric-cache/1"
+
+
+@dataclass(frozen=True)
+class CacheJob:
+    paths: DataPaths
+    scene_filter: SceneFilter
+    out: Path
+
+
+def cache_file(out: Path, log_name: str, token: str) -> Path:
+    return Path(out) / log_name / f"{token}.json.gz"
+
+
+def write_cache(path: Path, block: dict) -> None:
+    atomic_write_bytes(path, gzip.compress(json.dumps(block).encode("utf-8"), compresslevel=6, mtime=0))
+
+
+def read_cache(path: Path) -> dict:
+    try:
+        return json.loads(gzip.decompress(Path(path).read_bytes()).decode("utf-8"))
+    except FileNotFoundError:
+        raise
+    except Exception as e:
+        raise DataFormatError(f"{path}: unreadable metric cache ({type(e).__name__}: {e})") from None
+
+
+def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
+    """Worker: cache every scene of one log; returns one status row per token."""
+    import torch
+
+    torch.set_num_threads(1)
+    from prodrive.scoring.metric_cache import build_metric_cache
+    from prodrive.scoring.navsim_inputs import metric_cache_inputs
+
+    job, log_name, tokens = args
+    sf = SceneFilter(num_history_frames=job.scene_filter.num_history_frames, num_future_frames=job.scene_filter.num_future_frames,
+                     frame_interval=job.scene_filter.frame_interval, has_route=job.scene_filter.has_route,
+                     log_names=(log_name,), tokens=tuple(tokens))
+    loader = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, sf, maps_root=job.paths.maps_root)
+    rows = []
+    for tok in tokens:
+        path = cache_file(job.out, log_name, tok)
+        if path.is_file():
+            rows.append({"token": tok, "log_name": log_name, "status": "cached", "seconds": 0.0})
+            continue
+        t0 = time.perf_counter()
+        try:
+            scene = loader.get_scene_from_token(tok)
+            _, block = build_metric_cache(*metric_cache_inputs(scene))
+            block["token"], block["log_name"] = tok, log_name
+            write_cache(path, block)
+            rows.append({"token": tok, "log_name": log_name, "status": "ok", "seconds": time.perf_counter() - t0})
+        except Exception as e:  # recorded per scene, never silently dropped
+            rows.append({"token": tok, "log_name": log_name, "status": "failed", "error": f"{type(e).__name__}: {e}",
+                         "traceback": traceback.format_exc(limit=3), "seconds": time.perf_counter() - t0})
+    return rows
+
+
+def _hash_files(out: Path, rows: list[dict]) -> str:
+    h = hashlib.sha256()
+    for r in sorted(rows, key=lambda r: r["token"]):
+        p = cache_file(out, r["log_name"], r["token"])
+        if p.is_file():
+            h.update(r["token"].encode())
+            h.update(hashlib.sha256(p.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def cache_metrics(job: CacheJob, workers: int | None = None, backend: str = "process", progress: bool = True) -> dict:
+    """Cache every scene the filter selects; returns (and writes) the manifest.
+
+    Args:
+        workers: processes (default: all cores). backend: ``process`` or ``ray`` (extra ``cluster``).
+    """
+    out = Path(job.out)
+    out.mkdir(parents=True, exist_ok=True)
+    index = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, job.scene_filter)
+    per_log = index.get_tokens_list_per_log()
+    tasks = [(job, log, toks) for log, toks in per_log.items()]
+    rows: list[dict] = []
+    bar = tqdm(total=len(index), desc="metric caching", unit="scene", disable=not progress)
+    t0 = time.perf_counter()
+    if backend == "ray":
+        try:
+            import ray
+        except ImportError as e:
+            raise RuntimeError("backend 'ray' needs the optional extra: pip install -e '.[cluster]'") from e
+        ray.init(ignore_reinit_error=True, include_dashboard=False)
+        remote = ray.remote(_cache_log)
+        for r in ray.get([remote.remote(t) for t in tasks]):
+            rows.extend(r)
+            bar.update(len(r))
+    else:
+        workers = workers or os.cpu_count() or 1
+        if workers > 1 and len(tasks) > 1:
+            with mp.get_context("fork").Pool(min(workers, len(tasks))) as pool:
+                for r in pool.imap_unordered(_cache_log, tasks):
+                    rows.extend(r)
+                    bar.update(len(r))
+        else:
+            for t in tasks:
+                r = _cache_log(t)
+                rows.extend(r)
+                bar.update(len(r))
+    bar.close()
+    from prodrive.scoring.config import PDMScorerConfig
+
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "cached", "failed")}
+    manifest = {
+        "format": CACHE_FORMAT, "prodrive_version": __version__, "data_root": str(job.paths.data_root),
+        "data_split": job.paths.data_split, "scene_filter": job.scene_filter.to_yaml_dict(),
+        "scorer_config": {k: str(v) for k, v in PDMScorerConfig().__dict__.items()},
+        "expected": len(index), "counts": counts, "seconds": time.perf_counter() - t0,
+        "failed": [{k: r[k] for k in ("token", "log_name", "error")} for r in rows if r["status"] == "failed"],
+        "tokens": {r["token"]: r["log_name"] for r in rows if r["status"] != "failed"},
+        "hash": _hash_files(out, rows),
+    }
+    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    return manifest

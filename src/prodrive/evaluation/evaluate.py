@@ -1,0 +1,173 @@
+"""``prodrive eval``: run an agent over a split, score every scene, account for every scene.
+
+Outputs in ``out_dir``: ``<agent>.jsonl`` (one line per scene, the resume log), ``<agent>.csv`` with navsim's
+columns plus the ``average`` row, and ``<agent>.summary.json`` (expected / scored / failed / missing counts, mode,
+versions, cache hash, per-family PDMS). Missing or failed scenes make the run fail unless ``allow_partial``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import time
+import traceback
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from prodrive import __version__
+from prodrive.agents.base import AbstractAgent
+from prodrive.data.atomic import atomic_write_text
+from prodrive.data.loader import SceneLoader
+from prodrive.data.paths import DataPaths
+from prodrive.data.scene_filter import SceneFilter
+from prodrive.errors import ProdriveError
+from prodrive.evaluation.cache import cache_file, read_cache
+from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
+from prodrive.scoring.interchange import scene_from_interchange
+from prodrive.scoring.score import RESULT_FIELDS
+
+CSV_COLUMNS = ("token", "valid", "no_at_fault_collisions", "drivable_area_compliance", "ego_progress",
+               "time_to_collision_within_bound", "comfort", "driving_direction_compliance", "score")
+
+
+class EvaluationIncompleteError(ProdriveError):
+    """Some scenes were missing or failed and ``allow_partial`` was not given."""
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    paths: DataPaths
+    scene_filter: SceneFilter
+    cache_dir: Path
+    out_dir: Path
+    allow_partial: bool = False
+    batch_size: int = 32
+
+
+def _check(traj) -> np.ndarray:
+    poses = np.asarray(traj.poses, dtype=np.float64)
+    if poses.shape != (8, 3):
+        raise ValueError(f"trajectory must be 8 x 3 (x, y, heading), got {poses.shape}")
+    if not np.isfinite(poses).all():
+        raise ValueError("trajectory contains NaN or inf")
+    return poses
+
+
+def _families(data_root: Path) -> dict[str, str]:
+    manifest = data_root / "world.json"
+    if not manifest.is_file():
+        return {}
+    logs = json.loads(manifest.read_text()).get("logs", {})
+    return {name: info.get("family", "?") for name, info in logs.items()}
+
+
+def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig = PDMScorerConfig(), progress: bool = True) -> dict:
+    """Evaluate ``agent``; returns the summary (also written). Raises :class:`EvaluationIncompleteError` at the end
+    (after writing everything) when scenes are missing or failed and ``job.allow_partial`` is False."""
+    out = Path(job.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = agent.name()
+    log_path = out / f"{name}.jsonl"
+    done: dict[str, dict] = {}
+    if log_path.is_file():  # resume
+        for line in log_path.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                done[row["token"]] = row
+    agent.initialize()
+    loader = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, job.scene_filter, agent.get_sensor_config(),
+                         maps_root=None)
+    tokens = loader.tokens
+    per_log = {tok: log for log, toks in loader.get_tokens_list_per_log().items() for tok in toks}
+    cache_manifest = Path(job.cache_dir) / "manifest.json"
+    cache_hash = json.loads(cache_manifest.read_text()).get("hash") if cache_manifest.is_file() else None
+    todo = [t for t in tokens if t not in done]
+    bar = tqdm(total=len(tokens), initial=len(tokens) - len(todo), desc=f"eval {name}", unit="scene", disable=not progress)
+    t0 = time.perf_counter()
+    with open(log_path, "a") as logf:
+        for start in range(0, len(todo), job.batch_size):
+            chunk = todo[start : start + job.batch_size]
+            ready, rows = [], []
+            for tok in chunk:
+                log = per_log[tok]
+                path = cache_file(job.cache_dir, log, tok)
+                if not path.is_file():
+                    rows.append({"token": tok, "log_name": log, "status": "missing", "error": f"no metric cache {path}"})
+                    continue
+                try:
+                    block = read_cache(path)
+                    scene = loader.get_scene_from_token(tok) if agent.requires_scene else None
+                    traj = agent.compute_trajectory(loader.get_agent_input_from_token(tok), scene,
+                                                    block if agent.requires_metric_cache else None)
+                    ready.append((tok, log, _check(traj), scene_from_interchange(block, str(path))))
+                except Exception as e:
+                    rows.append({"token": tok, "log_name": log, "status": "failed", "error": f"{type(e).__name__}: {e}",
+                                 "traceback": traceback.format_exc(limit=2)})
+            if ready:
+                props = torch.tensor(np.stack([r[2] for r in ready]))[:, None]  # (B, 1, 8, 3)
+                res = score_proposals(props, SceneBatch.collate([r[3] for r in ready]), config)
+                for b, (tok, log, poses, _) in enumerate(ready):
+                    rows.append({"token": tok, "log_name": log, "status": "ok", **res.result(b, 0), "trajectory": poses.tolist()})
+            for r in rows:
+                logf.write(json.dumps(r) + "\n")
+                done[r["token"]] = r
+            logf.flush()
+            bar.update(len(chunk))
+    bar.close()
+    rows = [done[t] for t in tokens if t in done]
+    return _write_outputs(name, job, rows, tokens, config, cache_hash, time.perf_counter() - t0)
+
+
+def _write_outputs(name: str, job: EvalJob, rows: list[dict], tokens: list[str], config, cache_hash, seconds: float) -> dict:
+    out = Path(job.out_dir)
+    ok = [r for r in rows if r["status"] == "ok"]
+    failed = [r for r in rows if r["status"] == "failed"]
+    missing = [r for r in rows if r["status"] == "missing"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(("",) + CSV_COLUMNS)
+    for i, r in enumerate(rows):
+        vals = [r.get(f, "") if r["status"] == "ok" else "" for f in CSV_COLUMNS[2:]]
+        w.writerow([i, r["token"], r["status"] == "ok", *vals])
+    means = {f: float(np.mean([r[f] for r in ok])) if ok else float("nan") for f in RESULT_FIELDS}
+    w.writerow([len(rows), "average", not failed and not missing] + [means[f] for f in CSV_COLUMNS[2:]])
+    atomic_write_text(out / f"{name}.csv", buf.getvalue())
+    fam = _families(job.paths.data_root)
+    by_family: dict[str, list[float]] = defaultdict(list)
+    for r in ok:
+        by_family[fam.get(r["log_name"], "all")].append(r["score"])
+    summary = {
+        "agent": name, "prodrive_version": __version__, "mode": config.mode.value, "lstsq_solver": config.lstsq_solver,
+        "data_root": str(job.paths.data_root), "data_split": job.paths.data_split, "metric_cache": str(job.cache_dir),
+        "metric_cache_hash": cache_hash, "expected": len(tokens), "scored": len(ok), "failed": len(failed),
+        "missing": len(missing), "complete": not failed and not missing and len(ok) == len(tokens),
+        "allow_partial": job.allow_partial, "seconds": seconds,
+        "metrics": means, "pdms": means["score"],
+        "per_family": {k: {"scenes": len(v), "pdms": float(np.mean(v))} for k, v in sorted(by_family.items())},
+        "failures": [{"token": r["token"], "status": r["status"], "error": r.get("error")} for r in failed + missing][:200],
+    }
+    atomic_write_text(out / f"{name}.summary.json", json.dumps(summary, indent=1) + "\n")
+    if not summary["complete"]:
+        msg = (f"{name}: {len(failed)} failed and {len(missing)} missing of {len(tokens)} scenes "
+               f"(PDMS over the {len(ok)} scored scenes: {means['score']:.4f}); see {out / f'{name}.summary.json'}")
+        if not job.allow_partial:
+            raise EvaluationIncompleteError(msg + " -- pass --allow-partial to accept a partial evaluation")
+        print(f"WARNING: PARTIAL EVALUATION. {msg}")
+    return summary
+
+
+def format_table(summaries: list[dict]) -> str:
+    """The paper's Table 1 columns: NC, DAC, TTC, C, EP, PDMS (x100), one row per agent."""
+    lines = [f"{'agent':<20} {'NC':>6} {'DAC':>6} {'TTC':>6} {'C':>6} {'EP':>6} {'PDMS':>6} {'scenes':>7}"]
+    for s in summaries:
+        m = s["metrics"]
+        lines.append(f"{s['agent']:<20} {100 * m['no_at_fault_collisions']:6.1f} {100 * m['drivable_area_compliance']:6.1f} "
+                     f"{100 * m['time_to_collision_within_bound']:6.1f} {100 * m['comfort']:6.1f} {100 * m['ego_progress']:6.1f} "
+                     f"{100 * m['score']:6.1f} {s['scored']:>4}/{s['expected']}")
+    return "\n".join(lines)
