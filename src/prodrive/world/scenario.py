@@ -241,14 +241,16 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
             info["pull_out_time"] = t_po
         elif ev == "stopped_vehicle" and ego_dir is not None and ego_dir.num_lanes > 1:
             clear_ahead = True
-            s_stop = ego_center_s + float(rng.uniform(60.0, 110.0))
+            s_stop = ego_center_s + float(rng.uniform(80.0, 130.0))
             p = route_path.interpolate(s_stop)
             r = _static(rng, "vehicle", steps, _vehicle_size(rng), p)
             r.indicator[:] = IND_HAZARD
             scripted.append(r)
         elif ev == "static_objects":
-            s0 = ego_center_s + float(rng.uniform(50.0, 100.0))
-            blocking = ego_dir is not None and ego_dir.num_lanes > 1
+            s0 = ego_center_s + float(rng.uniform(80.0, 130.0))
+            # roadwork closes the ego lane when it is the log's main event and another lane exists; as a secondary
+            # event (next to a cut-in or a braking lead, which are non-reactive) the cones stand on the kerb
+            blocking = ego_dir is not None and ego_dir.num_lanes > 1 and events.index(ev) == 0
             base = route_path if blocking else PolylinePath.from_points(ego_dir.boundaries[-1]) if ego_dir is not None else route_path
             lat = 0.0 if blocking else 0.6
             for i in range(6):

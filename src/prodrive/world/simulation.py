@@ -137,7 +137,7 @@ class EgoExpert:
     stop_lines: list[tuple[float, int]] = field(default_factory=list)
     speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
     T: float = 1.6
-    s0: float = 3.5
+    s0: float = 4.0
     a_max: float = 1.5
     b: float = 2.0
     a_min: float = -3.8
@@ -147,18 +147,22 @@ class EgoExpert:
 
     def rear_pose(self, t: float) -> np.ndarray:
         p = self.path.interpolate(self.s)
-        off, doff = self._offset(t)
+        off, doff_ds = self._offset()
         h = p[2]
         xy = p[:2] + off * np.array([-np.sin(h), np.cos(h)])
-        return np.array([xy[0], xy[1], h + (np.arctan2(doff, max(self.v, 0.5)) if doff else 0.0)])
+        return np.array([xy[0], xy[1], h + float(np.arctan(doff_ds))])
 
-    def _offset(self, t: float) -> tuple[float, float]:
+    def _offset(self) -> tuple[float, float]:
+        """Lateral offset [m] from the current path and its slope d(offset)/ds; the ego's lane changes are laid out
+        over distance (t0 = start arc length, duration = length [m]), so the heading stays small at any speed."""
         lc = self.lane_change
         if lc is None:
             return 0.0, 0.0
-        u = (t - lc.t0) / lc.duration
-        if u >= 1.0 or u <= 0.0:
-            return (lc.offset0, 0.0) if u <= 0.0 else (0.0, 0.0)
+        u = (self.s - lc.t0) / lc.duration
+        if u >= 1.0:
+            return 0.0, 0.0
+        if u <= 0.0:
+            return lc.offset0, 0.0
         from prodrive.world.agents import smoothstep5
 
         return float(lc.offset0 * (1 - smoothstep5(u))), float(-lc.offset0 * 30 * u**2 * (1 - u) ** 2 / lc.duration)
@@ -175,7 +179,7 @@ class EgoExpert:
         half_l, half_w = EGO_LENGTH / 2, EGO_WIDTH / 2
         s_c = self.s + EGO_REAR_TO_CENTER
         gap, v_lead = find_leader(self.path, s_c, half_l, half_w, obs, self_id=-1, margin=0.5)
-        if self.lane_change is not None and self.old_path is not None and t < self.lane_change.t0 + 0.6 * self.lane_change.duration:
+        if self.lane_change is not None and self.old_path is not None and self.s < self.lane_change.t0 + 0.6 * self.lane_change.duration:
             s_old = float(project_window(self.old_path, self.old_s - 5, self.old_s + 60, self.rear_pose(t)[None, :2])[0][0])
             g2, v2 = find_leader(self.old_path, s_old + EGO_REAR_TO_CENTER, half_l, half_w, obs, -1, 0.5)
             if g2 < gap:
@@ -201,14 +205,14 @@ class EgoExpert:
         self.old_s += self.v * DT
 
     def _maybe_change_lane(self, t: float, obs: Obstacles) -> None:
-        if self.lane_change is not None and t < self.lane_change.t0 + self.lane_change.duration:
+        if self.lane_change is not None and self.s < self.lane_change.t0 + self.lane_change.duration:
             return
         if not self.adjacent_paths or len(obs.x) == 0:
             return
         s_c = self.s + EGO_REAR_TO_CENTER
         pts = np.stack([obs.x, obs.y], -1)
         s_o, lat, _ = project_window(self.path, s_c, s_c + 80.0, pts)
-        blockers = (obs.v < 0.5) & (np.abs(lat) < 2.2) & (s_o > s_c + 15.0) & (s_o < s_c + 70.0) & (obs.lookahead_time == 0)
+        blockers = (obs.v < 0.5) & (np.abs(lat) < 2.2) & (s_o > s_c + 25.0) & (s_o < s_c + 90.0) & (obs.lookahead_time == 0)
         if not blockers.any():
             return
         s_block = float(s_o[blockers].min())
@@ -225,7 +229,13 @@ class EgoExpert:
             _, lat0, _ = project_window(cand, s_new - 1, s_new + 1, pose[None, :2])
             self.old_path, self.old_s = self.path, self.s
             self.path, self.s, self.lane_index = cand, s_new, idx
-            self.lane_change = LaneChange(t0=t, duration=4.5, offset0=float(lat0[0]))
+            room = s_block - (self.s + EGO_REAR_TO_CENTER) - 10.0
+            length = max(40.0, 4.5 * self.v)  # [m] keeps the heading change below ~0.16 rad
+            if room < length:
+                if self.v > 2.0 or room < 12.0:
+                    continue  # not enough room at speed: slow down behind the blocker first
+                length = room  # crawling: a short manoeuvre at walking pace
+            self.lane_change = LaneChange(t0=s_new, duration=length, offset0=float(lat0[0]))
             self.stop_lines = []
             return
 
@@ -235,7 +245,7 @@ class EgoExpert:
 
     def lane_change_indicator(self, t: float) -> int:
         lc = self.lane_change
-        if lc is None or not (lc.t0 - 1.0 <= t <= lc.t0 + lc.duration):
+        if lc is None or not (lc.t0 - 5.0 <= self.s <= lc.t0 + lc.duration):
             return IND_OFF
         return IND_LEFT if lc.offset0 < 0 else IND_RIGHT
 

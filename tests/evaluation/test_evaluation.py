@@ -1,0 +1,98 @@
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from prodrive.agents import ConstantVelocityAgent, HumanAgent, PDMClosedAgent
+from prodrive.agents.base import AbstractAgent
+from prodrive.data.paths import data_paths
+from prodrive.data.scene_filter import SceneFilter, load_scene_filter
+from prodrive.datatypes import SensorConfig, Trajectory
+from prodrive.evaluation.cache import CacheJob, cache_file, cache_metrics
+from prodrive.evaluation.evaluate import EvalJob, EvaluationIncompleteError, evaluate_agent
+
+
+@pytest.fixture(scope="module")
+def test_cache(ci_world, tmp_path_factory):
+    paths, yaml_path = data_paths(ci_world, "synthetic_test")
+    out = tmp_path_factory.mktemp("cache")
+    manifest = cache_metrics(CacheJob(paths, load_scene_filter(yaml_path), out), workers=2, progress=False)
+    return paths, load_scene_filter(yaml_path), out, manifest
+
+
+def test_cache_covers_every_scene_and_is_resumable(test_cache):
+    paths, sf, out, manifest = test_cache
+    assert manifest["expected"] >= 20 and manifest["counts"]["ok"] == manifest["expected"] and not manifest["failed"]
+    again = cache_metrics(CacheJob(paths, sf, out), workers=1, progress=False)
+    assert again["counts"]["cached"] == manifest["expected"] and again["hash"] == manifest["hash"]
+    block = json.loads(__import__("gzip").decompress(next(out.rglob("*.json.gz")).read_bytes()))
+    assert len(block["observation_10hz"]) == 51 and len(block["pdm_closed_states_10hz"]) == 41
+
+
+def test_human_scores_high_and_beats_constant_velocity(test_cache, tmp_path):
+    paths, sf, out, _ = test_cache
+    human = evaluate_agent(HumanAgent(), EvalJob(paths, sf, out, tmp_path), progress=False)
+    cv = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, out, tmp_path), progress=False)
+    pdm = evaluate_agent(PDMClosedAgent(), EvalJob(paths, sf, out, tmp_path), progress=False)
+    assert human["complete"] and human["scored"] == human["expected"]
+    assert human["pdms"] > 0.85 and human["pdms"] > cv["pdms"]
+    assert 0.0 < pdm["pdms"] <= 1.0
+    lines = (tmp_path / "human.csv").read_text().splitlines()
+    assert lines[0] == ",token,valid,no_at_fault_collisions,drivable_area_compliance,ego_progress,time_to_collision_within_bound,comfort,driving_direction_compliance,score"
+    assert lines[-1].split(",")[1] == "average" and len(lines) == human["expected"] + 2
+
+
+class _Flaky(AbstractAgent):
+    """Raises on one scene, returns NaN on another, a wrong shape on a third."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def name(self):
+        return "flaky"
+
+    def get_sensor_config(self):
+        return SensorConfig.build_no_sensors()
+
+    def compute_trajectory(self, agent_input, scene=None, metric_cache=None):
+        self.calls += 1
+        if self.calls == 1:
+            raise RuntimeError("boom")
+        poses = np.zeros((8, 3))
+        if self.calls == 2:
+            poses[2, 0] = np.nan
+            return Trajectory(poses)
+        if self.calls == 3:
+            return type("T", (), {"poses": np.zeros((6, 3))})()
+        return Trajectory(poses)
+
+
+def test_failures_are_recorded_and_fail_the_run_unless_partial(test_cache, tmp_path):
+    paths, sf, out, _ = test_cache
+    with pytest.raises(EvaluationIncompleteError, match="3 failed"):
+        evaluate_agent(_Flaky(), EvalJob(paths, sf, out, tmp_path / "a"), progress=False)
+    summary = json.loads((tmp_path / "a" / "flaky.summary.json").read_text())
+    assert summary["failed"] == 3 and summary["scored"] == summary["expected"] - 3 and not summary["complete"]
+    errors = " ".join(f["error"] for f in summary["failures"])
+    assert "boom" in errors and "NaN" in errors and "8 x 3" in errors
+    partial = evaluate_agent(_Flaky(), EvalJob(paths, sf, out, tmp_path / "b", allow_partial=True), progress=False)
+    assert partial["failed"] == 3 and partial["allow_partial"]
+
+
+def test_missing_caches_fail_loudly_and_the_run_resumes(test_cache, tmp_path):
+    paths, sf, out, manifest = test_cache
+    partial_cache = tmp_path / "cache"
+    shutil.copytree(out, partial_cache)
+    victim = next(partial_cache.rglob("*.json.gz"))
+    victim.unlink()
+    with pytest.raises(EvaluationIncompleteError, match="1 missing"):
+        evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, partial_cache, tmp_path / "e"), progress=False)
+    # restore the cache: the rerun only re-does what is not final ... missing rows are final in the log, so start clean
+    shutil.copy(cache_file(out, victim.parent.name, victim.name.replace(".json.gz", "")), victim)
+    (tmp_path / "e" / "constant_velocity.jsonl").unlink()
+    s = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, partial_cache, tmp_path / "e"), progress=False)
+    assert s["complete"]
+    before = (tmp_path / "e" / "constant_velocity.jsonl").read_text()
+    s2 = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, partial_cache, tmp_path / "e"), progress=False)
+    assert (tmp_path / "e" / "constant_velocity.jsonl").read_text() == before and s2["pdms"] == s["pdms"]
