@@ -59,6 +59,33 @@ def _cmd_viz_families(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_viz_scored(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from prodrive.evaluation.cache import read_cache
+    from prodrive.viz.scored import save_scored_scene
+
+    cache = Path(args.metric_cache)
+    hits = sorted(cache.rglob(f"{args.token}.json.gz"))
+    if not hits:
+        raise FileNotFoundError(f"no metric cache for token {args.token} under {cache}")
+    block = read_cache(hits[0])
+    trajs = {}
+    for res in args.results:
+        p = Path(res)
+        for line in p.read_text().splitlines():
+            row = json.loads(line)
+            if row["token"] == args.token and row.get("status") == "ok":
+                trajs[p.stem] = np.asarray(row["trajectory"])
+    if not trajs:
+        raise FileNotFoundError(f"no scored trajectory for token {args.token} in {args.results}")
+    out = save_scored_scene(block, trajs, args.out, title=f"{hits[0].parent.name}  {args.token}")
+    print(f"wrote {out}")
+    return 0
+
+
 def _cmd_doctor(args: argparse.Namespace) -> int:
     from prodrive.data.doctor import run_doctor
 
@@ -154,6 +181,12 @@ def build_parser() -> argparse.ArgumentParser:
     vs.add_argument("--token", help="scene token (default: the first scene)")
     vs.add_argument("--out", required=True)
     vs.set_defaults(func=_cmd_viz_scene)
+    vr = vsub.add_parser("scored", help="a scored scene: tracked ego footprints, agents, failing metrics")
+    vr.add_argument("--metric-cache", required=True)
+    vr.add_argument("--token", required=True)
+    vr.add_argument("--results", nargs="+", required=True, help="<agent>.jsonl files written by prodrive eval")
+    vr.add_argument("--out", required=True)
+    vr.set_defaults(func=_cmd_viz_scored)
     vf = vsub.add_parser("families", help="one picture per scenario family of a synthetic world")
     vf.add_argument("--data", required=True)
     vf.add_argument("--split", default="synthetic_train")
