@@ -32,6 +32,8 @@ class PolygonIndex:
     horiz_edges: torch.Tensor
     horiz_y: torch.Tensor
     edges: torch.Tensor
+    num_slabs: list[int]
+    slab_width: list[int]
 
     @property
     def num_polygons(self) -> int:
@@ -87,7 +89,8 @@ class PolygonIndex:
         edges = np.concatenate(all_edges) if offset else np.zeros((1, 2, 2))
         t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)  # noqa: E731
         return cls(bbox=t(np.asarray(bboxes).reshape(m, 4)), slab_y=t(slab_y), slab_edges=torch.as_tensor(slab_e, device=device),
-                   horiz_edges=torch.as_tensor(horiz_e, device=device), horiz_y=t(horiz_y), edges=t(edges))
+                   horiz_edges=torch.as_tensor(horiz_e, device=device), horiz_y=t(horiz_y), edges=t(edges),
+                   num_slabs=[len(sl) for sl in slabs], slab_width=[max(1, max((len(x) for x in sets), default=1)) for sets in slab_sets])
 
     def contains(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None) -> torch.Tensor:
         """(Q, 2) points -> (Q, M) bool, strict interior (boundary points are outside).
@@ -107,43 +110,35 @@ class PolygonIndex:
         if len(qi) == 0:
             return out
         x, y = px[qi], py[qi]
-        # slab of each pair: searchsorted per polygon row (values grouped by row)
-        rows = self.slab_y  # (M, L)
-        slab = torch.empty_like(qi)
-        at_vertex = torch.zeros_like(qi, dtype=torch.bool)
-        lo = torch.zeros_like(qi)
-        hi = torch.zeros_like(qi)
         order = torch.argsort(mi, stable=True)
         counts = torch.bincount(mi, minlength=m).tolist()
         start = 0
-        for j, c in enumerate(counts):  # one binary search per polygon that has candidate points
+        for j, c in enumerate(counts):  # per polygon: one binary search, then only its own slab width of edges
             if c == 0:
                 continue
             sel = order[start : start + c]
             start += c
-            yj = y[sel]
-            sj = torch.searchsorted(rows[j], yj, right=True) - 1
-            slab[sel] = sj
-            at_vertex[sel] = (sj >= 0) & (rows[j][sj.clamp(min=0)] == yj)
-            lo[sel] = torch.searchsorted(self.horiz_y[j], yj, right=False)
-            hi[sel] = torch.searchsorted(self.horiz_y[j], yj, right=True)
-        L = rows.shape[1]
-        in_range = (slab >= 0) & (slab < L)
-        s_cur = slab.clamp(0, L - 1)
-        s_prev = (slab - 1).clamp(0, L - 1)
-        cur = self.slab_edges[mi, s_cur]  # (P, S)
-        cur = torch.where(in_range[:, None], cur, torch.full_like(cur, -1))
-        inside = self._crossings(cur, x, y) % 2 == 1
-        on = self._on_edges(cur, x, y)
-        # edges ending exactly at the point's y belong to the slab below: only for points at a vertex y
-        pv = torch.nonzero(at_vertex & (slab >= 1), as_tuple=True)[0]
-        if len(pv):
-            on[pv] = on[pv] | self._on_edges(self.slab_edges[mi[pv], s_prev[pv]], x[pv], y[pv])
-        # horizontal edges matter only for points at exactly their y: find those pairs by binary search first
-        sel = torch.nonzero(hi > lo, as_tuple=True)[0]
-        if len(sel):
-            on[sel] = on[sel] | self._on_edges(self.horiz_edges[mi[sel]], x[sel], y[sel])
-        out[qi, mi] = inside & ~on
+            xj, yj = x[sel], y[sel]
+            L, S = self.num_slabs[j], self.slab_width[j]
+            rows = self.slab_y[j, :L]
+            sj = torch.searchsorted(rows, yj, right=True) - 1
+            valid = (sj >= 0) & (sj < L)
+            sc = sj.clamp(0, max(L - 1, 0))
+            cur = self.slab_edges[j, sc, :S]
+            cur = torch.where(valid[:, None], cur, torch.full_like(cur, -1))
+            inside = self._crossings(cur, xj, yj) % 2 == 1
+            on = self._on_edges(cur, xj, yj)
+            # edges ending exactly at the point's y belong to the slab below: only for points at a vertex y
+            pv = torch.nonzero(valid & (sj >= 1) & (rows[sc] == yj), as_tuple=True)[0]
+            if len(pv):
+                on[pv] = on[pv] | self._on_edges(self.slab_edges[j, sj[pv] - 1, :S], xj[pv], yj[pv])
+            hy = self.horiz_y[j]
+            lo = torch.searchsorted(hy, yj, right=False)
+            hi = torch.searchsorted(hy, yj, right=True)
+            ph = torch.nonzero(hi > lo, as_tuple=True)[0]
+            if len(ph):
+                on[ph] = on[ph] | self._on_edges(self.horiz_edges[j][None].expand(len(ph), -1), xj[ph], yj[ph])
+            out[qi[sel], j] = inside & ~on
         return out
 
     def _gather(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

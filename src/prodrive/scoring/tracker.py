@@ -8,6 +8,7 @@ first-difference matrix and a linear solve.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -72,6 +73,8 @@ def velocity_curvature_profiles(poses: torch.Tensor, dt: float, mode: ScoringMod
     xy = diff[..., :2]  # (N, M, 2)
     dheading = normalize_angle(diff[..., 2])  # (N, M)
     m = t - 1
+    if solver == "cholesky":
+        return _structured_profiles(poses, xy, dheading, dt, mode)
     headings = poses[:, :-1, 2]
     y = xy.reshape(n, -1)  # (N, 2M)
     a_col = torch.empty_like(y)
@@ -99,6 +102,57 @@ def velocity_curvature_profiles(poses: torch.Tensor, dt: float, mode: ScoringMod
     xc = _solve_spd(lhs_c, torch.einsum("bij,bj->bi", Act, dheading), solver)
     curvature = _profile(xc[:, 0], xc[:, 1:], dt)
     return velocity, curvature
+
+
+def _suffix_sum(x: torch.Tensor) -> torch.Tensor:
+    """s_k = sum_{i >= k} x_i along the last dim."""
+    return torch.flip(torch.cumsum(torch.flip(x, dims=[-1]), dim=-1), dims=[-1])
+
+
+def _normal_matrix_from_suffix(sfx: torch.Tensor, dt: float) -> torch.Tensor:
+    """A^T A of the lower-triangular fit designs from suffix sums ``sfx`` (..., M) of the squared row weights:
+    [0, 0] = dt^2 s_0, [0, k] = dt^3 s_k, [j, k] = dt^4 s_max(j, k) (j, k >= 1)."""
+    m = sfx.shape[-1]
+    idx = torch.arange(m, device=sfx.device)
+    mx = torch.maximum(idx[:, None], idx[None, :])
+    out = sfx[..., mx] * dt**4
+    out[..., 0, 1:] = sfx[..., 1:] * dt**3
+    out[..., 1:, 0] = sfx[..., 1:] * dt**3
+    out[..., 0, 0] = sfx[..., 0] * dt**2
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _velocity_factor(m: int, dt: float, mode: ScoringMode, dtype: torch.dtype, device: str) -> torch.Tensor:
+    """Cholesky factor of the velocity fit's normal matrix, which does not depend on the poses: the design's rows
+    are (cos, sin) pairs, so A^T A only involves cos^2 + sin^2 = 1."""
+    ones = torch.ones(m, dtype=dtype, device=device)
+    ata = _normal_matrix_from_suffix(_suffix_sum(ones), dt)
+    band = _banded_difference_matrix(m - 2, mode, dtype, device)
+    R = torch.cat([torch.zeros((m - 2, 1), dtype=dtype, device=device), band], dim=1)
+    return torch.linalg.cholesky(ata + JERK_PENALTY * (R.T @ R))
+
+
+def _structured_profiles(poses, xy, dheading, dt: float, mode: ScoringMode) -> tuple[torch.Tensor, torch.Tensor]:
+    """The same two regularised least-squares fits as :func:`velocity_curvature_profiles`, assembling A^T A and
+    A^T y from prefix/suffix sums instead of dense designs (the sums are the same; their association differs)."""
+    m = xy.shape[1]
+    h = poses[:, :-1, 2]
+    proj = torch.cos(h) * xy[..., 0] + torch.sin(h) * xy[..., 1]  # (N, M) displacement along the heading
+    rhs = _suffix_sum(proj) * dt**2
+    rhs[:, 0] = proj.sum(-1) * dt
+    chol = _velocity_factor(m, dt, mode, poses.dtype, str(poses.device))
+    x = torch.cholesky_solve(rhs[..., None], chol)[..., 0]
+    velocity = _profile(x[:, 0], x[:, 1:], dt)  # (N, M)
+    lhs_c = _normal_matrix_from_suffix(_suffix_sum(velocity * velocity), dt)
+    lhs_c[:, 0, 0] += INITIAL_CURVATURE_PENALTY
+    ar = torch.arange(1, m, device=poses.device)
+    lhs_c[:, ar, ar] += CURVATURE_RATE_PENALTY
+    wv = velocity * dheading
+    rhs_c = _suffix_sum(wv) * dt**2
+    rhs_c[:, 0] = wv.sum(-1) * dt
+    xc = _solve_spd(lhs_c, rhs_c, "cholesky")
+    return velocity, _profile(xc[:, 0], xc[:, 1:], dt)
 
 
 @dataclass
