@@ -36,6 +36,12 @@ class SceneTensors:
     obs_red_light: torch.Tensor  # (A,)
     obs_collision_score: torch.Tensor  # (A,)
     polygon_index: object = None  # PolygonIndex of the map polygons
+    obs_centroid: torch.Tensor | None = None  # (51, A, 2) GEOS centroids of obs_corners
+
+    def centroids(self) -> torch.Tensor:
+        if self.obs_centroid is None:
+            self.obs_centroid = quad_centroid(self.obs_corners)
+        return self.obs_centroid
 
 
 def _isin(types: torch.Tensor, wanted: tuple) -> torch.Tensor:
@@ -110,7 +116,7 @@ def no_at_fault_collisions(coords, states, areas, scene: SceneTensors) -> tuple[
     st = states[kk, first]  # (K, A, 11) ego state at the first contact
     ob = obj[first, aa]  # (K, A, 4, 2) object polygon then
     ego_stopped = torch.hypot(st[..., StateIndex.VELOCITY_X], st[..., StateIndex.VELOCITY_Y]) <= EGO_STOPPED_SPEED
-    behind = is_agent_behind(st[..., :3], quad_centroid(ob))
+    behind = is_agent_behind(st[..., :3], scene.centroids()[first, aa])
     cf = coords[kk, first]  # (K, A, 5, 2)
     front = convex_intersects(torch.stack([cf[..., BBCoordsIndex.FRONT_LEFT, :], cf[..., BBCoordsIndex.FRONT_RIGHT, :]], -2), ob)
     track_stopped = scene.obs_stopped[None].expand_as(first)
@@ -184,7 +190,7 @@ def time_to_collision(coords, states, areas, in_intersection, scene: SceneTensor
     off_idx = torch.as_tensor(TTC_OFFSETS, device=coords.device)[first % n_off]
     aa = torch.arange(hits.shape[-1], device=coords.device)[None].expand_as(first)
     kk = torch.arange(k, device=coords.device)[:, None].expand_as(first)
-    centroid = quad_centroid(scene.obs_corners[step + off_idx, aa])  # (K, A, 2) object at t + offset
+    centroid = scene.centroids()[step + off_idx, aa]  # (K, A, 2) object at t + offset
     r = rear[kk, step]  # (K, A, 3) ego rear axle at t
     viol = is_agent_ahead(r, centroid) | (fault_area[kk, step] & ~is_agent_behind(r, centroid))
     counted = has & viol

@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from prodrive.scoring.config import AGENT_TYPES, NUM_OBS_FRAMES, MapType
+from prodrive.scoring.geometry import quad_centroid
 
 RED_LIGHT_TOKEN = "red_light"
 
@@ -159,6 +160,7 @@ class SceneBatch:
     obs_collision_score: torch.Tensor
     obs_tokens: list[list[str]]
     polygon_indices: list = field(default_factory=list)
+    obs_centroids: torch.Tensor | None = None  # (B, 51, A, 2)
 
     @property
     def size(self) -> int:
@@ -220,4 +222,5 @@ class SceneBatch:
             map_types=types, map_on_route=route, obs_corners=corners, obs_valid=valid, obs_is_agent=is_agent,
             obs_stopped=stopped, obs_red_light=red, obs_collision_score=score, obs_tokens=[s.obs_tokens for s in scenes],
             polygon_indices=[s.polygon_index() for s in scenes],
+            obs_centroids=quad_centroid(corners),
         )

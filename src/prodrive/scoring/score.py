@@ -74,6 +74,7 @@ def _scene_tensors(batch: SceneBatch, b: int) -> SceneTensors:
         obs_valid=batch.obs_valid[b, :, :a], obs_stopped=batch.obs_stopped[b, :a], obs_red_light=batch.obs_red_light[b, :a],
         obs_collision_score=batch.obs_collision_score[b, :a],
         polygon_index=batch.polygon_indices[b] if batch.polygon_indices else None,
+        obs_centroid=None if batch.obs_centroids is None else batch.obs_centroids[b, :, :a],
     )
 
 
