@@ -70,16 +70,15 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, scene: SceneTensors) -
         idx = scene.polygon_index
         pad = m - idx.num_polygons
 
-        def test(p: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-            r = idx.contains(p.reshape(-1, 2), mask[: idx.num_polygons])
-            if pad > 0:  # batch padding polygons contain nothing
-                r = torch.cat([r, torch.zeros((r.shape[0], pad), dtype=torch.bool, device=r.device)], 1)
-            return r
-
-        # corners against lanes and drivable areas, centre against on-route lanes, rear axle against intersections
-        corners = test(pts[:, :, :4], lanes | drivable).reshape(k, t, 4, m)
-        center = test(pts[:, :, 4], scene.map_on_route).reshape(k, t, m)
-        rear_in = test(pts[:, :, 5], is_inter).reshape(k, t, m)
+        # one pass over the polygons: corners against lanes and drivable areas, the centre against on-route lanes,
+        # the rear axle against intersections
+        groups = torch.stack([lanes | drivable] * 4 + [scene.map_on_route, is_inter])[:, : idx.num_polygons]  # (6, M)
+        mask = groups[None, None].expand(k, t, -1, -1).reshape(-1, groups.shape[-1])
+        r = idx.contains(pts.reshape(-1, 2), mask)
+        if pad > 0:  # batch padding polygons contain nothing
+            r = torch.cat([r, torch.zeros((r.shape[0], pad), dtype=torch.bool, device=r.device)], 1)
+        r = r.reshape(k, t, 6, m)
+        corners, center, rear_in = r[:, :, :4], r[:, :, 4], r[:, :, 5]
         inside = None
     else:
         inside = points_in_polygons(pts.reshape(-1, 2), scene.map_edges, scene.map_edge_valid).reshape(k, t, 6, -1)

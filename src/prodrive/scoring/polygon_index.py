@@ -95,7 +95,7 @@ class PolygonIndex:
     def contains(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None) -> torch.Tensor:
         """(Q, 2) points -> (Q, M) bool, strict interior (boundary points are outside).
 
-        ``polygon_mask`` (M,) restricts the test to some polygons (the others come back False).
+        ``polygon_mask`` (M,) or (Q, M) restricts the test to some (point, polygon) pairs (the others come back False).
         """
         q, m = points.shape[0], self.num_polygons
         out = torch.zeros((q, m), dtype=torch.bool, device=points.device)
@@ -105,7 +105,7 @@ class PolygonIndex:
         bb = self.bbox
         inb = (px[:, None] >= bb[:, 0]) & (px[:, None] <= bb[:, 2]) & (py[:, None] >= bb[:, 1]) & (py[:, None] <= bb[:, 3])
         if polygon_mask is not None:
-            inb &= polygon_mask[None, : m]
+            inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
         qi, mi = torch.nonzero(inb, as_tuple=True)  # candidate pairs
         if len(qi) == 0:
             return out

@@ -9,6 +9,7 @@ tested to give the same states).
 from __future__ import annotations
 
 import math
+import warnings
 
 import torch
 
@@ -26,8 +27,7 @@ from prodrive.scoring.tracker import (
 )
 
 
-@torch.jit.script
-def _fused_step(s: torch.Tensor, ref: torch.Tensor, v_ref: torch.Tensor, kappa: torch.Tensor, b2_before: torch.Tensor,
+def _fused_step_py(s: torch.Tensor, ref: torch.Tensor, v_ref: torch.Tensor, kappa: torch.Tensor, b2_before: torch.Tensor,
                 dt: float, sim_dt: float, wheel_base: float, horizon: int, q_lon: float, r_lon: float, q0: float, q1: float,
                 q2: float, r_lat: float, stop_v: float, stop_gain: float, tau_a: float, tau_s: float, max_steer: float,
                 pi: float) -> torch.Tensor:
@@ -89,6 +89,11 @@ def _fused_step(s: torch.Tensor, ref: torch.Tensor, v_ref: torch.Tensor, kappa: 
     out[:, 9] = omega_new
     out[:, 10] = (omega_new - omega) / sim_dt
     return out
+
+
+with warnings.catch_warnings():  # torch 2.13 flags TorchScript as deprecated; it still runs, and compiles in ms
+    warnings.simplefilter("ignore", DeprecationWarning)
+    _fused_step = torch.jit.script(_fused_step_py)
 
 
 def simulate(reference: torch.Tensor, initial_state: torch.Tensor, mode: ScoringMode = ScoringMode.NAVSIM,
