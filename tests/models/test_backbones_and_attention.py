@@ -1,0 +1,57 @@
+import pytest
+import torch
+
+from prodrive.models.backbones import ResNet, ResNetConfig, load_local_weights, resnet34
+from prodrive.models.deformable import MSDeformAttn, ms_deform_attn, ms_deform_attn_reference
+
+
+def test_resnet34_has_torchvision_names_and_size():
+    m = resnet34(num_classes=1000)
+    keys = set(m.state_dict())
+    for k in ("conv1.weight", "bn1.running_mean", "layer1.0.conv1.weight", "layer2.0.downsample.0.weight",
+              "layer2.0.downsample.1.running_var", "layer4.2.bn2.weight", "fc.weight", "fc.bias"):
+        assert k in keys, k
+    assert sum(p.numel() for p in m.parameters()) == 21_797_672  # torchvision resnet34
+
+
+def test_feature_strides_and_lidar_input():
+    m = ResNet(ResNetConfig(layers=(1, 1, 1, 1), widths=(8, 16, 24, 32), in_channels=1, stem_width=8))
+    feats = m.forward_features(torch.zeros(2, 1, 64, 64))
+    assert [f.shape[1:] for f in feats] == [(8, 32, 32), (8, 16, 16), (16, 8, 8), (24, 4, 4), (32, 2, 2)]
+
+
+def test_local_weights_load_and_missing_files_fail(tmp_path):
+    src = resnet34(num_classes=1000)
+    torch.save(src.state_dict(), tmp_path / "w.pth")
+    dst = resnet34(in_channels=1)
+    missing = load_local_weights(dst, tmp_path / "w.pth")
+    assert missing == []
+    assert torch.allclose(dst.layer3[1].conv2.weight, src.layer3[1].conv2.weight)
+    with pytest.raises(FileNotFoundError, match="never downloads"):
+        load_local_weights(dst, tmp_path / "nope.pth")
+
+
+def test_deformable_attention_matches_the_naive_reference():
+    g = torch.Generator().manual_seed(0)
+    shapes = [(6, 10), (3, 5)]
+    b, q, hd, dh, p = 2, 7, 2, 4, 3
+    value = torch.randn(b, sum(h * w for h, w in shapes), hd, dh, generator=g, dtype=torch.float64)
+    loc = torch.rand(b, q, hd, len(shapes), p, 2, generator=g, dtype=torch.float64) * 1.2 - 0.1  # some outside
+    wts = torch.rand(b, q, hd, len(shapes), p, generator=g, dtype=torch.float64)
+    fast = ms_deform_attn(value, shapes, loc, wts)
+    ref = ms_deform_attn_reference(value, shapes, loc, wts)
+    assert fast.shape == (b, q, hd * dh)
+    torch.testing.assert_close(fast, ref, atol=1e-10, rtol=1e-10)
+
+
+def test_deformable_module_gradients_reach_queries_and_values():
+    m = MSDeformAttn(dim=16, num_heads=2, num_levels=2, num_points=2)
+    torch.nn.init.normal_(m.sampling_offsets.weight, std=0.1)  # the DETR init makes offsets query-independent
+    torch.nn.init.normal_(m.attention_weights.weight, std=0.1)
+    shapes = [(4, 4), (2, 2)]
+    query = torch.randn(1, 5, 16, requires_grad=True)
+    value = torch.randn(1, 20, 16, requires_grad=True)
+    ref = torch.rand(1, 5, 2, 2)
+    out = m(query, ref, value, shapes)
+    (out ** 2).sum().backward()
+    assert out.shape == (1, 5, 16) and query.grad.abs().sum() > 0 and value.grad.abs().sum() > 0
