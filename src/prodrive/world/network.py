@@ -163,7 +163,7 @@ class NetworkBuilder:
                 exit_lane_fid=src.lane_ids[i],
                 entry_lane_fid=dst.lane_ids[j],
                 lane_group_connector_fid=rbc,
-                speed_limit_mps=min(src.speed_limit, 8.0 if turn != "straight" else src.speed_limit),
+                speed_limit_mps=min(src.speed_limit, 7.0 if turn != "straight" else src.speed_limit),
                 traffic_light_stop_line_fids="" if stop is None else str(stop),
             )
             self.layers.add(

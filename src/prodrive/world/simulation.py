@@ -55,13 +55,20 @@ class Obstacles:
     v: np.ndarray
     owner: np.ndarray  # id of the participant (to skip oneself)
     lookahead_time: np.ndarray  # [s] how far in the future this sample lies (0 for current states)
+    margin: np.ndarray | None = None  # extra lateral clearance [m] (pedestrians)
+    extra_gap: np.ndarray | None = None  # extra standstill distance [m] (pedestrians)
 
     @staticmethod
     def concat(parts: list["Obstacles"]) -> "Obstacles":
         parts = [p for p in parts if len(p.x)]
         if not parts:
             z = np.zeros(0)
-            return Obstacles(z, z, z, z, z, z, np.zeros(0, dtype=int), z)
+            return Obstacles(z, z, z, z, z, z, np.zeros(0, dtype=int), z, z, z)
+        for p in parts:
+            if p.margin is None:
+                p.margin = np.zeros(len(p.x))
+            if p.extra_gap is None:
+                p.extra_gap = np.zeros(len(p.x))
         return Obstacles(*(np.concatenate([getattr(p, f) for p in parts]) for f in Obstacles.__dataclass_fields__))
 
 
@@ -80,10 +87,13 @@ def find_leader(path: PolylinePath, s_self: float, half_length: float, half_widt
     eff_w = c * obs.width[sel] + s * obs.length[sel]
     eff_l = c * obs.length[sel] + s * obs.width[sel]
     v_along = obs.v[sel] * np.cos(dh)
-    ahead = (s_c > s_self + 0.5) & (s_c < s_self + LOOKAHEAD) & (np.abs(lat) < half_width + eff_w / 2 + margin)
+    extra_lat = obs.margin[sel] if obs.margin is not None else 0.0
+    ahead = (s_c > s_self + 0.5) & (s_c < s_self + LOOKAHEAD) & (np.abs(lat) < half_width + eff_w / 2 + margin + extra_lat)
     if not ahead.any():
         return np.inf, 0.0
     gap = s_c - s_self - half_length - eff_l / 2
+    if obs.extra_gap is not None:
+        gap = gap - obs.extra_gap[sel]
     # A future sample stands in for where the leader is now at its current speed (anticipation of known futures).
     tau = obs.lookahead_time[sel]
     gap = gap - np.maximum(v_along, 0.0) * tau
@@ -105,7 +115,7 @@ def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: floa
     return np.inf
 
 
-def path_speed_caps(path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 3.0) -> list[tuple[float, float, float]]:
+def path_speed_caps(path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 2.5) -> list[tuple[float, float, float]]:
     """Speed caps from curvature (v <= sqrt(a_lat / |kappa|)) over windows of the path, plus lane limits."""
     h = np.unwrap(path.interpolate(np.arange(0.0, path.length, 2.0))[:, 2])
     if len(h) < 3:
@@ -279,16 +289,18 @@ def record_obstacles(records: list[TrackRecord], step: int, taus: tuple[float, .
         if not sel:
             continue
         xyhv = np.stack([r.xyhv[k] for r in sel])
+        ped = np.array([r.category == "pedestrian" for r in sel])
         parts.append(
             Obstacles(xyhv[:, 0], xyhv[:, 1], xyhv[:, 2], np.array([r.length for r in sel]), np.array([r.width for r in sel]),
-                      xyhv[:, 3], np.array([id(r) for r in sel]), np.full(len(sel), tau))
+                      xyhv[:, 3], np.array([id(r) for r in sel]), np.full(len(sel), tau),
+                      np.where(ped, 0.5, 0.0), np.where(ped, 1.0, 0.0))
         )
     return Obstacles.concat(parts)
 
 
 def simulate(tile: Tile, ego: EgoExpert, followers: list[PathFollower], scripted: list[TrackRecord], num_steps: int) -> None:
     """Run the closed loop for ``num_steps`` steps, filling every follower's record and the ego's states."""
-    anticip = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+    anticip = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
     for n in range(num_steps):
         t = n * DT
         _activate_arrivals(followers, ego, t)

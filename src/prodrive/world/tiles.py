@@ -122,7 +122,7 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
         lanes = [(int(rng.choice([1, 2, 2, 3])),) * 2 for _ in angles]
         lanes = [(n, n) for (n, _) in lanes]
         max_lanes = max(n for n, _ in lanes)
-        radius = max_lanes * LANE_WIDTH + 6.0 + SIDEWALK_WIDTH
+        radius = max_lanes * LANE_WIDTH + 10.0 + SIDEWALK_WIDTH  # room for turns a tracked 2 Hz path can follow
         arm_len = length * 0.6 + 80.0
         junction = build_junction(
             b, origin, angles, lanes, arm_len, radius, signalised=True,
