@@ -1,0 +1,76 @@
+"""Feature builders with navsim's TransFuser / EgoStatusMLP conventions (navsim_v1_data.md §4.3-4.4).
+
+Camera crops are expressed as fractions of the image so they mean the same at the real 1920x1080 and at the synthetic
+resolution: 28/1080 of the height top and bottom, and 416/1920 of the width on each side of the L0 / R0 images.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+
+from prodrive.datatypes.enums import LidarIndex
+from prodrive.datatypes.scene import AgentInput
+
+CROP_TOP = 28 / 1080
+CROP_SIDE = 416 / 1920
+
+
+@dataclass(frozen=True)
+class TransfuserFeatureConfig:
+    """Sizes of TransFuser's inputs (defaults as navsim's ``TransfuserConfig``)."""
+
+    camera_width: int = 1024  # [px] after resizing the L0 | F0 | R0 strip
+    camera_height: int = 256  # [px]
+    lidar_pixels: int = 256  # raster cells per side
+    lidar_range: float = 32.0  # [m] half extent
+    lidar_split_height: float = 0.2  # [m] points at or below are ground
+    max_height_lidar: float = 100.0  # [m]
+    hist_max_per_pixel: int = 5
+
+
+def camera_feature(agent_input: AgentInput, cfg: TransfuserFeatureConfig = TransfuserFeatureConfig()) -> torch.Tensor:
+    """(3, H, W) float32 in [0, 1]: current L0 | F0 | R0 cropped, concatenated, resized (no ImageNet normalisation)."""
+    cams = agent_input.cameras[-1]
+    imgs = []
+    for name in ("cam_l0", "cam_f0", "cam_r0"):
+        img = cams[name].image
+        if img is None:
+            raise ValueError(f"camera_feature needs {name} of the current frame (request it in the sensor config)")
+        h, w = img.shape[:2]
+        top = int(round(CROP_TOP * h))
+        side = int(round(CROP_SIDE * w)) if name != "cam_f0" else 0
+        imgs.append(img[top : h - top, side : w - side])
+    strip = np.concatenate(imgs, axis=1)
+    resized = cv2.resize(strip, (cfg.camera_width, cfg.camera_height))
+    return torch.from_numpy(resized).permute(2, 0, 1).float() / 255.0
+
+
+def lidar_feature(agent_input: AgentInput, cfg: TransfuserFeatureConfig = TransfuserFeatureConfig()) -> torch.Tensor:
+    """(1, P, P) float32: histogram of above-ground points over +-32 m, rows = x bins, cols = y bins, clipped and scaled."""
+    pc = agent_input.lidars[-1].lidar_pc
+    if pc is None:
+        raise ValueError("lidar_feature needs the current frame's lidar_pc (request it in the sensor config)")
+    xyz = pc[[LidarIndex.X, LidarIndex.Y, LidarIndex.Z]].T
+    xyz = xyz[xyz[:, 2] < cfg.max_height_lidar]
+    above = xyz[xyz[:, 2] > cfg.lidar_split_height]
+    edges = np.linspace(-cfg.lidar_range, cfg.lidar_range, cfg.lidar_pixels + 1)
+    hist = np.histogramdd(above[:, :2], bins=(edges, edges))[0]
+    hist = np.minimum(hist, cfg.hist_max_per_pixel) / cfg.hist_max_per_pixel
+    return torch.from_numpy(hist).float()[None]
+
+
+def status_feature(agent_input: AgentInput, order: str = "transfuser") -> torch.Tensor:
+    """(8,) float32 ego status: TransFuser ``[command(4), velocity(2), acceleration(2)]``, EgoStatusMLP ``[v, a, command]``."""
+    st = agent_input.ego_statuses[-1]
+    cmd = torch.as_tensor(np.asarray(st.driving_command), dtype=torch.float32)
+    v = torch.as_tensor(np.asarray(st.ego_velocity), dtype=torch.float32)
+    a = torch.as_tensor(np.asarray(st.ego_acceleration), dtype=torch.float32)
+    if order == "transfuser":
+        return torch.cat([cmd, v, a])
+    if order == "ego_mlp":
+        return torch.cat([v, a, cmd])
+    raise ValueError(f"order must be 'transfuser' or 'ego_mlp', got {order!r}")

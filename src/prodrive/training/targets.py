@@ -1,0 +1,41 @@
+"""Target builders with navsim's TransFuser conventions: trajectory, agent boxes, BEV semantic map (§4.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from prodrive.datatypes.enums import BoxIndex
+from prodrive.datatypes.scene import Scene
+from prodrive.maps.raster import BEVRasterConfig, bev_semantic_map
+
+
+def trajectory_target(scene: Scene, num_poses: int = 8) -> torch.Tensor:
+    """(T, 3) future rear-axle poses in the current frame."""
+    return torch.as_tensor(scene.get_future_trajectory(num_poses).poses, dtype=torch.float32)
+
+
+def agent_targets(scene: Scene, num_boxes: int = 30, radius: float = 32.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """(N, 5) x, y, heading, length, width of the nearest vehicles within +-32 m (ego frame) and (N,) validity."""
+    ann = scene.current_frame.annotations
+    states = np.zeros((num_boxes, 5), dtype=np.float32)
+    labels = np.zeros(num_boxes, dtype=bool)
+    b = ann.boxes
+    sel = np.array([n == "vehicle" for n in ann.names], dtype=bool)
+    if sel.any():
+        b = b[sel]
+        keep = (np.abs(b[:, BoxIndex.X]) <= radius) & (np.abs(b[:, BoxIndex.Y]) <= radius)
+        b = b[keep]
+        order = np.argsort(np.hypot(b[:, BoxIndex.X], b[:, BoxIndex.Y]))[:num_boxes]
+        b = b[order]
+        states[: len(b)] = b[:, [BoxIndex.X, BoxIndex.Y, BoxIndex.HEADING, BoxIndex.LENGTH, BoxIndex.WIDTH]]
+        labels[: len(b)] = True
+    return torch.from_numpy(states), torch.from_numpy(labels)
+
+
+def bev_semantic_target(scene: Scene, cfg: BEVRasterConfig = BEVRasterConfig()) -> torch.Tensor:
+    """(128, 256) long class ids of the current frame (needs the scene's map)."""
+    if scene.map_api is None:
+        raise ValueError("the BEV semantic target needs the scene's map (load scenes with maps_root)")
+    fr = scene.current_frame
+    return torch.from_numpy(bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names, cfg))
