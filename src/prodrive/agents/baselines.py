@@ -62,3 +62,42 @@ class PDMClosedAgent(AbstractAgent):
         ref = np.asarray(metric_cache["pdm_closed_states_10hz"], dtype=np.float64)[:, :3]  # (41, 3) global, 10 Hz
         ego = np.asarray(metric_cache["ego_state_array"], dtype=np.float64)[:3]
         return Trajectory(absolute_to_relative_poses(ego, ref[5::5]), SAMPLING)
+
+
+class EgoStatusMLPAgent(AbstractAgent):
+    """navsim's EgoStatusMLP: status ``[v, a, command]`` -> 8 poses; loads a prodrive checkpoint (weights only)."""
+
+    def __init__(self, checkpoint: str | None = None, hidden_dim: int = 512) -> None:
+        self.checkpoint = checkpoint
+        self.hidden_dim = hidden_dim
+        self.model = None
+
+    def name(self) -> str:
+        return "ego_status_mlp"
+
+    def get_sensor_config(self) -> SensorConfig:
+        return SensorConfig.build_no_sensors()
+
+    def initialize(self) -> None:
+        import torch
+
+        from prodrive.models.ego_mlp import EgoMLPConfig, EgoStatusMLP
+
+        if self.checkpoint is None:
+            raise ValueError("the ego_status_mlp agent needs --checkpoint (train one with prodrive train)")
+        ckpt = torch.load(self.checkpoint, map_location="cpu", weights_only=True)
+        hidden = int(ckpt.get("hyper_parameters", {}).get("hidden_dim", self.hidden_dim))
+        self.model = EgoStatusMLP(EgoMLPConfig(hidden_dim=hidden))
+        self.model.load_state_dict({k.removeprefix("model."): v for k, v in ckpt["state_dict"].items()})
+        self.model.eval()
+
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        import torch
+
+        from prodrive.agents.features import status_feature
+
+        if self.model is None:
+            self.initialize()
+        with torch.no_grad():
+            poses = self.model(status_feature(agent_input, "ego_mlp")[None])[0].double().numpy()
+        return Trajectory(poses, SAMPLING)

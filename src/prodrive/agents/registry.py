@@ -5,19 +5,23 @@ from __future__ import annotations
 from typing import Callable
 
 from prodrive.agents.base import AbstractAgent
-from prodrive.agents.baselines import ConstantVelocityAgent, HumanAgent, PDMClosedAgent
+from prodrive.agents.baselines import ConstantVelocityAgent, EgoStatusMLPAgent, HumanAgent, PDMClosedAgent
 from prodrive.errors import ConfigError
 
 AGENTS: dict[str, Callable[..., AbstractAgent]] = {
     "constant_velocity": ConstantVelocityAgent,
     "human": HumanAgent,
     "pdm_closed": PDMClosedAgent,
+    "ego_status_mlp": EgoStatusMLPAgent,
 }
+TAKES_CHECKPOINT = {"ego_status_mlp"}
 
 
 def build_agent(name: str, checkpoint: str | None = None) -> AbstractAgent:
     if name not in AGENTS:
         raise ConfigError(f"unknown agent {name!r}; available: {sorted(AGENTS)}")
+    if name in TAKES_CHECKPOINT:
+        return AGENTS[name](checkpoint)
     if checkpoint is not None:
         raise ConfigError(f"agent {name!r} takes no checkpoint")
     return AGENTS[name]()

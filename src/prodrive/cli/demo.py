@@ -43,10 +43,19 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     cm = cache_metrics(CacheJob(paths, scene_filter, cache), workers=workers)
     if cm["counts"]["failed"]:
         raise RuntimeError(f"metric caching failed for {cm['counts']['failed']} scenes: {cm['failed'][:3]}")
-    print("[4/5] evaluating the baselines on the test split")
+    print("[4/5] training EgoStatusMLP on the train split, evaluating it and the baselines on the test split")
+    from prodrive.data.loader import SceneLoader
+    from prodrive.training.config import ExperimentConfig, apply_overrides
+    from prodrive.training.ego_mlp import train_ego_mlp
+
+    tpaths, tyaml = data_paths(world, "synthetic_train")
+    tloader = SceneLoader(tpaths.navsim_logs, tpaths.sensor_blobs, load_scene_filter(tyaml))
+    cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=30", "train.batch_size=32", "train.lr=1e-3"])
+    ckpt = train_ego_mlp(tloader, cfg, out / "train_ego_mlp", progress=False)
     summaries = []
-    for name in ("human", "constant_velocity", "pdm_closed"):
-        summaries.append(evaluate_agent(build_agent(name), EvalJob(paths, scene_filter, cache, out / "eval")))
+    for name in ("human", "constant_velocity", "pdm_closed", "ego_status_mlp"):
+        agent = build_agent(name, str(ckpt) if name == "ego_status_mlp" else None)
+        summaries.append(evaluate_agent(agent, EvalJob(paths, scene_filter, cache, out / "eval")))
     table = format_table(summaries)
     print(table)
     print("[5/5] rendering one picture per scenario family and a scored scene")

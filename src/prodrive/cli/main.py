@@ -159,6 +159,21 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from prodrive.training.config import ExperimentConfig, apply_overrides
+
+    cfg = apply_overrides(ExperimentConfig(), args.overrides)
+    if cfg.model.agent != "ego_status_mlp":
+        raise ProdriveError(f"model.agent={cfg.model.agent!r}: only ego_status_mlp trains so far (ProDrive: issue 4)")
+    from prodrive.cli.common import scene_loader
+    from prodrive.training.ego_mlp import train_ego_mlp
+
+    args.split = cfg.data.split if args.split is None else args.split
+    last = train_ego_mlp(scene_loader(args), cfg, Path(args.out))
+    print(f"checkpoint: {last}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
     p.add_argument("--version", action="version", version=f"prodrive {__version__}")
@@ -225,6 +240,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--allow-partial", action="store_true", help="report instead of failing when scenes are missing/failed")
     ev.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
     ev.set_defaults(func=_cmd_eval)
+
+    tr = sub.add_parser("train", help="train an agent (key=value overrides: train.max_epochs=3 model.hidden_dim=128 ...)")
+    add_data_args(tr, split_default="synthetic_train")
+    tr.add_argument("--out", required=True)
+    tr.add_argument("overrides", nargs="*", help="section.key=value (sections: data, train, model); unknown keys are errors")
+    tr.set_defaults(func=_cmd_train)
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)
