@@ -174,16 +174,17 @@ def time_to_collision(coords, states, areas, in_intersection, scene: SceneTensor
     ego = coords[:, :, :4]
     rear = states[..., :3]
     fault_area = (areas[..., EgoAreaIndex.MULTIPLE_LANES] | areas[..., EgoAreaIndex.NON_DRIVABLE_AREA] | in_intersection)
-    hits_all = []
-    moving = (speed >= config.stopped_speed_threshold)[..., None]
-    for off in TTC_OFFSETS:
-        dt = float(off) * interval
-        proj = ego + dxy[:, :, None, :] * dt  # (K, T, 4, 2)
-        obj = scene.obs_corners[off : off + t]  # (T, A, 4, 2)
-        valid = scene.obs_valid[off : off + t] & ~scene.obs_red_light[None]
-        hits_all.append(boxes_hit_objects(proj, obj, valid) & moving)  # (K, T, A)
     n_off = len(TTC_OFFSETS)
-    hits = torch.stack(hits_all, dim=2).reshape(k, t * n_off, -1)  # (K, T*4, A), time-major as navsim loops
+    offs = torch.as_tensor(TTC_OFFSETS, device=coords.device)
+    dts = torch.as_tensor([float(o) * interval for o in TTC_OFFSETS], dtype=coords.dtype, device=coords.device)
+    # all (t, offset) pairs in one batch, time-major as navsim loops: index t * 4 + offset
+    proj = ego[:, :, None] + dxy[:, :, None, None, :] * dts[None, None, :, None, None]  # (K, T, 4, 4, 2)
+    frames = (torch.arange(t, device=coords.device)[:, None] + offs[None]).reshape(-1)  # (T*4,)
+    obj = scene.obs_corners[frames]  # (T*4, A, 4, 2)
+    valid = scene.obs_valid[frames] & ~scene.obs_red_light[None]
+    hits = boxes_hit_objects(proj.reshape(k, t * n_off, 4, 2), obj, valid)  # (K, T*4, A)
+    moving = (speed >= config.stopped_speed_threshold).repeat_interleave(n_off, dim=1)  # (K, T*4)
+    hits = hits & moving[..., None]
     has, first = _first_true(hits, dim=1)  # (K, A)
     step = torch.div(first, n_off, rounding_mode="floor")
     off_idx = torch.as_tensor(TTC_OFFSETS, device=coords.device)[first % n_off]
