@@ -61,6 +61,21 @@ def lane_sequence_path(api: MapAPI, lane_ids: list[int]) -> tuple[PolylinePath, 
     return PolylinePath.from_points(np.concatenate(pts)), spans
 
 
+def speed_limits_and_stop_lines(api: MapAPI, tile: Tile, spans: list[tuple[float, float, str]]):
+    """Lane speed limits as (s_start, s_end, v_max) and signalised stop lines as (s, connector id) along a lane path.
+
+    The stop line sits 0.5 m before the connector (the junction mouth), where the tile draws it.
+    """
+    caps, stops = [], []
+    for s0, s1, lid in spans:
+        obj = api.lane_or_connector(lid)
+        if np.isfinite(obj.speed_limit_mps):
+            caps.append((s0, s1, obj.speed_limit_mps))
+        if obj.is_connector and int(lid) in tile.lights:
+            stops.append((s0 - 0.5, int(lid)))
+    return caps, stops
+
+
 def _new_record(rng: np.random.Generator, category: str, steps: int, size: tuple[float, float, float], scripted: bool) -> TrackRecord:
     color = _PALETTE[int(rng.integers(len(_PALETTE)))] if category == "vehicle" else (
         (int(rng.integers(40, 200)), int(rng.integers(40, 200)), int(rng.integers(40, 200))) if category == "pedestrian" else (255, 120, 0))
@@ -129,14 +144,7 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
     steps = num_frames * 5
     duration = steps * DT
     route_path, spans = lane_sequence_path(api, tile.ego_lane_ids)
-    lane_caps = []
-    ego_stop_lines = []
-    for s0, s1, lid in spans:
-        obj = api.lane_or_connector(lid)
-        if np.isfinite(obj.speed_limit_mps):
-            lane_caps.append((s0, s1, obj.speed_limit_mps))
-        if obj.is_connector and int(lid) in tile.lights:
-            ego_stop_lines.append((s0 - 0.5, int(lid)))
+    lane_caps, ego_stop_lines = speed_limits_and_stop_lines(api, tile, spans)
     first = api.lane_or_connector(str(tile.ego_lane_ids[0]))
     v_limit = first.speed_limit_mps
     junction = tile.junction is not None
@@ -364,13 +372,7 @@ def _background_traffic(rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert
     for ri in rng_routes:
         lanes = routes[ri]
         path, spans = lane_sequence_path(api, lanes)
-        caps, stops = [], []
-        for s0, s1, lid in spans:
-            obj = api.lane_or_connector(lid)
-            if np.isfinite(obj.speed_limit_mps):
-                caps.append((s0, s1, obj.speed_limit_mps))
-            if obj.is_connector and int(lid) in tile.lights:
-                stops.append((s0 - 0.5, int(lid)))
+        caps, stops = speed_limits_and_stop_lines(api, tile, spans)
         caps = path_speed_caps(path, caps)
         v_lim = api.lane_or_connector(str(lanes[0])).speed_limit_mps
         on_ego_lane = lanes[0] == ego_lane
