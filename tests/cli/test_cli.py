@@ -26,3 +26,13 @@ def test_world_command_reports_the_mix(tmp_path, capsys):
     assert main(["world", "--preset", "ci", "--out", str(tmp_path / "w"), "--train-logs", "1", "--test-logs", "1", "--workers", "1"]) == 0
     out = capsys.readouterr().out
     assert "families" in out and "scenes/s" in out
+
+
+def test_outputs_default_to_the_navsim_experiment_root(ci_world, tmp_path, monkeypatch):
+    monkeypatch.setenv("NAVSIM_EXP_ROOT", str(tmp_path / "exp"))
+    assert main(["cache-metrics", "--data", str(ci_world), "--split", "synthetic_test", "--workers", "1"]) == 0
+    assert (tmp_path / "exp" / "metric_cache" / "manifest.json").is_file()
+    assert main(["eval", "--data", str(ci_world), "--split", "synthetic_test", "--agent", "constant_velocity"]) == 0
+    assert (tmp_path / "exp" / "eval" / "constant_velocity" / "constant_velocity.csv").is_file()
+    monkeypatch.delenv("NAVSIM_EXP_ROOT")
+    assert main(["cache-metrics", "--data", str(ci_world), "--split", "synthetic_test"]) == 2

@@ -131,9 +131,22 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _out_dir(args: argparse.Namespace, default_leaf: str) -> Path:
+    """``--out``, else ``<--exp-root or $NAVSIM_EXP_ROOT>/<default_leaf>`` (navsim's experiment root)."""
+    import os
+
+    if getattr(args, "out", None):
+        return Path(args.out)
+    root = getattr(args, "exp_root", None) or os.environ.get("NAVSIM_EXP_ROOT")
+    if not root:
+        raise ProdriveError("no output folder: pass --out DIR, --exp-root DIR or set NAVSIM_EXP_ROOT")
+    return Path(root) / default_leaf
+
+
 def _cmd_cache_metrics(args: argparse.Namespace) -> int:
     from prodrive.evaluation.cache import CacheJob, cache_metrics
 
+    args.out = str(_out_dir(args, "metric_cache"))
     paths, scene_filter = resolve_data(args)
     m = cache_metrics(CacheJob(paths, scene_filter, Path(args.out)), workers=args.workers, backend=args.backend)
     c = m["counts"]
@@ -149,6 +162,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from prodrive.evaluation.evaluate import EvalJob, evaluate_agent, format_table
     from prodrive.scoring import PDMScorerConfig, ScoringMode
 
+    args.out = str(_out_dir(args, f"eval/{args.agent}"))
+    if not args.metric_cache:
+        args.metric_cache = str(_out_dir(argparse.Namespace(out=None, exp_root=args.exp_root), "metric_cache"))
     paths, scene_filter = resolve_data(args)
     agent = build_agent(args.agent, args.checkpoint)
     job = EvalJob(paths, scene_filter, Path(args.metric_cache), Path(args.out), allow_partial=args.allow_partial)
@@ -169,7 +185,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from prodrive.training.ego_mlp import train_ego_mlp
 
     args.split = cfg.data.split if args.split is None else args.split
-    last = train_ego_mlp(scene_loader(args), cfg, Path(args.out))
+    last = train_ego_mlp(scene_loader(args), cfg, _out_dir(args, f"train/{cfg.model.agent}"))
     print(f"checkpoint: {last}")
     return 0
 
@@ -226,7 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     cm = sub.add_parser("cache-metrics", help="build the metric cache (PDM-Closed, GT world, map) of every scene of a split")
     add_data_args(cm)
-    cm.add_argument("--out", required=True)
+    cm.add_argument("--out", help="cache folder (default: $NAVSIM_EXP_ROOT/metric_cache)")
+    cm.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     cm.add_argument("--workers", type=int, default=None)
     cm.add_argument("--backend", choices=["process", "ray"], default="process")
     cm.set_defaults(func=_cmd_cache_metrics)
@@ -235,15 +252,17 @@ def build_parser() -> argparse.ArgumentParser:
     add_data_args(ev)
     ev.add_argument("--agent", required=True)
     ev.add_argument("--checkpoint", default=None)
-    ev.add_argument("--metric-cache", required=True)
-    ev.add_argument("--out", required=True)
+    ev.add_argument("--metric-cache", help="metric cache folder (default: <exp root>/metric_cache)")
+    ev.add_argument("--out", help="output folder (default: $NAVSIM_EXP_ROOT/eval/<agent>)")
+    ev.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     ev.add_argument("--allow-partial", action="store_true", help="report instead of failing when scenes are missing/failed")
     ev.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
     ev.set_defaults(func=_cmd_eval)
 
     tr = sub.add_parser("train", help="train an agent (key=value overrides: train.max_epochs=3 model.hidden_dim=128 ...)")
     add_data_args(tr, split_default="synthetic_train")
-    tr.add_argument("--out", required=True)
+    tr.add_argument("--out", help="run folder (default: $NAVSIM_EXP_ROOT/train/<agent>)")
+    tr.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     tr.add_argument("overrides", nargs="*", help="section.key=value (sections: data, train, model); unknown keys are errors")
     tr.set_defaults(func=_cmd_train)
 
