@@ -50,8 +50,8 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
 
     tpaths, tyaml = data_paths(world, "synthetic_train")
     tloader = SceneLoader(tpaths.navsim_logs, tpaths.sensor_blobs, load_scene_filter(tyaml))
-    cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=30", "train.batch_size=32", "train.lr=1e-3"])
-    ckpt = train_ego_mlp(tloader, cfg, out / "train_ego_mlp", progress=False)
+    train_cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=30", "train.batch_size=32", "train.lr=1e-3"])
+    ckpt = train_ego_mlp(tloader, train_cfg, out / "train_ego_mlp", progress=False)
     summaries = []
     for name in ("human", "constant_velocity", "pdm_closed", "ego_status_mlp"):
         agent = build_agent(name, str(ckpt) if name == "ego_status_mlp" else None)
