@@ -73,7 +73,9 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
               "|---|" + "---|" * len(summaries[0]["per_family"])]
     for s_ in summaries:
         lines.append(f"| {s_['agent']} | " + " | ".join(f"{100 * s_['per_family'][f]['pdms']:.1f}" for f in sorted(s_["per_family"])) + " |")
-    lines += ["", f"Metric caching: {cm['expected']} scenes in {cm['seconds']:.1f} s.", ""]
+    c = cm["counts"]
+    lines += ["", f"Metric caching: {cm['expected']} scenes ({c['ok']} computed, {c['cached']} reused from an earlier run) "
+                  f"in {cm['seconds']:.1f} s.", ""]
     if scored is not None:
         lines += [f"![scored scene]({scored.relative_to(out)})", ""]
     lines += ["", "Scenario mix (train):", "", "```", json.dumps(manifest["mix"]["synthetic_train"], indent=1), "```", ""]

@@ -14,6 +14,10 @@ DT = 0.1  # [s] simulation step
 EGO_LENGTH, EGO_WIDTH, EGO_REAR_TO_CENTER = 5.176, 2.297, 1.461  # Pacifica [m]
 LOOKAHEAD = 70.0  # [m]
 STOP_LINE_MARGIN = 0.7  # [m] front bumper to stop line when waiting at a red light
+# Clearance the expert keeps from pedestrians: the tracked (LQR) replay of a human trajectory deviates ~0.5-1 m from it
+# in curves and overshoots stops, so a driver that passes a walker at 1 m is scored as an at-fault collision.
+PED_LATERAL_MARGIN = 1.5  # [m] extra lateral clearance
+PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
 
 
 def project_window(path: PolylinePath, s_lo: float, s_hi: float, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -293,7 +297,7 @@ def record_obstacles(records: list[TrackRecord], step: int, taus: tuple[float, .
         parts.append(
             Obstacles(xyhv[:, 0], xyhv[:, 1], xyhv[:, 2], np.array([r.length for r in sel]), np.array([r.width for r in sel]),
                       xyhv[:, 3], np.array([id(r) for r in sel]), np.full(len(sel), tau),
-                      np.where(ped, 0.5, 0.0), np.where(ped, 1.0, 0.0))
+                      np.where(ped, PED_LATERAL_MARGIN, 0.0), np.where(ped, PED_EXTRA_GAP, 0.0))
         )
     return Obstacles.concat(parts)
 
