@@ -20,6 +20,14 @@ PED_LATERAL_MARGIN = 1.5  # [m] extra lateral clearance
 PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
 
 
+def advance(s: float, v: float, a: float) -> tuple[float, float, float]:
+    """One DT step along a path: (arc length [m], speed [m/s], applied acceleration [m/s^2]); never reverses."""
+    if v <= 0.0 and a < 0.0:
+        a = 0.0
+    v_new = max(v + a * DT, 0.0)
+    return s + 0.5 * (v + v_new) * DT, v_new, a
+
+
 def project_window(path: PolylinePath, s_lo: float, s_hi: float, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Project (A, 2) points onto the part of ``path`` with arc length in [s_lo, s_hi].
 
@@ -210,12 +218,7 @@ class EgoExpert:
         a_cmd = max(a_cmd, -self.v / 1.3 - 0.05)
         release = self.jerk_up if self.a >= 0.0 else 3.0  # releasing the brake may be quicker than accelerating
         a = float(np.clip(a_cmd, self.a - self.jerk_down * DT, self.a + release * DT))
-        if self.v <= 0.0 and a < 0.0:
-            a = 0.0
-        self.a = a
-        v_new = max(self.v + a * DT, 0.0)
-        self.s += 0.5 * (self.v + v_new) * DT
-        self.v = v_new
+        self.s, self.v, self.a = advance(self.s, self.v, a)
         self.old_s += self.v * DT
 
     def _maybe_change_lane(self, t: float, obs: Obstacles) -> None:
@@ -352,12 +355,7 @@ def _step_follower(f: PathFollower, tile: Tile, obs: Obstacles, t: float) -> Non
     a = idm_accel(f.v, f.desired_speed(), gap, v_lead, f.idm_T, f.idm_s0, f.idm_a, f.idm_b)
     a = float(np.clip(a, -6.0, f.idm_a))
     a = float(np.clip(a, f.a - 4.0 * DT, f.a + 3.0 * DT))
-    if f.v <= 0.0 and a < 0:
-        a = 0.0
-    f.a = a
-    v_new = max(f.v + a * DT, 0.0)
-    f.s += 0.5 * (f.v + v_new) * DT
-    f.v = v_new
+    f.s, f.v, f.a = advance(f.s, f.v, a)
 
 
 def _activate_arrivals(followers: list[PathFollower], ego: EgoExpert, t: float) -> None:
