@@ -190,6 +190,33 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_anchors(args: argparse.Namespace) -> int:
+    from prodrive.training.anchors import collect_futures, fit_anchors, save_anchors
+
+    loader = scene_loader(args)
+    futures = collect_futures(loader)
+    anchors = fit_anchors(futures, args.num_anchors, seed=args.seed)
+    out = Path(args.out or _out_dir(args, "anchors") / f"trajectory_anchors_{args.num_anchors}.npy")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fde = float(_anchor_fde(futures, anchors))
+    save_anchors(anchors, out, {"split": args.split, "scenes": len(futures), "num_anchors": args.num_anchors,
+                                "seed": args.seed, "mean_final_displacement_to_nearest_m": fde})
+    print(f"wrote {out}: {args.num_anchors} anchors from {len(futures)} futures; "
+          f"mean final-pose distance to the nearest anchor {fde:.2f} m")
+    return 0
+
+
+def _anchor_fde(futures, anchors) -> float:
+    """Mean distance [m] between each future's last position and that of its nearest anchor."""
+    import torch
+
+    from prodrive.training.anchors import nearest_anchor
+
+    fut, anc = torch.as_tensor(futures, dtype=torch.float32), torch.as_tensor(anchors)
+    idx = nearest_anchor(fut, anc)  # (S,)
+    return float((fut[:, -1, :2] - anc[idx, -1, :2]).norm(dim=-1).mean())
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
     p.add_argument("--version", action="version", version=f"prodrive {__version__}")
@@ -265,6 +292,14 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     tr.add_argument("overrides", nargs="*", help="section.key=value (sections: data, train, model); unknown keys are errors")
     tr.set_defaults(func=_cmd_train)
+
+    an = sub.add_parser("anchors", help="k-means trajectory anchors of a split's GT futures (WoTE's vocabulary)")
+    add_data_args(an, split_default="synthetic_train")
+    an.add_argument("--num-anchors", type=int, default=256)
+    an.add_argument("--seed", type=int, default=0)
+    an.add_argument("--out", help="output .npy (default: $NAVSIM_EXP_ROOT/anchors/trajectory_anchors_<N>.npy)")
+    an.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
+    an.set_defaults(func=_cmd_anchors)
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)
