@@ -217,6 +217,17 @@ def _anchor_fde(futures, anchors) -> float:
     return float((fut[:, -1, :2] - anc[idx, -1, :2]).norm(dim=-1).mean())
 
 
+def _cmd_anchor_scores(args: argparse.Namespace) -> int:
+    from prodrive.evaluation.anchor_scores import score_anchors
+    from prodrive.scoring import PDMScorerConfig, ScoringMode
+    from prodrive.training.anchors import load_anchors
+
+    summary = score_anchors(args.metric_cache, load_anchors(args.anchors), args.out, PDMScorerConfig(mode=ScoringMode(args.mode)))
+    print(f"anchor table: {summary['scenes']} scenes x {summary['num_anchors']} anchors in {args.out} "
+          f"({summary['logs_scored']} logs scored, {summary['logs_reused']} reused)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
     p.add_argument("--version", action="version", version=f"prodrive {__version__}")
@@ -300,6 +311,13 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--out", help="output .npy (default: $NAVSIM_EXP_ROOT/anchors/trajectory_anchors_<N>.npy)")
     an.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     an.set_defaults(func=_cmd_anchors)
+
+    asc = sub.add_parser("anchor-scores", help="PDM sub-scores of every anchor in every cached scene (WoTE's reward table)")
+    asc.add_argument("--metric-cache", required=True)
+    asc.add_argument("--anchors", required=True, help=".npy written by prodrive anchors")
+    asc.add_argument("--out", required=True, help="output folder (one .npz per log; resumable)")
+    asc.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
+    asc.set_defaults(func=_cmd_anchor_scores)
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)
