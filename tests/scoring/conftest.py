@@ -5,12 +5,35 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import os
+import subprocess
+
 import numpy as np
 import pytest
 
-import os
+REPO = Path(__file__).resolve().parents[2]
 
-GOLDEN = Path(os.environ.get("PRODRIVE_SHARED", Path(__file__).resolve().parents[3] / "shared")) / "golden" / "pdm"
+
+def _find_golden() -> Path:
+    """``$PRODRIVE_SHARED/golden/pdm``; else ``shared/`` beside the repository, or beside the local repository this one
+    was cloned from (a fresh clone in a temporary folder); the first candidate is reported when none exists."""
+    if "PRODRIVE_SHARED" in os.environ:
+        return Path(os.environ["PRODRIVE_SHARED"]) / "golden" / "pdm"
+    candidates = [REPO.parent / "shared"]
+    try:
+        origin = subprocess.run(["git", "-C", str(REPO), "config", "--get", "remote.origin.url"],
+                                capture_output=True, text=True, check=False).stdout.strip()
+    except OSError:
+        origin = ""
+    if origin and Path(origin).is_dir():
+        candidates.append(Path(origin).resolve().parent / "shared")
+    for c in candidates:
+        if (c / "golden" / "pdm" / "full").is_dir():
+            return c / "golden" / "pdm"
+    return candidates[0] / "golden" / "pdm"
+
+
+GOLDEN = _find_golden()
 
 
 def golden_scenes() -> list[str]:
