@@ -153,3 +153,16 @@ def test_stable_mode_differs_from_navsim_mode_only_slightly():
     b = score_proposals(props, SceneBatch.collate([scene]), PDMScorerConfig(mode=ScoringMode.STABLE), keep_states=True)
     diff = (a.simulated_states - b.simulated_states).abs().max()
     assert 0.0 < float(diff) < 0.5
+
+
+def test_fused_rollout_gives_the_states_of_the_step_by_step_tracker_and_bicycle():
+    from prodrive.scoring.simulate import simulate
+
+    g = torch.Generator().manual_seed(0)
+    ref = torch.cumsum(torch.rand(12, 41, 3, dtype=torch.float64, generator=g) * torch.tensor([1.0, 0.3, 0.05]), 1)
+    init = torch.zeros(12, 11, dtype=torch.float64)
+    init[:, 3] = torch.linspace(0.0, 12.0, 12)
+    init[:, 2] = ref[:, 0, 2]
+    fused = simulate(ref, init, fused=True)
+    step = simulate(ref, init, fused=False)
+    assert torch.allclose(fused, step, rtol=0, atol=1e-12)

@@ -24,6 +24,10 @@ class PolygonIndex:
         slab_edges: (M, L, S) edge ids straddling slab i (between slab_y[i] and slab_y[i+1]), -1 padded.
         horiz_edges: (M, H) ids of horizontal edges sorted by their y, -1 padded; horiz_y: (M, H) those y, +inf padded.
         edges: (G, 2, 2) all edges.
+        global_y: (U,) sorted union of every polygon's vertex y. global_slab: (M, U) int32, the local slab of
+            polygon m that contains global slab u (``global_y[u] <= y < global_y[u + 1]``), -1 below the polygon.
+            One ``searchsorted`` of a query in ``global_y`` then finds its slab in every polygon at once, exactly
+            (the local vertex y are a subset of the global ones).
     """
 
     bbox: torch.Tensor
@@ -34,6 +38,8 @@ class PolygonIndex:
     edges: torch.Tensor
     num_slabs: list[int]
     slab_width: list[int]
+    global_y: torch.Tensor
+    global_slab: torch.Tensor
 
     @property
     def num_polygons(self) -> int:
@@ -87,10 +93,16 @@ class PolygonIndex:
             horiz_e[j, : len(horiz[j][0])] = horiz[j][0]
             horiz_y[j, : len(horiz[j][0])] = horiz[j][1]
         edges = np.concatenate(all_edges) if offset else np.zeros((1, 2, 2))
+        gy = np.unique(np.concatenate([sl for sl in slabs] + [np.zeros(0)]))
+        gslab = np.full((m, max(1, len(gy))), -1, dtype=np.int32)
+        for j in range(m):
+            if len(slabs[j]):
+                gslab[j, : len(gy)] = np.searchsorted(slabs[j], gy, side="right") - 1
         t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)  # noqa: E731
         return cls(bbox=t(np.asarray(bboxes).reshape(m, 4)), slab_y=t(slab_y), slab_edges=torch.as_tensor(slab_e, device=device),
                    horiz_edges=torch.as_tensor(horiz_e, device=device), horiz_y=t(horiz_y), edges=t(edges),
-                   num_slabs=[len(sl) for sl in slabs], slab_width=[max(1, max((len(x) for x in sets), default=1)) for sets in slab_sets])
+                   num_slabs=[len(sl) for sl in slabs], slab_width=[max(1, max((len(x) for x in sets), default=1)) for sets in slab_sets],
+                   global_y=t(gy if len(gy) else np.array([np.inf])), global_slab=torch.as_tensor(gslab, device=device))
 
     def contains(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None) -> torch.Tensor:
         """(Q, 2) points -> (Q, M) bool, strict interior (boundary points are outside).
@@ -110,56 +122,68 @@ class PolygonIndex:
         if len(qi) == 0:
             return out
         x, y = px[qi], py[qi]
-        order = torch.argsort(mi, stable=True)
-        counts = torch.bincount(mi, minlength=m).tolist()
-        start = 0
-        for j, c in enumerate(counts):  # per polygon: one binary search, then only its own slab width of edges
-            if c == 0:
-                continue
-            sel = order[start : start + c]
-            start += c
-            xj, yj = x[sel], y[sel]
-            L, S = self.num_slabs[j], self.slab_width[j]
-            rows = self.slab_y[j, :L]
-            sj = torch.searchsorted(rows, yj, right=True) - 1
-            valid = (sj >= 0) & (sj < L)
-            sc = sj.clamp(0, max(L - 1, 0))
-            cur = self.slab_edges[j, sc, :S]
-            cur = torch.where(valid[:, None], cur, torch.full_like(cur, -1))
-            inside = self._crossings(cur, xj, yj) % 2 == 1
-            on = self._on_edges(cur, xj, yj)
-            # edges ending exactly at the point's y belong to the slab below: only for points at a vertex y
-            pv = torch.nonzero(valid & (sj >= 1) & (rows[sc] == yj), as_tuple=True)[0]
-            if len(pv):
-                on[pv] = on[pv] | self._on_edges(self.slab_edges[j, sj[pv] - 1, :S], xj[pv], yj[pv])
-            hy = self.horiz_y[j]
-            lo = torch.searchsorted(hy, yj, right=False)
-            hi = torch.searchsorted(hy, yj, right=True)
-            ph = torch.nonzero(hi > lo, as_tuple=True)[0]
-            if len(ph):
-                on[ph] = on[ph] | self._on_edges(self.horiz_edges[j][None].expand(len(ph), -1), xj[ph], yj[ph])
-            out[qi[sel], j] = inside & ~on
+        # the slab of every candidate pair: one search in the global y table, one gather of the local slab
+        u = torch.searchsorted(self.global_y, py.contiguous(), right=True) - 1  # (Q,) global slab, -1 below all vertices
+        uq = u[qi]
+        sj = torch.where(uq >= 0, self.global_slab[mi, uq.clamp(min=0)].long(), torch.full_like(uq, -1))  # (P,)
+        valid = sj >= 0
+        sc = sj.clamp(min=0)
+        cur = self.slab_edges[mi, sc]  # (P, S) edge ids, -1 padded
+        cur = torch.where(valid[:, None], cur, torch.full_like(cur, -1))
+        crossings, on = self._crossings_and_on(cur, x, y)
+        inside = crossings % 2 == 1
+        # a point at one of its polygon's vertex y: edges ending there belong to the slab below, and horizontal
+        # edges at that y are in no slab; both are tested for incidence on this (rare) subset only
+        pv = torch.nonzero(valid & (self.slab_y[mi, sc] == y), as_tuple=True)[0]
+        if len(pv):
+            below = self.slab_edges[mi[pv], (sj[pv] - 1).clamp(min=0)]
+            below = torch.where((sj[pv] >= 1)[:, None], below, torch.full_like(below, -1))
+            extra = self._on_edges(below, x[pv], y[pv]) | self._on_edges(self.horiz_edges[mi[pv]], x[pv], y[pv])
+            on[pv] = on[pv] | extra
+        out[qi, mi] = inside & ~on
         return out
 
-    def _gather(self, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        valid = ids >= 0
-        e = self.edges[ids.clamp(min=0)]  # (P, S, 2, 2)
-        return e[..., 0, :], e[..., 1, :], valid
+    def _endpoints(self) -> tuple[torch.Tensor, ...]:
+        """Edge endpoint coordinates as four contiguous (G + 1,) columns; the last row is a dummy for id -1."""
+        cols = self.__dict__.get("_cols")
+        if cols is None:
+            e = torch.cat([self.edges.reshape(-1, 4), torch.zeros((1, 4), dtype=self.edges.dtype, device=self.edges.device)])
+            cols = tuple(e[:, i].contiguous() for i in range(4))
+            self.__dict__["_cols"] = cols
+        return cols
 
-    def _crossings(self, ids: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        a, b, valid = self._gather(ids)
-        ay, by = a[..., 1], b[..., 1]
-        yy, xx = y[:, None], x[:, None]
+    def _gather(self, ids: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """ax, ay, bx, by of edge ids (any shape, -1 = none) and their validity."""
+        valid = ids >= 0
+        flat = torch.where(valid, ids, torch.full_like(ids, self.edges.shape[0])).reshape(-1)
+        ax, ay, bx, by = (torch.index_select(c, 0, flat).reshape(ids.shape) for c in self._endpoints())
+        return ax, ay, bx, by, valid
+
+    def _crossings_and_on(self, ids: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per point: the number of ray crossings to +x among ``ids`` (P, S) and whether it lies on one of them.
+
+        Works on the (S, P) transpose: with the long axis innermost the elementwise kernels vectorise (an inner axis
+        of a few edges made them ~4x slower).
+        """
+        ax, ay, bx, by, valid = self._gather(ids.t().contiguous())
+        xx, yy = x[None], y[None]
+        dx, dy = bx - ax, by - ay
         straddle = (ay > yy) != (by > yy)
-        dy = by - ay
         safe = torch.where(dy == 0, torch.ones_like(dy), dy)
-        x_cross = (b[..., 0] - a[..., 0]) * (yy - ay) / safe + a[..., 0]
-        return (straddle & (xx < x_cross) & valid).sum(-1)
+        x_cross = dx * (yy - ay) / safe + ax
+        crossings = (straddle & (xx < x_cross) & valid).sum(0)
+        return crossings, self._incident(ax, ay, bx, by, valid, xx, yy, dx, dy)
+
+    @staticmethod
+    def _incident(ax, ay, bx, by, valid, xx, yy, dx=None, dy=None) -> torch.Tensor:
+        dx = bx - ax if dx is None else dx
+        dy = by - ay if dy is None else dy
+        cross = dx * (yy - ay) - dy * (xx - ax)
+        box = ((xx >= torch.minimum(ax, bx)) & (xx <= torch.maximum(ax, bx))
+               & (yy >= torch.minimum(ay, by)) & (yy <= torch.maximum(ay, by)))
+        return ((cross == 0) & box & valid).any(0)
 
     def _on_edges(self, ids: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        a, b, valid = self._gather(ids)
-        xx, yy = x[:, None], y[:, None]
-        cross = (b[..., 0] - a[..., 0]) * (yy - a[..., 1]) - (b[..., 1] - a[..., 1]) * (xx - a[..., 0])
-        box = ((xx >= torch.minimum(a[..., 0], b[..., 0])) & (xx <= torch.maximum(a[..., 0], b[..., 0]))
-               & (yy >= torch.minimum(a[..., 1], b[..., 1])) & (yy <= torch.maximum(a[..., 1], b[..., 1])))
-        return ((cross == 0) & box & valid).any(-1)
+        """Whether each point lies on one of its edges ``ids`` (P, S)."""
+        ax, ay, bx, by, valid = self._gather(ids.t().contiguous())
+        return self._incident(ax, ay, bx, by, valid, x[None], y[None])

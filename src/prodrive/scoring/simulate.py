@@ -27,73 +27,77 @@ from prodrive.scoring.tracker import (
 )
 
 
-def _fused_step_py(s: torch.Tensor, ref: torch.Tensor, v_ref: torch.Tensor, kappa: torch.Tensor, b2_before: torch.Tensor,
-                dt: float, sim_dt: float, wheel_base: float, horizon: int, q_lon: float, r_lon: float, q0: float, q1: float,
-                q2: float, r_lat: float, stop_v: float, stop_gain: float, tau_a: float, tau_s: float, max_steer: float,
-                pi: float) -> torch.Tensor:
-    x, y, h = s[:, 0], s[:, 1], s[:, 2]
-    v, steer, ax, omega = s[:, 3], s[:, 7], s[:, 5], s[:, 9]
-    # --- tracker: errors w.r.t. the reference pose of this step
-    x_err = x - ref[:, 0]
-    y_err = y - ref[:, 1]
-    h_ref = ref[:, 2]
-    lat_err = -x_err * torch.sin(h_ref) + y_err * torch.cos(h_ref)
-    dh = h - h_ref
-    head_err = torch.atan2(torch.sin(dh), torch.cos(dh))
-    stop = (v_ref <= stop_v) & (v <= stop_v)
+def _fused_rollout_py(init: torch.Tensor, ref_all: torch.Tensor, v_ref_all: torch.Tensor, kappa_all: torch.Tensor,
+                      b2_before: torch.Tensor, dt: float, sim_dt: float, wheel_base: float, horizon: int, q_lon: float,
+                      r_lon: float, q0: float, q1: float, q2: float, r_lat: float, stop_v: float, stop_gain: float,
+                      tau_a: float, tau_s: float, max_steer: float, pi: float) -> torch.Tensor:
+    """All 40 tracker + bicycle steps; the state is kept as separate (N,) tensors so a step costs few kernels."""
+    x, y, h = init[:, 0], init[:, 1], init[:, 2]
+    v, ax, steer, omega = init[:, 3], init[:, 5], init[:, 7], init[:, 9]
+    zeros = torch.zeros_like(x)
+    zero_col = zeros[:, None]
+    rows = [init]
     B = horizon * dt
-    err = 1.0 * v + 0.0 - v_ref
     inverse = -1.0 / (B * q_lon * B + r_lon)
-    accel = torch.where(stop, -stop_gain * (v - v_ref), inverse * B * q_lon * err)
-    # lateral LQR over the 10-step horizon (prefix-sum composition, see tracker._lateral)
-    c0 = torch.cumsum(accel[:, None].expand(-1, horizon) * dt, dim=-1)
-    v_prof = v[:, None] + torch.cat([torch.zeros_like(c0[:, :1]), c0], dim=-1)[:, :horizon]
-    a = v_prof * dt
-    b = v_prof * dt / wheel_base
-    c = -v_prof * kappa * dt
-    zero = torch.zeros_like(a[:, :1])
-    b_before = torch.cat([zero, torch.cumsum(b, -1)[:, :-1]], -1)
-    b1_inc = b * b2_before
-    b1_before = torch.cat([zero, torch.cumsum(b1_inc, -1)[:, :-1]], -1)
-    g1_before = torch.cat([zero, torch.cumsum(c, -1)[:, :-1]], -1)
-    A01, A12, A02 = a.sum(-1), b.sum(-1), (a * b_before).sum(-1)
-    B0, B1, B2 = (a * b1_before).sum(-1), b1_inc.sum(-1), torch.full_like(A01, horizon * dt)
-    g0, g1 = (a * g1_before).sum(-1), c.sum(-1)
-    e0 = lat_err + A01 * head_err + A02 * steer + g0
-    e1 = head_err + A12 * steer + g1
-    e2 = steer + torch.zeros_like(steer)
-    e1 = torch.atan2(torch.sin(e1), torch.cos(e1))
-    e2 = torch.atan2(torch.sin(e2), torch.cos(e2))
-    bq0, bq1, bq2 = B0 * q0, B1 * q1, B2 * q2
-    inv = -1.0 / ((bq0 * B0 + bq1 * B1 + bq2 * B2) + r_lat)
-    rate = inv * (bq0 * e0 + bq1 * e1 + bq2 * e2)
-    rate = torch.where(stop, torch.zeros_like(rate), rate)
-    # --- kinematic bicycle with first-order command filters
-    ideal_steer = sim_dt * rate + steer
-    new_accel = sim_dt / (sim_dt + tau_a) * (accel - ax) + ax
-    new_steer_f = sim_dt / (sim_dt + tau_s) * (ideal_steer - steer) + steer
-    new_rate = (new_steer_f - steer) / sim_dt
-    out = s.clone()
-    out[:, 0] = x + v * torch.cos(h) * sim_dt
-    out[:, 1] = y + v * torch.sin(h) * sim_dt
-    out[:, 2] = torch.remainder(h + v * torch.tan(steer) / wheel_base * sim_dt + pi, 2.0 * pi) - pi
-    v_new = v + new_accel * sim_dt
-    steer_new = torch.clamp(steer + new_rate * sim_dt, -max_steer, max_steer)
-    omega_new = v_new * torch.tan(steer_new) / wheel_base
-    out[:, 3] = v_new
-    out[:, 4] = 0.0
-    out[:, 5] = new_accel
-    out[:, 6] = 0.0
-    out[:, 7] = steer_new
-    out[:, 8] = new_rate
-    out[:, 9] = omega_new
-    out[:, 10] = (omega_new - omega) / sim_dt
-    return out
+    steps = ref_all.shape[1] - 1
+    for i in range(steps):
+        ref = ref_all[:, i]
+        v_ref = v_ref_all[:, i]
+        kappa = kappa_all[:, i]
+        # --- tracker: errors w.r.t. the reference pose of this step
+        x_err = x - ref[:, 0]
+        y_err = y - ref[:, 1]
+        h_ref = ref[:, 2]
+        lat_err = -x_err * torch.sin(h_ref) + y_err * torch.cos(h_ref)
+        dh = h - h_ref
+        head_err = torch.atan2(torch.sin(dh), torch.cos(dh))
+        stop = (v_ref <= stop_v) & (v <= stop_v)
+        err = 1.0 * v + 0.0 - v_ref
+        accel = torch.where(stop, -stop_gain * (v - v_ref), inverse * B * q_lon * err)
+        # lateral LQR over the 10-step horizon (prefix-sum composition, see tracker._lateral)
+        c0 = torch.cumsum(accel[:, None].expand(-1, horizon) * dt, dim=-1)
+        v_prof = v[:, None] + torch.cat([zero_col, c0[:, :-1]], dim=-1)
+        a = v_prof * dt
+        b = v_prof * dt / wheel_base
+        c = -v_prof * kappa * dt
+        b_before = torch.cat([zero_col, torch.cumsum(b, -1)[:, :-1]], -1)
+        b1_inc = b * b2_before
+        b1_before = torch.cat([zero_col, torch.cumsum(b1_inc, -1)[:, :-1]], -1)
+        g1_before = torch.cat([zero_col, torch.cumsum(c, -1)[:, :-1]], -1)
+        A01, A12, A02 = a.sum(-1), b.sum(-1), (a * b_before).sum(-1)
+        B0, B1 = (a * b1_before).sum(-1), b1_inc.sum(-1)
+        B2 = horizon * dt
+        g0, g1 = (a * g1_before).sum(-1), c.sum(-1)
+        e0 = lat_err + A01 * head_err + A02 * steer + g0
+        e1 = head_err + A12 * steer + g1
+        e2 = steer + 0.0
+        e1 = torch.atan2(torch.sin(e1), torch.cos(e1))
+        e2 = torch.atan2(torch.sin(e2), torch.cos(e2))
+        bq0, bq1, bq2 = B0 * q0, B1 * q1, B2 * q2
+        inv = -1.0 / ((bq0 * B0 + bq1 * B1 + bq2 * B2) + r_lat)
+        rate = inv * (bq0 * e0 + bq1 * e1 + bq2 * e2)
+        rate = torch.where(stop, zeros, rate)
+        # --- kinematic bicycle with first-order command filters
+        ideal_steer = sim_dt * rate + steer
+        new_accel = sim_dt / (sim_dt + tau_a) * (accel - ax) + ax
+        new_steer_f = sim_dt / (sim_dt + tau_s) * (ideal_steer - steer) + steer
+        new_rate = (new_steer_f - steer) / sim_dt
+        x_new = x + v * torch.cos(h) * sim_dt
+        y_new = y + v * torch.sin(h) * sim_dt
+        h_new = torch.remainder(h + v * torch.tan(steer) / wheel_base * sim_dt + pi, 2.0 * pi) - pi
+        v_new = v + new_accel * sim_dt
+        steer_new = torch.clamp(steer + new_rate * sim_dt, -max_steer, max_steer)
+        omega_new = v_new * torch.tan(steer_new) / wheel_base
+        omega_rate = (omega_new - omega) / sim_dt
+        rows.append(torch.stack([x_new, y_new, h_new, v_new, zeros, new_accel, zeros, steer_new, new_rate, omega_new,
+                                 omega_rate], dim=1))
+        x, y, h, v, ax, steer, omega = x_new, y_new, h_new, v_new, new_accel, steer_new, omega_new
+    return torch.stack(rows, dim=1)
 
 
 with warnings.catch_warnings():  # torch 2.13 flags TorchScript as deprecated; it still runs, and compiles in ms
     warnings.simplefilter("ignore", DeprecationWarning)
-    _fused_step = torch.jit.script(_fused_step_py)
+    _fused_rollout = torch.jit.script(_fused_rollout_py)
 
 
 def simulate(reference: torch.Tensor, initial_state: torch.Tensor, mode: ScoringMode = ScoringMode.NAVSIM,
@@ -121,12 +125,11 @@ def simulate(reference: torch.Tensor, initial_state: torch.Tensor, mode: Scoring
         kappa_all = tracker.curvature[:, window]  # (N, 40, 10)
         v_ref_all = tracker.velocity[:, ref_idx]  # (N, 40)
         b2_before = torch.arange(TRACKING_HORIZON, dtype=ref.dtype, device=ref.device) * INTERVAL
-        for i in range(NUM_POSES):
-            cur = _fused_step(cur, ref[:, i], v_ref_all[:, i], kappa_all[:, i], b2_before, INTERVAL, SIM_DT, vehicle.wheel_base,
-                              TRACKING_HORIZON, Q_LONGITUDINAL, R_LONGITUDINAL, Q_LATERAL[0], Q_LATERAL[1], Q_LATERAL[2],
-                              R_LATERAL, STOPPING_VELOCITY, STOPPING_GAIN, ACCEL_TIME_CONSTANT, STEERING_TIME_CONSTANT,
-                              MAX_STEERING_ANGLE, math.pi)
-            out.append(cur)
+        states = _fused_rollout(init, ref[:, :NUM_POSES + 1], v_ref_all, kappa_all, b2_before, INTERVAL, SIM_DT,
+                                vehicle.wheel_base, TRACKING_HORIZON, Q_LONGITUDINAL, R_LONGITUDINAL, Q_LATERAL[0],
+                                Q_LATERAL[1], Q_LATERAL[2], R_LATERAL, STOPPING_VELOCITY, STOPPING_GAIN,
+                                ACCEL_TIME_CONSTANT, STEERING_TIME_CONSTANT, MAX_STEERING_ANGLE, math.pi)
+        return states.reshape(batch + (NUM_POSES + 1, initial_state.shape[-1]))
     else:
         for i in range(NUM_POSES):
             accel, rate = tracker.commands(i, cur)
