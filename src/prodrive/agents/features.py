@@ -74,3 +74,36 @@ def status_feature(agent_input: AgentInput, order: str = "transfuser") -> torch.
     if order == "ego_mlp":
         return torch.cat([v, a, cmd])
     raise ValueError(f"order must be 'transfuser' or 'ego_mlp', got {order!r}")
+
+
+def ego_camera_features(agent_input: AgentInput, cameras: tuple[str, ...], image_hw: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The Ego Module's multi-view input (design §1: iPad's b0, f0, l0, r0 of the current frame).
+
+    Each image is resized to ``image_hw`` (H, W); ``lidar2img`` = scaled intrinsics x (ego -> camera), so projections
+    are normalised by the resized size and work at 1920x1080 and at the synthetic resolution alike.
+
+    Returns:
+        images (C, 3, H, W) uint8 RGB; lidar2img (C, 4, 4) float32 (ego rear-axle frame -> pixels of the resized image).
+    """
+    cams = agent_input.cameras[-1]
+    imgs, mats = [], []
+    for name in cameras:
+        cam = cams[name]
+        if cam.image is None or cam.intrinsics is None:
+            raise ValueError(f"ego_camera_features needs {name} (image and calibration) of the current frame")
+        h, w = cam.image.shape[:2]
+        imgs.append(cv2.resize(cam.image, (image_hw[1], image_hw[0]), interpolation=cv2.INTER_AREA))
+        k = np.eye(4)
+        k[:3, :3] = np.diag([image_hw[1] / w, image_hw[0] / h, 1.0]) @ np.asarray(cam.intrinsics, dtype=np.float64)
+        rot = np.asarray(cam.sensor2lidar_rotation, dtype=np.float64)
+        ego2cam = np.eye(4)
+        ego2cam[:3, :3] = rot.T
+        ego2cam[:3, 3] = -rot.T @ np.asarray(cam.sensor2lidar_translation, dtype=np.float64)
+        mats.append(k @ ego2cam)
+    images = torch.from_numpy(np.stack(imgs)).permute(0, 3, 1, 2).contiguous()
+    return images, torch.as_tensor(np.stack(mats), dtype=torch.float32)
+
+
+def planner_status_feature(agent_input: AgentInput) -> torch.Tensor:
+    """(11,) iPad's ego status: pose (0, 0, 0 in the current frame), velocity (2), acceleration (2), command (4)."""
+    return torch.cat([torch.zeros(3), status_feature(agent_input, "ego_mlp")])

@@ -6,6 +6,7 @@ from typing import Callable
 
 from prodrive.agents.base import AbstractAgent
 from prodrive.agents.baselines import ConstantVelocityAgent, EgoStatusMLPAgent, HumanAgent, PDMClosedAgent
+from prodrive.agents.prodrive_agent import ProDriveAgent
 from prodrive.errors import ConfigError
 
 AGENTS: dict[str, Callable[..., AbstractAgent]] = {
@@ -13,8 +14,9 @@ AGENTS: dict[str, Callable[..., AbstractAgent]] = {
     "human": HumanAgent,
     "pdm_closed": PDMClosedAgent,
     "ego_status_mlp": EgoStatusMLPAgent,
+    "prodrive": ProDriveAgent,
 }
-TAKES_CHECKPOINT = {"ego_status_mlp"}
+TAKES_CHECKPOINT = {"ego_status_mlp", "prodrive"}
 
 
 def build_agent(name: str, checkpoint: str | None = None) -> AbstractAgent:

@@ -179,13 +179,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from prodrive.training.config import ExperimentConfig, apply_overrides
 
     cfg = apply_overrides(ExperimentConfig(), args.overrides)
-    if cfg.model.agent != "ego_status_mlp":
-        raise ProdriveError(f"model.agent={cfg.model.agent!r}: only ego_status_mlp trains so far (ProDrive: issue 4)")
     from prodrive.cli.common import scene_loader
-    from prodrive.training.ego_mlp import train_ego_mlp
+    from prodrive.training.train import train
 
     args.split = cfg.data.split if args.split is None else args.split
-    last = train_ego_mlp(scene_loader(args), cfg, _out_dir(args, f"train/{cfg.model.agent}"))
+    last = train(scene_loader(args), cfg, _out_dir(args, f"train/{cfg.model.agent}"), workers=args.workers)
     print(f"checkpoint: {last}")
     return 0
 
@@ -301,7 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_data_args(tr, split_default="synthetic_train")
     tr.add_argument("--out", help="run folder (default: $NAVSIM_EXP_ROOT/train/<agent>)")
     tr.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
-    tr.add_argument("overrides", nargs="*", help="section.key=value (sections: data, train, model); unknown keys are errors")
+    tr.add_argument("--workers", type=int, default=None, help="processes for building the feature cache (default: all cores)")
+    tr.add_argument("overrides", nargs="*", help="model=NAME and section.key=value (sections: data, train, model, loss); "
+                    "unknown keys are errors")
     tr.set_defaults(func=_cmd_train)
 
     an = sub.add_parser("anchors", help="k-means trajectory anchors of a split's GT futures (WoTE's vocabulary)")

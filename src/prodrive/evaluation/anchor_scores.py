@@ -22,23 +22,14 @@ from tqdm import tqdm
 
 from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
 from prodrive.errors import DataFormatError
-from prodrive.evaluation.cache import read_cache
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
+from prodrive.scoring.anchor_table import METRICS, load_anchor_table  # noqa: F401 (re-exported)
+from prodrive.scoring.cache_io import load_manifest, read_cache
 from prodrive.scoring.interchange import scene_from_interchange
-
-METRICS: tuple[str, ...] = ("no_at_fault_collisions", "drivable_area_compliance", "ego_progress",
-                            "time_to_collision_within_bound", "comfort")
 
 
 def _load_manifest(cache_dir: Path) -> dict:
-    path = cache_dir / "manifest.json"
-    if not path.is_file():
-        raise DataFormatError(f"{path}: no metric-cache manifest (run prodrive cache-metrics first)")
-    manifest = json.loads(path.read_text())
-    if manifest["counts"].get("failed", 0) or len(manifest["tokens"]) != manifest["expected"]:
-        raise DataFormatError(f"{path}: the metric cache is incomplete ({manifest['counts']}, expected "
-                              f"{manifest['expected']}); anchor tables are never built from a partial set of scenes")
-    return manifest
+    return load_manifest(cache_dir, require_complete=True)
 
 
 def score_log(cache_dir: Path, log: str, tokens: list[str], anchors: torch.Tensor, config: PDMScorerConfig,
@@ -89,23 +80,3 @@ def score_anchors(cache_dir: str | Path, anchors: torch.Tensor, out_dir: str | P
                "logs_scored": done, "logs_reused": skipped, "mode": config.mode.value}
     atomic_write_text(out_dir / "anchor_scores.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
     return summary
-
-
-def load_anchor_table(out_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """token -> ((5, N) metrics, (N,) PDMS) from a finished table; errors name a missing or unreadable log file."""
-    out_dir = Path(out_dir)
-    summary_path = out_dir / "anchor_scores.json"
-    if not summary_path.is_file():
-        raise DataFormatError(f"{summary_path}: missing; the anchor table was not finished")
-    table: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for path in sorted(out_dir.glob("*.npz")):
-        try:
-            with np.load(path, allow_pickle=False) as f:
-                for i, tok in enumerate(f["tokens"].tolist()):
-                    table[tok] = (f["metrics"][i], f["score"][i])
-        except (OSError, ValueError, KeyError) as e:
-            raise DataFormatError(f"{path}: unreadable anchor table ({type(e).__name__}: {e})") from None
-    expected = json.loads(summary_path.read_text())["scenes"]
-    if len(table) != expected:
-        raise DataFormatError(f"{out_dir}: {len(table)} scenes in the anchor table, the summary says {expected}")
-    return table

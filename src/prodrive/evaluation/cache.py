@@ -26,7 +26,7 @@ from prodrive.data.paths import DataPaths
 from prodrive.data.scene_filter import SceneFilter
 from prodrive.errors import DataFormatError
 
-CACHE_FORMAT = "prodrive-metric-cache/1"
+from prodrive.scoring.cache_io import CACHE_FORMAT, cache_file, read_cache, write_cache  # noqa: F401 (re-exported)
 
 
 @dataclass(frozen=True)
@@ -34,23 +34,6 @@ class CacheJob:
     paths: DataPaths
     scene_filter: SceneFilter
     out: Path
-
-
-def cache_file(out: Path, log_name: str, token: str) -> Path:
-    return Path(out) / log_name / f"{token}.json.gz"
-
-
-def write_cache(path: Path, block: dict) -> None:
-    atomic_write_bytes(path, gzip.compress(json.dumps(block).encode("utf-8"), compresslevel=6, mtime=0))
-
-
-def read_cache(path: Path) -> dict:
-    try:
-        return json.loads(gzip.decompress(Path(path).read_bytes()).decode("utf-8"))
-    except FileNotFoundError:
-        raise
-    except Exception as e:
-        raise DataFormatError(f"{path}: unreadable metric cache ({type(e).__name__}: {e})") from None
 
 
 def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:

@@ -1,4 +1,9 @@
-"""Training configuration: frozen dataclasses with ``key=value`` overrides (unknown keys are errors)."""
+"""Training configuration: frozen dataclasses with ``key=value`` overrides in navsim's spirit (unknown keys are errors).
+
+``model=prodrive model.preset=small model.num_proposals=32 train.max_epochs=15 loss.lambda_div=0.05``: ``model=NAME``
+picks the agent; ``model.<field>`` sets a field of :class:`ModelConfig` or, for ProDrive, of
+:class:`~prodrive.models.prodrive_config.ProDriveConfig` (applied on top of the preset).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,9 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from prodrive.errors import ConfigError
+from prodrive.models.prodrive_config import ProDriveConfig, prodrive_config
+
+AGENTS = ("ego_status_mlp", "prodrive", "transfuser", "ltf")
 
 
 @dataclass(frozen=True)
@@ -14,27 +22,73 @@ class DataConfig:
     data: str = ""  # dataset root (default $OPENSCENE_DATA_ROOT)
     split: str = "synthetic_train"
     val_fraction: float = 0.1  # fraction of logs held out for validation
+    metric_cache: str = ""  # metric cache of the training split (online PDM targets); required by prodrive
+    feature_cache: str = ""  # training cache root (default <out>/feature_cache)
+    anchors: str = ""  # (N, 8, 3) .npy of ``prodrive anchors`` (sim_target=anchor)
+    anchor_table: str = ""  # folder of ``prodrive anchor-scores`` (sim_target=anchor)
+    limit_scenes: int = 0  # use only the first N training scenes (0 = all)
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     max_epochs: int = 20
+    max_time_minutes: float = 0.0  # stop after this wall time (0 = no limit); the last checkpoint is kept
     batch_size: int = 64
-    lr: float = 1e-4
+    lr: float = 1e-4  # Ego Module (and the baselines)
+    lr_env: float = 1e-5  # Environment Module (paper: 1e-5)
+    warmup_steps: int = 0
     seed: int = 0
     num_workers: int = 0
     accelerator: str = "auto"
     devices: str = "auto"
+    num_nodes: int = 1
     strategy: str = "auto"
     precision: str = "32-true"
     gradient_clip_val: float = 0.0
     num_threads: int = 1
+    log_every_n_steps: int = 10
+    logger: str = "csv"  # csv or tensorboard
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """Weights of design doc §6 (ProDrive; TransFuser's four weights for the baselines)."""
+
+    traj: float = 1.0
+    gamma: float = 0.1  # stage weighting of the WTA loss
+    lambda_div: float = 0.1
+    final: float = 1.0  # PDMS BCE of the ego scorer
+    sub: float = 0.0  # sub-score BCE of the ego scorer
+    valid: float = 1.0
+    state: float = 0.1
+    area: float = 2.0
+    bev: float = 1.0  # ego auxiliary BEV CE
+    det_cls: float = 1.0
+    det_box: float = 0.1
+    im: float = 1.0
+    sim: float = 1.0
+    align: float = 1.0
+    align_norm: str = "minmax"  # or pdms
+    cur: float = 10.0
+    fut: float = 0.1
+    focal_alpha: float = 0.5
+    focal_gamma: float = 2.0
+    sim_target: str = "online"  # online (exact per-proposal PDM sub-scores) or anchor (nearest-anchor table row)
+    future_proposal: str = "random"  # random (WoTE), selected, nearest_gt
+    # TransFuser / LTF (navsim TransfuserConfig)
+    tf_trajectory: float = 10.0
+    tf_agent_class: float = 10.0
+    tf_agent_box: float = 1.0
+    tf_bev: float = 10.0
 
 
 @dataclass(frozen=True)
 class ModelConfig:
     agent: str = "ego_status_mlp"
-    hidden_dim: int = 512
+    preset: str = "paper"  # prodrive / transfuser / ltf sizes: paper, small, ci
+    hidden_dim: int = 512  # ego_status_mlp
+    prodrive: ProDriveConfig = field(default_factory=ProDriveConfig)
 
 
 @dataclass(frozen=True)
@@ -42,40 +96,97 @@ class ExperimentConfig:
     data: DataConfig = field(default_factory=DataConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
 
 
-def _coerce(value: str, like: Any) -> Any:
+def _coerce(value: str, like: Any, key: str) -> Any:
     if isinstance(like, bool):
         if value.lower() in ("true", "1", "yes"):
             return True
         if value.lower() in ("false", "0", "no"):
             return False
-        raise ConfigError(f"expected a boolean, got {value!r}")
+        raise ConfigError(f"{key}: expected a boolean, got {value!r}")
+    if isinstance(like, tuple):
+        items = [v for v in value.strip("()[] ").split(",") if v.strip()]
+        kind = type(like[0]) if like else str
+        try:
+            return tuple(kind(v.strip()) for v in items)
+        except ValueError:
+            raise ConfigError(f"{key}: expected a comma-separated list of {kind.__name__}, got {value!r}") from None
     try:
         return type(like)(value) if like is not None else value
     except ValueError:
-        raise ConfigError(f"expected {type(like).__name__}, got {value!r}") from None
+        raise ConfigError(f"{key}: expected {type(like).__name__}, got {value!r}") from None
 
 
 def apply_overrides(cfg: ExperimentConfig, overrides: list[str]) -> ExperimentConfig:
-    """``["train.max_epochs=3", "model.hidden_dim=64"]`` -> a new config; unknown sections or keys raise ConfigError."""
+    """``["model=prodrive", "train.max_epochs=3", "model.num_proposals=32"]`` -> a new config.
+
+    ``model.preset`` is applied before the other ProDrive fields whatever the order. Unknown sections or keys raise
+    :class:`ConfigError` naming the key and what exists.
+    """
+    pairs = []
     for item in overrides:
         if "=" not in item:
-            raise ConfigError(f"override {item!r} must look like section.key=value")
-        key, value = item.split("=", 1)
+            raise ConfigError(f"override {item!r} must look like section.key=value (or model=NAME)")
+        pairs.append(tuple(item.split("=", 1)))
+    pairs.sort(key=lambda kv: 0 if kv[0] in ("model", "model.agent") else 1 if kv[0] == "model.preset" else 2)
+    pd_fields = {f.name for f in fields(ProDriveConfig)}
+    pd_over: dict[str, Any] = {}
+    for key, value in pairs:
+        if key == "model":
+            key = "model.agent"
         if "." not in key:
-            raise ConfigError(f"override {item!r} must name a section (data, train, model)")
+            raise ConfigError(f"override {key}={value} must name a section ({[f.name for f in fields(cfg)]})")
         section, name = key.split(".", 1)
         if section not in {f.name for f in fields(cfg)}:
-            raise ConfigError(f"unknown config section {section!r} in {item!r}; sections: {[f.name for f in fields(cfg)]}")
+            raise ConfigError(f"unknown config section {section!r} in {key}; sections: {[f.name for f in fields(cfg)]}")
         sub = getattr(cfg, section)
-        known = {f.name: f for f in fields(sub)}
+        known = {f.name for f in fields(sub)} - {"prodrive"}
+        if section == "model" and name not in known and name in pd_fields:
+            pd_over[name] = _coerce(value, getattr(cfg.model.prodrive, name), key)
+            continue
         if name not in known:
-            raise ConfigError(f"unknown config key {key!r}; {section} has {sorted(known)}")
-        sub = dataclasses.replace(sub, **{name: _coerce(value, getattr(sub, name))})
+            extra = " (and the ProDrive fields, see prodrive_config.py)" if section == "model" else ""
+            raise ConfigError(f"unknown config key {key!r}; {section} has {sorted(known)}{extra}")
+        sub = dataclasses.replace(sub, **{name: _coerce(value, getattr(sub, name), key)})
         cfg = dataclasses.replace(cfg, **{section: sub})
+        if key == "model.agent" and cfg.model.agent not in AGENTS:
+            raise ConfigError(f"unknown model {cfg.model.agent!r}; trainable agents: {list(AGENTS)}")
+        if key == "model.preset":
+            cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, prodrive=prodrive_config(cfg.model.preset)))
+    if pd_over:
+        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, prodrive=dataclasses.replace(cfg.model.prodrive, **pd_over)))
+    if cfg.loss.sim_target not in ("online", "anchor"):
+        raise ConfigError(f"loss.sim_target must be 'online' or 'anchor', got {cfg.loss.sim_target!r}")
+    if cfg.loss.future_proposal not in ("random", "selected", "nearest_gt"):
+        raise ConfigError(f"loss.future_proposal must be random, selected or nearest_gt, got {cfg.loss.future_proposal!r}")
     return cfg
 
 
 def to_dict(cfg: ExperimentConfig) -> dict:
     return dataclasses.asdict(cfg)
+
+
+def from_dict(d: dict) -> ExperimentConfig:
+    """Inverse of :func:`to_dict` (checkpoints and ``config.json``); unknown keys are errors."""
+
+    def build(cls, values: dict):
+        known = {f.name: f for f in fields(cls)}
+        bad = sorted(set(values) - set(known))
+        if bad:
+            raise ConfigError(f"unknown {cls.__name__} key(s) {bad}")
+        kw = {}
+        for name, v in values.items():
+            like = getattr(cls(), name) if name != "prodrive" else None
+            if name == "prodrive":
+                kw[name] = build(ProDriveConfig, v)
+            elif dataclasses.is_dataclass(like):
+                kw[name] = build(type(like), v)
+            elif isinstance(like, tuple):
+                kw[name] = tuple(tuple(x) if isinstance(x, list) else x for x in v)
+            else:
+                kw[name] = v
+        return cls(**kw)
+
+    return build(ExperimentConfig, d)

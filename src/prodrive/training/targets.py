@@ -39,3 +39,26 @@ def bev_semantic_target(scene: Scene, cfg: BEVRasterConfig = BEVRasterConfig()) 
         raise ValueError("the BEV semantic target needs the scene's map (load scenes with maps_root)")
     fr = scene.current_frame
     return torch.from_numpy(bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names, cfg))
+
+
+def future_bev_target(scene: Scene, cfg: BEVRasterConfig = BEVRasterConfig(), num_poses: int = 8) -> torch.Tensor:
+    """(128, 256) classes of the scene ``num_poses`` x 0.5 s ahead, drawn in the *current* frame (WoTE M_f target).
+
+    The future frame's boxes are moved into the current frame with the GT ego pose of that waypoint; the map layers
+    are rasterised at the current pose. The ego box of a proposal is drawn later, at train time (design §4.5).
+    """
+    if scene.map_api is None:
+        raise ValueError("the future BEV target needs the scene's map (load scenes with maps_root)")
+    from prodrive.geometry.se2 import relative_to_absolute_poses
+
+    idx = scene.current_frame_idx + num_poses
+    if idx >= len(scene.frames):
+        raise ValueError(f"scene {scene.scene_metadata.initial_token} has no frame {num_poses} steps ahead")
+    future = scene.frames[idx].annotations
+    wp = scene.get_future_trajectory(num_poses).poses[num_poses - 1]  # (3,) future ego pose in the current frame
+    boxes = np.asarray(future.boxes, dtype=np.float64).copy()
+    if len(boxes):
+        poses = relative_to_absolute_poses(wp, boxes[:, [BoxIndex.X, BoxIndex.Y, BoxIndex.HEADING]])
+        boxes[:, BoxIndex.X], boxes[:, BoxIndex.Y], boxes[:, BoxIndex.HEADING] = poses[:, 0], poses[:, 1], poses[:, 2]
+    fr = scene.current_frame
+    return torch.from_numpy(bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, boxes, list(future.names), cfg))

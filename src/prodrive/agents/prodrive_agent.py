@@ -1,0 +1,67 @@
+"""ProDrive as an agent for ``prodrive eval`` (navsim AbstractAgent semantics): checkpoint -> trajectory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from prodrive.agents.base import AbstractAgent
+from prodrive.agents.features import (TransfuserFeatureConfig, camera_feature, ego_camera_features, lidar_feature,
+                                      planner_status_feature, status_feature)
+from prodrive.datatypes.scene import AgentInput, Scene
+from prodrive.datatypes.sensors import SensorConfig
+from prodrive.datatypes.trajectory import Trajectory, TrajectorySampling
+from prodrive.models.prodrive import ProDrive
+from prodrive.models.prodrive_config import config_from_dict
+
+
+def load_prodrive_checkpoint(path: str | Path) -> tuple[ProDrive, dict]:
+    """Model and resolved experiment config (as a dict) from a Lightning checkpoint, loaded with ``weights_only``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    ck = torch.load(path, map_location="cpu", weights_only=True)
+    config = ck["hyper_parameters"]["config"]
+    model = ProDrive(config_from_dict(config["model"]["prodrive"]))
+    sd = {k[len("model."):]: v for k, v in ck["state_dict"].items() if k.startswith("model.")}
+    model.load_state_dict(sd)
+    return model.eval(), config
+
+
+def prodrive_features(agent_input: AgentInput, cfg) -> dict[str, torch.Tensor]:
+    """The model's input tensors (batch of 1) from an AgentInput, with the same builders as the training cache."""
+    images, lidar2img = ego_camera_features(agent_input, tuple(cfg.ego_cameras), tuple(cfg.ego_image_hw))
+    tf = TransfuserFeatureConfig(camera_width=cfg.env_image_hw[1], camera_height=cfg.env_image_hw[0], lidar_pixels=cfg.lidar_pixels)
+    env = (camera_feature(agent_input, tf) * 255.0).round() / 255.0  # the cache stores uint8
+    lidar = torch.from_numpy(lidar_feature(agent_input, tf).numpy().astype(np.float16).astype(np.float32))
+    f = {"ego_images": images.float() / 255.0, "lidar2img": lidar2img, "ego_status": planner_status_feature(agent_input),
+         "env_status": status_feature(agent_input, "transfuser"), "env_image": env, "lidar": lidar}
+    return {k: v[None] for k, v in f.items()}
+
+
+class ProDriveAgent(AbstractAgent):
+    """Drives the proposal with the highest world-model score R^k (or the ego scorer's, per the config)."""
+
+    def __init__(self, checkpoint: str | None = None) -> None:
+        if checkpoint is None:
+            raise ValueError("the prodrive agent needs --checkpoint")
+        self.checkpoint = checkpoint
+        self.model: ProDrive | None = None
+
+    def name(self) -> str:
+        return "prodrive"
+
+    def initialize(self) -> None:
+        self.model, _ = load_prodrive_checkpoint(self.checkpoint)
+
+    def get_sensor_config(self) -> SensorConfig:
+        return SensorConfig.build_all_sensors([3])
+
+    @torch.no_grad()
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        if self.model is None:
+            self.initialize()
+        out = self.model(prodrive_features(agent_input, self.model.cfg))
+        return Trajectory(out.trajectory[0].double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))

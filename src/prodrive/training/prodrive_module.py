@@ -1,0 +1,126 @@
+"""Lightning training of ProDrive and its ablations (design §6-7): every loss term logged on its own.
+
+Targets per step: the GT trajectory, boxes and BEV maps from the feature cache; per-proposal PDM targets from our
+scorer on the detached final proposals (online, iPad-style) or, for the world model's sim heads, the nearest-anchor
+table (``loss.sim_target=anchor``, WoTE-style); the future-BEV target gets the sampled proposal's ego box drawn here.
+Adam with two parameter groups (Ego ``train.lr``, Env ``train.lr_env``).
+"""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+
+from prodrive.models.prodrive import ProDrive, ProDriveOutput
+from prodrive.training import losses as Ls
+from prodrive.training.config import ExperimentConfig, from_dict
+from prodrive.training.pdm_targets import AnchorTargets, MetricCacheStore, online_targets
+
+EGO_CLASS = 7  # the ego box class of the Env Module's 8-class maps
+
+
+class ProDriveModule(L.LightningModule):
+    def __init__(self, config: dict) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.cfg: ExperimentConfig = from_dict(config)
+        self.model = ProDrive(self.cfg.model.prodrive)
+        self._store: MetricCacheStore | None = None
+        self._anchor: AnchorTargets | None = None
+
+    # --- targets -------------------------------------------------------------------------------------------------
+    @property
+    def store(self) -> MetricCacheStore:
+        if self._store is None:
+            if not self.cfg.data.metric_cache:
+                raise ValueError("ProDrive training needs data.metric_cache (the training split's metric cache)")
+            self._store = MetricCacheStore(self.cfg.data.metric_cache)
+        return self._store
+
+    @property
+    def anchor_targets(self) -> AnchorTargets:
+        if self._anchor is None:
+            if not (self.cfg.data.anchors and self.cfg.data.anchor_table):
+                raise ValueError("loss.sim_target=anchor needs data.anchors and data.anchor_table")
+            self._anchor = AnchorTargets(self.cfg.data.anchors, self.cfg.data.anchor_table)
+        return self._anchor
+
+    def forward(self, features: dict) -> ProDriveOutput:
+        return self.model(features)
+
+    # --- losses --------------------------------------------------------------------------------------------------
+    def compute_losses(self, out: ProDriveOutput, targets: dict, tokens: list[str]) -> tuple[torch.Tensor, dict, dict]:
+        cfg, lw = self.cfg.model.prodrive, self.cfg.loss
+        gt = targets["trajectory"]
+        traj = out.ego.trajectories
+        terms: dict[str, torch.Tensor] = {}
+        terms["traj"], div = Ls.trajectory_loss(out.ego.proposals, gt, lw.gamma, lw.lambda_div)
+        tg = online_targets(traj, [self.store.get(t) for t in tokens], sim_steps=cfg.sim_steps)
+        terms["score"] = Ls.score_loss(out.ego.score_logits, tg["pdms"], tg["subscores"], lw.sub)
+        terms["key_valid"], terms["key_state"] = Ls.key_agent_loss(out.ego.key_agents, tg["key_corners"], tg["key_valid"])
+        terms["area"] = Ls.area_loss(out.ego.ego_area, tg["area"])
+        if out.ego.bev is not None:
+            terms["ego_bev"] = Ls.bev_ce_loss(out.ego.bev, targets["bev"])
+        if out.ego.det_states is not None:
+            terms["det_cls"], terms["det_box"] = Ls.detection_loss(out.ego.det_states, out.ego.det_logits,
+                                                                    targets["agent_states"], targets["agent_labels"])
+        r = out.reward
+        terms["im"] = Ls.imitation_loss(r.imitation_logits, traj, gt)
+        sim_t = tg["subscores"] if lw.sim_target == "online" else self.anchor_targets(traj, tokens)
+        terms["sim"] = Ls.sim_loss(r.sim_logits, sim_t)
+        terms["align"] = Ls.align_loss(out.ego.score_logits[..., -1], Ls.normalised_reward(r.score, r.sim_logits, lw.align_norm))
+        if out.bev_current is not None:
+            px = 32.0 / cfg.bev_map_hw[0]
+            zero = torch.zeros(gt.shape[0], 3, device=gt.device)
+            cur_t = Ls.draw_ego_boxes(targets["bev"], zero, EGO_CLASS, px)
+            terms["bev_cur"] = Ls.focal_loss(out.bev_current, cur_t, lw.focal_alpha, lw.focal_gamma)
+            bi = torch.arange(gt.shape[0], device=gt.device)
+            pose = traj[bi, out.future_index, -1].detach()
+            fut_t = Ls.draw_ego_boxes(targets["bev_future"], pose, EGO_CLASS, px)
+            terms["bev_fut"] = Ls.focal_loss(out.bev_future, fut_t, lw.focal_alpha, lw.focal_gamma)
+        weights = {"traj": lw.traj, "score": lw.final, "key_valid": lw.valid, "key_state": lw.state, "area": lw.area,
+                   "ego_bev": lw.bev, "det_cls": lw.det_cls, "det_box": lw.det_box, "im": lw.im, "sim": lw.sim,
+                   "align": lw.align, "bev_cur": lw.cur, "bev_fut": lw.fut}
+        total = sum(weights[k] * v for k, v in terms.items())
+        bi = torch.arange(traj.shape[0], device=traj.device)
+        metrics = {
+            "diversity": div.detach(),
+            "pdms_selected": tg["pdms"][bi, out.selected].mean(),
+            "pdms_ego_scorer": tg["pdms"][bi, out.ego.score_logits[..., -1].argmax(-1)].mean(),
+            "pdms_best_proposal": tg["pdms"].max(-1).values.mean(),
+            "pdms_mean_proposal": tg["pdms"].mean(),
+            "l2_selected": (traj[bi, out.selected, :, :2] - gt[..., :2]).norm(dim=-1).mean().detach(),
+        }
+        return total, terms, metrics
+
+    def _step(self, batch, stage: str) -> torch.Tensor:
+        feats, targets, tokens = batch
+        out = self.model(feats, self.cfg.loss.future_proposal, targets["trajectory"])
+        total, terms, metrics = self.compute_losses(out, targets, list(tokens))
+        bs = len(tokens)
+        on_step = stage == "train"
+        for k, v in terms.items():
+            self.log(f"{stage}/loss_{k}", v.detach(), on_step=on_step, on_epoch=True, batch_size=bs, sync_dist=not on_step)
+        for k, v in metrics.items():
+            self.log(f"{stage}/{k}", v, on_step=on_step, on_epoch=True, batch_size=bs, sync_dist=not on_step,
+                     prog_bar=k == "pdms_selected")
+        self.log(f"{stage}/loss", total.detach(), on_step=on_step, on_epoch=True, prog_bar=True, batch_size=bs, sync_dist=not on_step)
+        return total
+
+    def training_step(self, batch, _):
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, _):
+        return self._step(batch, "val")
+
+    def configure_optimizers(self):
+        env = self.model.env_parameters()
+        env_ids = {id(p) for p in env}
+        ego = [p for p in self.model.parameters() if id(p) not in env_ids]
+        opt = torch.optim.Adam([{"params": ego, "lr": self.cfg.train.lr, "name": "ego"},
+                                {"params": env, "lr": self.cfg.train.lr_env, "name": "env"}])
+        if self.cfg.train.warmup_steps <= 0:
+            return opt
+        w = self.cfg.train.warmup_steps
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / w))
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
