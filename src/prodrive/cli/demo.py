@@ -17,18 +17,19 @@ from prodrive.world.config import world_config
 from prodrive.world.generator import generate_world
 
 
-def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None = None) -> Path:
+def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None = None, prodrive_minutes: float = 15.0,
+             prodrive_epochs: int = 40, progress: bool = True) -> Path:
     """Generate a world, check it, render its scenario families and write ``report.md``; returns the report path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     cfg = world_config("ci") if quick else world_config("ci", num_train_logs=20, num_test_logs=8, frames_per_log=40, camera_width=480, camera_height=270)
     world = out / "world"
-    print(f"[1/5] generating the synthetic world ({cfg.num_train_logs} + {cfg.num_test_logs} logs) -> {world}")
+    print(f"[1/6] generating the synthetic world ({cfg.num_train_logs} + {cfg.num_test_logs} logs) -> {world}")
     t0 = time.perf_counter()
     manifest = generate_world(cfg, world, seed=seed, workers=workers)
     t_gen = time.perf_counter() - t0
-    print("[2/5] checking both splits with prodrive doctor")
+    print("[2/6] checking both splits with prodrive doctor")
     reports = {}
     for split in ("synthetic_train", "synthetic_test"):
         paths, yaml_path = data_paths(world, split)
@@ -36,29 +37,45 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
         if not rep.ok:
             raise RuntimeError(f"doctor found problems in {split}:\n{rep.format()}")
         reports[split] = rep.counts
-    print("[3/5] metric caching the test split (prodrive's PDM-Closed, GT world, drivable map)")
+    print("[3/6] metric caching both splits (prodrive's PDM-Closed, GT world, drivable map)")
     paths, yaml_path = data_paths(world, "synthetic_test")
     scene_filter = load_scene_filter(yaml_path)
     cache = out / "metric_cache"
     cm = cache_metrics(CacheJob(paths, scene_filter, cache), workers=workers)
     if cm["counts"]["failed"]:
         raise RuntimeError(f"metric caching failed for {cm['counts']['failed']} scenes: {cm['failed'][:3]}")
-    print("[4/5] training EgoStatusMLP on the train split, evaluating it and the baselines on the test split")
+    tpaths, tyaml = data_paths(world, "synthetic_train")
+    train_cache = out / "metric_cache_train"
+    cmt = cache_metrics(CacheJob(tpaths, load_scene_filter(tyaml), train_cache), workers=workers)
+    if cmt["counts"]["failed"]:
+        raise RuntimeError(f"metric caching failed for {cmt['counts']['failed']} train scenes: {cmt['failed'][:3]}")
+    print("[4/6] training EgoStatusMLP and ProDrive on the train split")
     from prodrive.data.loader import SceneLoader
     from prodrive.training.config import ExperimentConfig, apply_overrides
-    from prodrive.training.ego_mlp import train_ego_mlp
+    from prodrive.training.train import train
 
-    tpaths, tyaml = data_paths(world, "synthetic_train")
-    tloader = SceneLoader(tpaths.navsim_logs, tpaths.sensor_blobs, load_scene_filter(tyaml))
-    train_cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=30", "train.batch_size=32", "train.lr=1e-3"])
-    ckpt = train_ego_mlp(tloader, train_cfg, out / "train_ego_mlp", progress=False)
+    tloader = SceneLoader(tpaths.navsim_logs, tpaths.sensor_blobs, load_scene_filter(tyaml), maps_root=tpaths.maps_root)
+    mlp_cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=30", "train.batch_size=32", "train.lr=1e-3", "train.progress=false"])
+    mlp_ckpt = train(tloader, mlp_cfg, out / "train_ego_mlp")
+    pd_over = (["model=prodrive", "model.preset=ci", "train.max_epochs=2", "train.batch_size=4"] if quick else
+               ["model=prodrive", "model.preset=small", f"train.max_epochs={prodrive_epochs}", "train.batch_size=8",
+                f"train.max_time_minutes={prodrive_minutes}"])
+    pd_cfg = apply_overrides(ExperimentConfig(), pd_over + [f"data.metric_cache={train_cache}", "train.lr=1e-3", "train.lr_env=1e-3",
+                                                            f"train.progress={str(progress).lower()}"])
+    t0 = time.perf_counter()
+    pd_ckpt = train(tloader, pd_cfg, out / "train_prodrive", workers=workers)
+    t_pd = time.perf_counter() - t0
+    pd_summary = json.loads((out / "train_prodrive" / "train_summary.json").read_text())
+    print(f"      ProDrive {pd_cfg.model.preset}: {pd_summary['global_step']} steps, {pd_summary['epochs_done']} epochs in {t_pd:.0f} s")
+    print("[5/6] evaluating the agents on the test split")
     summaries = []
-    for name in ("human", "constant_velocity", "pdm_closed", "ego_status_mlp"):
-        agent = build_agent(name, str(ckpt) if name == "ego_status_mlp" else None)
-        summaries.append(evaluate_agent(agent, EvalJob(paths, scene_filter, cache, out / "eval")))
+    for name, ck in (("human", None), ("constant_velocity", None), ("pdm_closed", None), ("ego_status_mlp", mlp_ckpt),
+                     ("prodrive", pd_ckpt)):
+        agent = build_agent(name, str(ck) if ck else None)
+        summaries.append(evaluate_agent(agent, EvalJob(paths, scene_filter, cache, out / "eval"), progress=progress))
     table = format_table(summaries)
     print(table)
-    print("[5/5] rendering one picture per scenario family and a scored scene")
+    print("[6/6] rendering one picture per scenario family and a scored scene")
     pics = save_family_pictures(world, out / "pictures", "synthetic_train", dpi=60)
     scored = _scored_picture(out, cache)
     lines = [
@@ -73,6 +90,12 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
               "|---|" + "---|" * len(summaries[0]["per_family"])]
     for s_ in summaries:
         lines.append(f"| {s_['agent']} | " + " | ".join(f"{100 * s_['per_family'][f]['pdms']:.1f}" for f in sorted(s_["per_family"])) + " |")
+    lines += ["", f"ProDrive `{pd_cfg.model.preset}` preset: {pd_summary['parameters'] / 1e6:.2f} M parameters, "
+                  f"{pd_summary['global_step']} steps ({pd_summary['epochs_done']} epochs, batch {pd_cfg.train.batch_size}) on "
+                  f"{pd_summary['train_scenes']} train scenes in {t_pd:.0f} s (budget {pd_cfg.train.max_time_minutes or 'none'} min); "
+                  f"validation PDMS of the selected proposal (online scorer) "
+                  f"{100 * pd_summary['metrics'].get('val/pdms_selected', float('nan')):.1f}, of the best of its "
+                  f"{pd_cfg.model.prodrive.num_proposals} proposals {100 * pd_summary['metrics'].get('val/pdms_best_proposal', float('nan')):.1f}.", ""]
     c = cm["counts"]
     lines += ["", f"Metric caching: {cm['expected']} scenes ({c['ok']} computed, {c['cached']} reused from an earlier run) "
                   f"in {cm['seconds']:.1f} s.", ""]

@@ -127,7 +127,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from prodrive.cli.demo import run_demo
 
-    run_demo(Path(args.out), quick=args.quick, seed=args.seed, workers=args.workers)
+    run_demo(Path(args.out), quick=args.quick, seed=args.seed, workers=args.workers, prodrive_minutes=args.prodrive_minutes)
     return 0
 
 
@@ -269,11 +269,12 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--device", default="cpu")
     sc.set_defaults(func=_cmd_score)
 
-    dm = sub.add_parser("demo", help="the main job end to end (world -> checks -> pictures -> report)")
+    dm = sub.add_parser("demo", help="the main job end to end (world -> caches -> train -> eval -> report)")
     dm.add_argument("--out", default="demo_out")
     dm.add_argument("--quick", action="store_true", help="the smallest world (a few minutes less)")
     dm.add_argument("--seed", type=int, default=0)
     dm.add_argument("--workers", type=int, default=None)
+    dm.add_argument("--prodrive-minutes", type=float, default=15.0, help="wall-time budget of ProDrive training")
     dm.set_defaults(func=_cmd_demo)
 
     cm = sub.add_parser("cache-metrics", help="build the metric cache (PDM-Closed, GT world, map) of every scene of a split")

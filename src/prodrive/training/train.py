@@ -89,8 +89,8 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     last = out_dir / "checkpoints" / "last.ckpt"
     t0 = time.perf_counter()
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
+    trainer.save_checkpoint(last)  # also after a max_time stop mid-epoch; every rank calls it (it synchronises)
     if trainer.is_global_zero:
-        trainer.save_checkpoint(last)  # also after a max_time stop in the middle of an epoch
         summary = {"agent": "prodrive", "epochs_done": trainer.current_epoch, "global_step": trainer.global_step,
                    "seconds": time.perf_counter() - t0, "train_scenes": len(train_ds), "val_scenes": len(val_ds) if val_ds else 0,
                    "parameters": sum(p.numel() for p in module.parameters()),
