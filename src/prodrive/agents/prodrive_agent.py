@@ -65,3 +65,44 @@ class ProDriveAgent(AbstractAgent):
             self.initialize()
         out = self.model(prodrive_features(agent_input, self.model.cfg))
         return Trajectory(out.trajectory[0].double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))
+
+
+class TransfuserAgent(AbstractAgent):
+    """navsim's TransFuser (``latent=False``) or LTF from a ``prodrive train model=transfuser|ltf`` checkpoint."""
+
+    def __init__(self, checkpoint: str | None = None, latent: bool = False) -> None:
+        if checkpoint is None:
+            raise ValueError("the transfuser / ltf agents need --checkpoint")
+        self.checkpoint, self.latent = checkpoint, latent
+        self.model = None
+
+    def name(self) -> str:
+        return "ltf" if self.latent else "transfuser"
+
+    def initialize(self) -> None:
+        from prodrive.models.transfuser_model import TransfuserModel, transfuser_config
+
+        ck = torch.load(self.checkpoint, map_location="cpu", weights_only=True)
+        config = ck["hyper_parameters"]["config"]
+        if config["model"]["agent"] != self.name():
+            raise ValueError(f"{self.checkpoint} is a {config['model']['agent']} checkpoint, not {self.name()}")
+        self.model = TransfuserModel(transfuser_config(config["model"]["preset"], latent=self.latent))
+        self.model.load_state_dict({k[len("model."):]: v for k, v in ck["state_dict"].items() if k.startswith("model.")})
+        self.model.eval()
+        self.preset = config["model"]["preset"]
+
+    def get_sensor_config(self) -> SensorConfig:
+        return SensorConfig.build_all_sensors([3])
+
+    @torch.no_grad()
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        if self.model is None:
+            self.initialize()
+        bb = self.model.cfg.backbone
+        tf = TransfuserFeatureConfig(camera_width=bb.image_hw[1], camera_height=bb.image_hw[0], lidar_pixels=bb.lidar_pixels)
+        f = {"env_image": ((camera_feature(agent_input, tf) * 255.0).round() / 255.0)[None],
+             "env_status": status_feature(agent_input, "transfuser")[None]}
+        if not self.latent:
+            f["lidar"] = torch.from_numpy(lidar_feature(agent_input, tf).numpy().astype(np.float16).astype(np.float32))[None]
+        traj = self.model(f)["trajectory"][0]
+        return Trajectory(traj.double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))

@@ -6,7 +6,7 @@ from typing import Callable
 
 from prodrive.agents.base import AbstractAgent
 from prodrive.agents.baselines import ConstantVelocityAgent, EgoStatusMLPAgent, HumanAgent, PDMClosedAgent
-from prodrive.agents.prodrive_agent import ProDriveAgent
+from prodrive.agents.prodrive_agent import ProDriveAgent, TransfuserAgent
 from prodrive.errors import ConfigError
 
 AGENTS: dict[str, Callable[..., AbstractAgent]] = {
@@ -15,8 +15,10 @@ AGENTS: dict[str, Callable[..., AbstractAgent]] = {
     "pdm_closed": PDMClosedAgent,
     "ego_status_mlp": EgoStatusMLPAgent,
     "prodrive": ProDriveAgent,
+    "transfuser": TransfuserAgent,
+    "ltf": lambda checkpoint=None: TransfuserAgent(checkpoint, latent=True),
 }
-TAKES_CHECKPOINT = {"ego_status_mlp", "prodrive"}
+TAKES_CHECKPOINT = {"ego_status_mlp", "prodrive", "transfuser", "ltf"}
 
 
 def build_agent(name: str, checkpoint: str | None = None) -> AbstractAgent:

@@ -1,4 +1,4 @@
-"""``prodrive train``: one entry point for every trainable agent (ProDrive and its ablations, EgoStatusMLP).
+"""``prodrive train``: one entry point for every trainable agent (ProDrive and its ablations, TransFuser, LTF, EgoStatusMLP).
 
 Writes under the run folder: ``config.json`` (the resolved config), ``checkpoints/`` (every epoch + ``last.ckpt``;
 a rerun resumes from ``last.ckpt``), CSV or TensorBoard logs, and ``train_summary.json``.
@@ -17,6 +17,7 @@ from torch.utils.data import DataLoader
 
 from prodrive.data.loader import SceneLoader
 from prodrive.errors import ConfigError, DataFormatError
+from prodrive.models.prodrive_config import prodrive_config
 from prodrive.training.config import ExperimentConfig, to_dict
 from prodrive.training.ego_mlp import split_logs, train_ego_mlp
 from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDataset, build_feature_cache
@@ -40,20 +41,22 @@ def prodrive_datasets(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path,
     """Split logs into train / val, build (or reuse) the feature cache, check the metric cache covers every token."""
     from prodrive.training.pdm_targets import MetricCacheStore
 
-    if not cfg.data.metric_cache:
-        raise ConfigError("ProDrive training needs data.metric_cache=<metric cache of the training split> (prodrive cache-metrics)")
     train_tok, val_tok = split_logs(loader, cfg.data.val_fraction)
     if cfg.data.limit_scenes:
         train_tok = train_tok[: cfg.data.limit_scenes]
         val_tok = val_tok[: max(1, cfg.data.limit_scenes // 8)]
-    store = MetricCacheStore(cfg.data.metric_cache)
-    missing = [t for t in train_tok + val_tok if t not in store]
-    if missing:
-        raise DataFormatError(f"{len(missing)} training scene(s) are not in the metric cache {cfg.data.metric_cache}, "
-                              f"e.g. {missing[0]}")
+    if cfg.model.agent == "prodrive":
+        if not cfg.data.metric_cache:
+            raise ConfigError("ProDrive training needs data.metric_cache=<metric cache of the training split> (prodrive cache-metrics)")
+        store = MetricCacheStore(cfg.data.metric_cache)
+        missing = [t for t in train_tok + val_tok if t not in store]
+        if missing:
+            raise DataFormatError(f"{len(missing)} training scene(s) are not in the metric cache {cfg.data.metric_cache}, "
+                                  f"e.g. {missing[0]}")
     if loader.maps_root is None:
         raise ConfigError("ProDrive training needs the maps (BEV targets): pass --maps-root or use the NAVSIM layout")
-    builder = FeatureBuilderConfig.from_model(cfg.model.prodrive)
+    # TransFuser / LTF read the cache of ProDrive's preset sizes (one cache serves all agents of a preset)
+    builder = FeatureBuilderConfig.from_model(cfg.model.prodrive if cfg.model.agent == "prodrive" else prodrive_config(cfg.model.preset))
     root = build_feature_cache(loader, cfg.data.feature_cache or out_dir / "feature_cache", builder, train_tok + val_tok,
                                workers=workers, progress=cfg.train.progress)
     return FeatureCacheDataset(root, train_tok), (FeatureCacheDataset(root, val_tok) if val_tok else None)
@@ -70,9 +73,8 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     out_dir = Path(out_dir)
     if cfg.model.agent == "ego_status_mlp":
         return train_ego_mlp(loader, cfg, out_dir, progress=cfg.train.progress)
-    if cfg.model.agent != "prodrive":
-        raise ConfigError(f"model={cfg.model.agent} is not trainable by this build (available: ego_status_mlp, prodrive)")
     from prodrive.training.prodrive_module import ProDriveModule
+    from prodrive.training.transfuser_module import TransfuserModule
 
     torch.set_num_threads(cfg.train.num_threads)
     L.seed_everything(cfg.train.seed, workers=True, verbose=False)
@@ -82,7 +84,7 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     t = cfg.train
     train_dl = DataLoader(train_ds, batch_size=t.batch_size, shuffle=True, num_workers=t.num_workers, collate_fn=collate, drop_last=len(train_ds) > t.batch_size)
     val_dl = DataLoader(val_ds, batch_size=t.batch_size, num_workers=t.num_workers, collate_fn=collate) if val_ds else None
-    module = ProDriveModule(to_dict(cfg))
+    module = ProDriveModule(to_dict(cfg)) if cfg.model.agent == "prodrive" else TransfuserModule(to_dict(cfg))
     ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=out_dir / "checkpoints", save_last=True, every_n_epochs=1, save_top_k=-1,
                                                filename="epoch{epoch:03d}", auto_insert_metric_name=False)
     trainer = _trainer(cfg, out_dir, [ckpt])
@@ -91,7 +93,7 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
     trainer.save_checkpoint(last)  # also after a max_time stop mid-epoch; every rank calls it (it synchronises)
     if trainer.is_global_zero:
-        summary = {"agent": "prodrive", "epochs_done": trainer.current_epoch, "global_step": trainer.global_step,
+        summary = {"agent": cfg.model.agent, "epochs_done": trainer.current_epoch, "global_step": trainer.global_step,
                    "seconds": time.perf_counter() - t0, "train_scenes": len(train_ds), "val_scenes": len(val_ds) if val_ds else 0,
                    "parameters": sum(p.numel() for p in module.parameters()),
                    "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()}}

@@ -1,0 +1,87 @@
+"""navsim's TransFuser and Latent TransFuser (LTF) baselines (navsim ``transfuser_model.py``@v1.1, spec §4.4).
+
+Fused camera + LiDAR BEV (:class:`TransfuserBackbone`) -> h*w BEV tokens + one status token -> a transformer decoder
+with 1 trajectory query and N agent queries -> trajectory MLP (8 poses; heading tanh-scaled to +-pi), agent boxes
+(x, y tanh-scaled to +-32 m, heading +-pi, length, width) + label logits; a BEV semantic head (7 classes) on the BEV
+tokens. Deviation: navsim decodes the BEV map from a top-down FPN over the LiDAR stages; we decode it from the BEV
+tokens with the same decoder as ProDrive's Env Module. ``latent=True`` is LTF (no LiDAR input).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from prodrive.errors import ConfigError
+from prodrive.models.bev_decoder import BEVSemanticDecoder
+from prodrive.models.layers import decoder
+from prodrive.models.prodrive import pool_to
+from prodrive.models.prodrive_config import ProDriveConfig, prodrive_config
+from prodrive.models.transfuser import TransfuserBackbone, TransfuserBackboneConfig
+
+
+@dataclass(frozen=True)
+class TransfuserConfig:
+    backbone: TransfuserBackboneConfig = dataclasses.field(default_factory=TransfuserBackboneConfig)
+    d_model: int = 256
+    num_heads: int = 8
+    ffn_dim: int = 1024
+    decoder_layers: int = 3
+    num_poses: int = 8
+    num_boxes: int = 30
+    bev_hw: tuple[int, int] = (8, 8)
+    bev_classes: int = 7
+    bev_map_hw: tuple[int, int] = (128, 256)
+    dropout: float = 0.0
+
+
+def transfuser_config(preset: str = "paper", latent: bool = False, **overrides) -> TransfuserConfig:
+    """TransFuser / LTF at the sizes of ProDrive's Env Module in ``preset`` (so both read the same feature cache)."""
+    p: ProDriveConfig = prodrive_config(preset)
+    bb = TransfuserBackboneConfig(image_hw=p.env_image_hw, lidar_pixels=p.lidar_pixels, layers=p.env_backbone_layers,
+                                  widths=p.env_backbone_widths, image_anchors=p.fusion_image_anchors,
+                                  lidar_anchors=p.fusion_lidar_anchors, fusion_layers=p.fusion_layers, fusion_heads=p.fusion_heads,
+                                  dropout=p.dropout, latent=latent)
+    cfg = TransfuserConfig(backbone=bb, d_model=p.d_model, num_heads=p.num_heads, ffn_dim=p.ffn_dim,
+                           decoder_layers=3 if preset == "paper" else 2, num_poses=p.num_poses, num_boxes=p.num_detections,
+                           bev_hw=p.bev_hw, bev_map_hw=p.bev_map_hw)
+    known = {f.name for f in dataclasses.fields(TransfuserConfig)}
+    bad = sorted(set(overrides) - known)
+    if bad:
+        raise ConfigError(f"unknown TransFuser config field(s) {bad}")
+    return dataclasses.replace(cfg, **overrides)
+
+
+class TransfuserModel(nn.Module):
+    def __init__(self, cfg: TransfuserConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        d = cfg.d_model
+        self.backbone = TransfuserBackbone(cfg.backbone)
+        self.bev_proj = nn.Conv2d(self.backbone.out_channels, d, 1)
+        hw = cfg.bev_hw[0] * cfg.bev_hw[1]
+        self.keyval_pos = nn.Embedding(hw + 1, d)
+        self.status = nn.Linear(8, d)
+        self.queries = nn.Embedding(1 + cfg.num_boxes, d)
+        self.decoder = decoder(d, cfg.num_heads, cfg.ffn_dim, cfg.decoder_layers, cfg.dropout)
+        self.traj_head = nn.Sequential(nn.Linear(d, cfg.ffn_dim), nn.ReLU(inplace=True), nn.Linear(cfg.ffn_dim, cfg.num_poses * 3))
+        self.agent_head = nn.Sequential(nn.Linear(d, d), nn.ReLU(inplace=True), nn.Linear(d, 6))
+        self.bev_decoder = BEVSemanticDecoder(d, cfg.bev_hw, cfg.bev_classes, cfg.bev_map_hw)
+
+    def forward(self, features: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """``env_image`` (B, 3, h, w), ``lidar`` (B, 1, P, P), ``env_status`` (B, 8) -> trajectory (B, T, 3) ego frame,
+        agent_states (B, N, 5), agent_logits (B, N), bev (B, 7, H, W)."""
+        fused, _ = self.backbone(features["env_image"], features.get("lidar"))
+        bev = self.bev_proj(pool_to(fused, self.cfg.bev_hw)).flatten(2).transpose(1, 2)  # (B, hw, D)
+        b = bev.shape[0]
+        keyval = torch.cat([bev, self.status(features["env_status"])[:, None]], 1) + self.keyval_pos.weight[None]
+        q = self.decoder(self.queries.weight[None].expand(b, -1, -1), keyval)
+        traj = self.traj_head(q[:, 0]).view(b, self.cfg.num_poses, 3)
+        traj = torch.cat([traj[..., :2], torch.tanh(traj[..., 2:]) * math.pi], -1)
+        ag = self.agent_head(q[:, 1:])
+        states = torch.cat([torch.tanh(ag[..., :2]) * 32.0, torch.tanh(ag[..., 2:3]) * math.pi, ag[..., 3:5]], -1)
+        return {"trajectory": traj, "agent_states": states, "agent_logits": ag[..., 5], "bev": self.bev_decoder(bev)}

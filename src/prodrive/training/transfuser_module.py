@@ -1,0 +1,51 @@
+"""Lightning training of the TransFuser / LTF baselines with navsim's loss (``transfuser_loss.py``@v1.1).
+
+L = 10 L1(trajectory) + 10 BCE(agent labels) + 1 L1(matched agent boxes) + 10 CE(BEV semantic map), weights from
+``loss.tf_*``; Hungarian matching as navsim's ``_agent_loss``.
+"""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+import torch.nn.functional as F
+
+from prodrive.models.transfuser_model import TransfuserModel, transfuser_config
+from prodrive.training import losses as Ls
+from prodrive.training.config import ExperimentConfig, from_dict
+
+
+class TransfuserModule(L.LightningModule):
+    def __init__(self, config: dict) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.cfg: ExperimentConfig = from_dict(config)
+        self.model = TransfuserModel(transfuser_config(self.cfg.model.preset, latent=self.cfg.model.agent == "ltf"))
+
+    def forward(self, features: dict) -> dict:
+        return self.model(features)
+
+    def _step(self, batch, stage: str) -> torch.Tensor:
+        feats, targets, tokens = batch
+        out = self(feats)
+        lw = self.cfg.loss
+        terms = {"traj": F.l1_loss(out["trajectory"], targets["trajectory"])}
+        terms["agent_class"], terms["agent_box"] = Ls.detection_loss(out["agent_states"], out["agent_logits"],
+                                                                     targets["agent_states"], targets["agent_labels"])
+        terms["bev"] = Ls.bev_ce_loss(out["bev"], targets["bev"])
+        total = (lw.tf_trajectory * terms["traj"] + lw.tf_agent_class * terms["agent_class"] + lw.tf_agent_box * terms["agent_box"]
+                 + lw.tf_bev * terms["bev"])
+        on_step = stage == "train"
+        for k, v in terms.items():
+            self.log(f"{stage}/loss_{k}", v.detach(), on_step=on_step, on_epoch=True, batch_size=len(tokens), sync_dist=not on_step)
+        self.log(f"{stage}/loss", total.detach(), on_step=on_step, on_epoch=True, prog_bar=True, batch_size=len(tokens), sync_dist=not on_step)
+        return total
+
+    def training_step(self, batch, _):
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, _):
+        return self._step(batch, "val")
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.cfg.train.lr)
