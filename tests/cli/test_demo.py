@@ -2,9 +2,9 @@ from prodrive.cli.demo import run_demo
 
 
 def test_quick_demo_runs_end_to_end_and_reports_every_agent(tmp_path):
-    report = run_demo(tmp_path / "demo", quick=True, workers=2)
+    report = run_demo(tmp_path / "demo", quick=True, workers=2, progress=False)
     text = report.read_text()
-    for agent in ("human", "constant_velocity", "pdm_closed", "ego_status_mlp"):
+    for agent in ("human", "constant_velocity", "pdm_closed", "ego_status_mlp", "prodrive"):
         assert agent in text
     assert "PDMS" in text and (tmp_path / "demo" / "pictures" / "scored_scene.png").is_file()
     assert len(list((tmp_path / "demo" / "pictures").glob("*.png"))) >= 3

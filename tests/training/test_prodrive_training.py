@@ -1,0 +1,131 @@
+"""ProDrive training end to end on the ci world: caches, checkpoints, resumption, DDP, evaluation, baselines."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from prodrive.data.loader import SceneLoader
+from prodrive.data.paths import data_paths
+from prodrive.data.scene_filter import load_scene_filter
+from prodrive.errors import ConfigError
+from prodrive.training.config import ExperimentConfig, apply_overrides, from_dict, to_dict
+
+
+@pytest.fixture(scope="module")
+def ci_caches(ci_world, tmp_path_factory):
+    from prodrive.evaluation.cache import CacheJob, cache_metrics
+
+    out = tmp_path_factory.mktemp("mc")
+    caches = {}
+    for split in ("synthetic_train", "synthetic_test"):
+        paths, yaml_path = data_paths(ci_world, split)
+        cache_metrics(CacheJob(paths, load_scene_filter(yaml_path), out / split), workers=2, progress=False)
+        caches[split] = out / split
+    return caches
+
+
+def _loader(world):
+    paths, yaml_path = data_paths(world, "synthetic_train")
+    return SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root)
+
+
+def _cfg(cache, *extra):
+    return apply_overrides(ExperimentConfig(), ["model=prodrive", "model.preset=ci", f"data.metric_cache={cache}",
+                                                "train.batch_size=4", "train.progress=false", *extra])
+
+
+def test_config_names_the_ablations_and_rejects_unknown_keys():
+    cfg = apply_overrides(ExperimentConfig(), ["model=prodrive", "model.preset=small", "model.world_model=false",
+                                               "model.ego_token_injection=no", "model.proactive_gradient=0", "loss.lambda_div=0.05"])
+    p = cfg.model.prodrive
+    assert (p.num_proposals, p.world_model, p.ego_token_injection, p.proactive_gradient) == (16, False, False, False)
+    assert from_dict(json.loads(json.dumps(to_dict(cfg)))) == cfg
+    with pytest.raises(ConfigError, match="unknown config key 'model.num_proposal'"):
+        apply_overrides(ExperimentConfig(), ["model=prodrive", "model.num_proposal=3"])
+    with pytest.raises(ConfigError, match="unknown model"):
+        apply_overrides(ExperimentConfig(), ["model=diffusiondrive"])
+    with pytest.raises(ConfigError, match="sim_target"):
+        apply_overrides(ExperimentConfig(), ["loss.sim_target=oracle"])
+
+
+def test_ci_preset_trains_checkpoints_resumes_and_evaluates(ci_world, ci_caches, tmp_path):
+    from prodrive.agents import build_agent
+    from prodrive.evaluation.evaluate import EvalJob, evaluate_agent
+    from prodrive.training.train import train
+
+    loader = _loader(ci_world)
+    last = train(loader, _cfg(ci_caches["synthetic_train"], "train.max_epochs=1", f"data.feature_cache={tmp_path / 'fc'}"), tmp_path / "run")
+    ck = torch.load(last, map_location="cpu", weights_only=True)
+    assert ck["epoch"] == 1 or ck["epoch"] == 0
+    assert ck["hyper_parameters"]["config"]["model"]["prodrive"]["num_proposals"] == 8
+    step1 = ck["global_step"]
+    summary = json.loads((tmp_path / "run" / "train_summary.json").read_text())
+    for term in ("traj", "score", "key_valid", "key_state", "area", "ego_bev", "det_cls", "det_box", "im", "sim", "align",
+                 "bev_cur", "bev_fut"):
+        assert f"train/loss_{term}" in summary["metrics"], term
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["model"]["agent"] == "prodrive"
+    last = train(loader, _cfg(ci_caches["synthetic_train"], "train.max_epochs=2", f"data.feature_cache={tmp_path / 'fc'}"), tmp_path / "run")
+    assert torch.load(last, map_location="cpu", weights_only=True)["global_step"] == 2 * step1  # resumed, not restarted
+    paths, yaml_path = data_paths(ci_world, "synthetic_test")
+    res = evaluate_agent(build_agent("prodrive", str(last)), EvalJob(paths, load_scene_filter(yaml_path), ci_caches["synthetic_test"],
+                                                                      tmp_path / "eval"), progress=False)
+    assert res["complete"] and res["scored"] == res["expected"] > 0 and 0.0 <= res["pdms"] <= 1.0
+
+
+def test_feature_cache_is_reused_until_a_builder_setting_changes(ci_world, tmp_path):
+    from prodrive.models.prodrive_config import prodrive_config
+    from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDataset, build_feature_cache
+
+    loader = _loader(ci_world)
+    toks = loader.tokens[:3]
+    cfg = FeatureBuilderConfig.from_model(prodrive_config("ci"))
+    root = build_feature_cache(loader, tmp_path, cfg, toks, workers=1, progress=False)
+    again = build_feature_cache(loader, tmp_path, cfg, toks, workers=1, progress=False)
+    assert root == again and json.loads((root / "manifest.json").read_text())["counts"]["cached"] == 3
+    other = build_feature_cache(loader, tmp_path, FeatureBuilderConfig.from_model(prodrive_config("ci", ego_image_hw=(16, 32))),
+                                toks, workers=1, progress=False)
+    assert other != root
+    feats, targets, tok = FeatureCacheDataset(root, toks)[0]
+    assert feats["ego_images"].shape == (4, 3, 32, 64) and targets["bev_future"].shape == (32, 64) and tok == toks[0]
+    (root / loader.get_scene_metadata(toks[1]).log_name / f"{toks[1]}.npz").write_bytes(b"garbage")
+    with pytest.raises(Exception, match=toks[1]):
+        FeatureCacheDataset(root, toks)[1]
+
+
+def test_training_refuses_a_metric_cache_that_misses_training_scenes(ci_world, ci_caches, tmp_path):
+    from prodrive.errors import DataFormatError
+    from prodrive.training.train import train
+
+    with pytest.raises(DataFormatError, match="not in the metric cache"):
+        train(_loader(ci_world), _cfg(ci_caches["synthetic_test"], "train.max_epochs=1"), tmp_path)
+
+
+def test_two_process_ddp_smoke_run(ci_world, ci_caches, tmp_path):
+    exe = Path(sys.executable).with_name("prodrive")
+    cmd = [str(exe), "train", "--data", str(ci_world), "--out", str(tmp_path / "ddp"), "--workers", "1", "model=prodrive",
+           "model.preset=ci", f"data.metric_cache={ci_caches['synthetic_train']}", "train.max_epochs=1", "train.batch_size=4",
+           "train.progress=false", "train.accelerator=cpu", "train.devices=2", "train.strategy=ddp", "data.limit_scenes=16"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    summary = json.loads((tmp_path / "ddp" / "train_summary.json").read_text())
+    assert summary["global_step"] == 2  # 16 scenes / (2 ranks x batch 4)
+
+
+@pytest.mark.parametrize("agent", ["transfuser", "ltf"])
+def test_transfuser_baselines_train_and_drive(ci_world, tmp_path, agent):
+    from prodrive.agents import build_agent
+    from prodrive.training.train import train
+
+    loader = _loader(ci_world)
+    cfg = apply_overrides(ExperimentConfig(), [f"model={agent}", "model.preset=ci", "train.max_epochs=1", "train.batch_size=8",
+                                               "train.progress=false", "data.limit_scenes=16"])
+    last = train(loader, cfg, tmp_path / agent)
+    a = build_agent(agent, str(last))
+    ai = SceneLoader(loader.navsim_log_path, loader.sensor_blobs_path, loader.scene_filter, a.get_sensor_config()).get_agent_input_from_token(loader.tokens[0])
+    assert a.compute_trajectory(ai).poses.shape == (8, 3)
