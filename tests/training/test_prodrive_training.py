@@ -129,3 +129,25 @@ def test_transfuser_baselines_train_and_drive(ci_world, tmp_path, agent):
     a = build_agent(agent, str(last))
     ai = SceneLoader(loader.navsim_log_path, loader.sensor_blobs_path, loader.scene_filter, a.get_sensor_config()).get_agent_input_from_token(loader.tokens[0])
     assert a.compute_trajectory(ai).poses.shape == (8, 3)
+
+
+def test_anchor_table_targets_train_the_sim_heads(ci_world, ci_caches, tmp_path):
+    """loss.sim_target=anchor: WoTE's nearest-anchor rows of the per-scene anchor table."""
+    import numpy as np
+
+    from prodrive.evaluation.anchor_scores import score_anchors
+    from prodrive.training.anchors import collect_futures, fit_anchors
+    from prodrive.training.pdm_targets import AnchorTargets
+    from prodrive.training.train import train
+
+    loader = _loader(ci_world)
+    anchors = fit_anchors(collect_futures(loader, progress=False), num_anchors=6)
+    np.save(tmp_path / "anchors.npy", anchors)
+    score_anchors(ci_caches["synthetic_train"], torch.as_tensor(anchors), tmp_path / "table", progress=False)
+    at = AnchorTargets(tmp_path / "anchors.npy", tmp_path / "table")
+    tok = loader.tokens[0]
+    rows = at(torch.as_tensor(anchors[[2, 5]], dtype=torch.float32)[None], [tok])  # the anchors themselves
+    assert torch.allclose(rows[0], torch.from_numpy(at.table[tok][0][:, [2, 5]]).T)
+    last = train(loader, _cfg(ci_caches["synthetic_train"], "train.max_epochs=1", "loss.sim_target=anchor", "data.limit_scenes=8",
+                              f"data.anchors={tmp_path / 'anchors.npy'}", f"data.anchor_table={tmp_path / 'table'}"), tmp_path / "run")
+    assert last.is_file()

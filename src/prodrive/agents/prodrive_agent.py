@@ -60,10 +60,14 @@ class ProDriveAgent(AbstractAgent):
         return SensorConfig.build_all_sensors([3])
 
     @torch.no_grad()
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def plan(self, agent_input: AgentInput):
+        """The full :class:`~prodrive.models.prodrive.ProDriveOutput` (all proposals and scores) for one input."""
         if self.model is None:
             self.initialize()
-        out = self.model(prodrive_features(agent_input, self.model.cfg))
+        return self.model(prodrive_features(agent_input, self.model.cfg))
+
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        out = self.plan(agent_input)
         return Trajectory(out.trajectory[0].double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))
 
 

@@ -78,6 +78,7 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     print("[6/6] rendering one picture per scenario family and a scored scene")
     pics = save_family_pictures(world, out / "pictures", "synthetic_train", dpi=60)
     scored = _scored_picture(out, cache)
+    proposals_pic = _proposals_picture(out, cache, pd_ckpt, paths, scene_filter)
     lines = [
         "# prodrive demo report", "",
         f"World: preset-derived config `{cfg.preset}` (seed {seed}), generated in {t_gen:.1f} s.", "",
@@ -101,6 +102,8 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
                   f"in {cm['seconds']:.1f} s.", ""]
     if scored is not None:
         lines += [f"![scored scene]({scored.relative_to(out)})", ""]
+    lines += ["ProDrive's proposals in one test scene (left: coloured by the world model's score R^k, the driven one in red; "
+              "right: the same proposals' true PDMS from the scorer):", "", f"![proposals]({proposals_pic.relative_to(out)})", ""]
     lines += ["", "Scenario mix (train):", "", "```", json.dumps(manifest["mix"]["synthetic_train"], indent=1), "```", ""]
     lines += [f"![{p.stem}](pictures/{p.name})" for p in pics]
     lines += ["", f"Total demo time: {time.perf_counter() - t_start:.1f} s."]
@@ -131,3 +134,28 @@ def _scored_picture(out: Path, cache: Path) -> Path | None:
     block = read_cache(next(cache.rglob(f"{tok}.json.gz")))
     trajs = {n: np.asarray(r[n]["trajectory"]) for n in ("human", "constant_velocity")}
     return save_scored_scene(block, trajs, out / "pictures" / "scored_scene.png", title=f"{r['human']['log_name']}  {tok}")
+
+
+def _proposals_picture(out: Path, cache: Path, ckpt: Path, paths, scene_filter) -> Path:
+    """ProDrive's K proposals in the test scene where its driven trajectory scores lowest (the instructive case)."""
+    import numpy as np
+    import torch
+
+    from prodrive.agents.prodrive_agent import ProDriveAgent
+    from prodrive.data.loader import SceneLoader
+    from prodrive.scoring import SceneBatch, score_proposals
+    from prodrive.scoring.interchange import scene_from_interchange
+    from prodrive.viz.proposals import save_proposals_picture
+
+    rows = [json.loads(line) for line in (out / "eval" / "prodrive.jsonl").read_text().splitlines()]
+    ok = sorted((r["score"], r["token"]) for r in rows if r["status"] == "ok")
+    tok = ok[0][1]
+    agent = ProDriveAgent(str(ckpt))
+    loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, scene_filter, agent.get_sensor_config())
+    res = agent.plan(loader.get_agent_input_from_token(tok))
+    props = res.ego.trajectories[0].double().numpy()
+    block = read_cache(next(cache.rglob(f"{tok}.json.gz")))
+    pdms = score_proposals(torch.as_tensor(props)[None], SceneBatch.collate([scene_from_interchange(block)])).score[0].numpy()
+    gt = loader.get_scene_from_token(tok).get_future_trajectory(8).poses
+    return save_proposals_picture(block, props, res.reward.score[0].numpy(), int(res.selected[0]), out / "pictures" / "proposals.png",
+                                  gt=np.asarray(gt), pdms=pdms, title=f"{tok}: driven PDMS {ok[0][0]:.2f}")

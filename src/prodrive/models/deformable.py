@@ -32,7 +32,6 @@ def ms_deform_attn(value: torch.Tensor, shapes: list[tuple[int, int]], locations
         raise ValueError(f"value has {s} positions but shapes {shapes} sum to {sum(h * w for h, w in shapes)}")
     splits = value.split([h * w for h, w in shapes], dim=1)
     grids = 2.0 * locations - 1.0  # grid_sample's [-1, 1], align_corners=False
-    out = value.new_zeros((b * hd, dh, q, p))
     acc = []
     for lvl, (h, w) in enumerate(shapes):
         v = splits[lvl].permute(0, 2, 3, 1).reshape(b * hd, dh, h, w)  # (B*Hd, Dh, H, W)

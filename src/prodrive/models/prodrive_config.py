@@ -88,10 +88,10 @@ class ProDriveConfig:
 _SMALL = dict(
     num_proposals=16, d_model=64, num_heads=4, ffn_dim=128, head_dim=128, num_stages=2, ego_image_hw=(64, 128),
     ego_backbone_layers=(1, 1, 1, 1), ego_backbone_widths=(16, 32, 64, 128), ego_feature_levels=1,
-    cross_attn_heights=(0.0, 2.0),
+    cross_attn_heights=(1.0,),
     env_image_hw=(64, 256), lidar_pixels=128, env_backbone_layers=(1, 1, 1, 1), env_backbone_widths=(16, 32, 64, 128),
     fusion_image_anchors=(2, 8), fusion_lidar_anchors=(4, 4), fusion_layers=1, bev_hw=(4, 4), wm_layers=2, wm_ffn=128,
-    wo_wm_hidden=256, num_detections=16, bev_map_hw=(64, 128),
+    wo_wm_hidden=256, num_detections=16, bev_map_hw=(32, 64),
 )
 _CI = dict(
     num_proposals=8, d_model=32, num_heads=4, ffn_dim=64, head_dim=64, num_stages=1, ego_image_hw=(32, 64),

@@ -11,7 +11,6 @@ from __future__ import annotations
 from collections import OrderedDict
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
@@ -98,7 +97,9 @@ class AnchorTargets:
     """WoTE's simulation targets: the anchor table row of the nearest anchor (24-d L2, detached) per proposal."""
 
     def __init__(self, anchors_path: str | Path, table_dir: str | Path) -> None:
-        self.anchors = torch.as_tensor(np.load(anchors_path, allow_pickle=False), dtype=torch.float32)  # (N, 8, 3)
+        from prodrive.training.anchors import load_anchors
+
+        self.anchors = load_anchors(anchors_path)  # (N, 8, 3) ego frame
         self.table = load_anchor_table(table_dir)
         n = self.anchors.shape[0]
         some = next(iter(self.table.values()))[0]

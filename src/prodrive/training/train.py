@@ -53,6 +53,14 @@ def prodrive_datasets(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path,
         if missing:
             raise DataFormatError(f"{len(missing)} training scene(s) are not in the metric cache {cfg.data.metric_cache}, "
                                   f"e.g. {missing[0]}")
+        if cfg.loss.sim_target == "anchor":
+            from prodrive.training.pdm_targets import AnchorTargets
+
+            table = AnchorTargets(cfg.data.anchors, cfg.data.anchor_table).table
+            absent = [t for t in train_tok + val_tok if t not in table]
+            if absent:
+                raise DataFormatError(f"{len(absent)} training scene(s) have no row in the anchor table {cfg.data.anchor_table}, "
+                                      f"e.g. {absent[0]}")
     if loader.maps_root is None:
         raise ConfigError("ProDrive training needs the maps (BEV targets): pass --maps-root or use the NAVSIM layout")
     # TransFuser / LTF read the cache of ProDrive's preset sizes (one cache serves all agents of a preset)

@@ -1,0 +1,120 @@
+"""Learning study: ProDrive `small` (+ its ablations) vs the baselines on a synthetic world, at equal time budgets.
+
+Every step is a ``prodrive`` command (so it can be rerun piecemeal, and every stage resumes): metric caches of both
+splits, then for each variant ``prodrive train`` with ``train.max_time_minutes`` and ``prodrive eval`` on the test
+split. Prints the paper-style table (NC, DAC, TTC, C, EP, PDMS) and writes JSON + markdown.
+    python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--variants prodrive,wo_wm,wo_et,wo_pg,transfuser]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+VARIANTS = {
+    "prodrive": ["model=prodrive"],
+    "wo_wm": ["model=prodrive", "model.world_model=false"],
+    "wo_et": ["model=prodrive", "model.ego_token_injection=false"],
+    "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
+    "transfuser": ["model=transfuser"],
+    "ltf": ["model=ltf"],
+    "ego_status_mlp": ["model=ego_status_mlp", "train.batch_size=32", "train.max_epochs=30"],
+}
+
+
+def sh(cmd: list[str]) -> float:
+    print("+", " ".join(cmd), flush=True)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True)
+    return time.perf_counter() - t0
+
+
+def parallel(cmds: list[list[str]], logs: list[Path]) -> float:
+    """Run commands side by side (one torch thread each), logs to files; fail if any fails."""
+    t0 = time.perf_counter()
+    procs = []
+    for cmd, log in zip(cmds, logs):
+        print("+", " ".join(cmd), ">", log, flush=True)
+        log.parent.mkdir(parents=True, exist_ok=True)
+        procs.append(subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT))
+    bad = [c for p, c in zip(procs, cmds) if p.wait() != 0]
+    if bad:
+        raise RuntimeError(f"failed: {bad}")
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--world", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--minutes", type=float, default=12.0)
+    ap.add_argument("--variants", default="prodrive,wo_wm,wo_et,wo_pg,transfuser")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--lr", default="1e-3")
+    ap.add_argument("--parallel", type=int, default=2, help="trainings run side by side (1 torch thread each)")
+    args = ap.parse_args()
+    exe = str(Path(sys.executable).with_name("prodrive"))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    times = {}
+    for split, name in (("synthetic_train", "mc_train"), ("synthetic_test", "mc_test")):
+        times[name] = sh([exe, "cache-metrics", "--data", args.world, "--split", split, "--out", str(out / name), "--workers", str(args.workers)])
+    # the feature cache of the small preset, once, before the trainings share it
+    from prodrive.data.loader import SceneLoader
+    from prodrive.data.paths import data_paths
+    from prodrive.data.scene_filter import load_scene_filter
+    from prodrive.models.prodrive_config import prodrive_config
+    from prodrive.training.feature_cache import FeatureBuilderConfig, build_feature_cache
+
+    paths, yaml_path = data_paths(args.world, "synthetic_train")
+    loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root)
+    t0 = time.perf_counter()
+    build_feature_cache(loader, out / "feature_cache", FeatureBuilderConfig.from_model(prodrive_config("small")), workers=args.workers)
+    times["feature_cache"] = time.perf_counter() - t0
+    variants = args.variants.split(",")
+    jobs = []
+    for v in variants:
+        over = VARIANTS[v] + ["model.preset=small", f"data.metric_cache={out / 'mc_train'}", f"data.feature_cache={out / 'feature_cache'}",
+                              f"train.lr={args.lr}", f"train.lr_env={args.lr}", "train.batch_size=8", "train.max_epochs=100",
+                              f"train.max_time_minutes={args.minutes}", "train.progress=false"]
+        if v == "ego_status_mlp":
+            over = VARIANTS[v] + ["train.lr=1e-3", "train.progress=false"]
+        run = out / "runs" / v
+        agent = VARIANTS[v][0].split("=")[1]
+        jobs.append((v, agent, run, [exe, "train", "--data", args.world, "--out", str(run), "--workers", "1", *over]))
+    for i in range(0, len(jobs), args.parallel):
+        chunk = jobs[i:i + args.parallel]
+        times["train_" + "+".join(j[0] for j in chunk)] = parallel([j[3] for j in chunk], [j[2] / "train.log" for j in chunk])
+        evals = [[exe, "eval", "--agent", agent, "--checkpoint", str(run / "checkpoints" / "last.ckpt"), "--data", args.world,
+                  "--split", "synthetic_test", "--metric-cache", str(out / "mc_test"), "--out", str(out / "eval" / v)]
+                 for v, agent, run, _ in chunk]
+        times["eval_" + "+".join(j[0] for j in chunk)] = parallel(evals, [out / "eval" / f"{j[0]}.log" for j in chunk])
+    results = {}
+    for v, agent, run, _ in jobs:
+        summary = json.loads((out / "eval" / v / f"{agent}.summary.json").read_text())
+        train_summary = run / "train_summary.json"
+        results[v] = {"eval": summary, "train": json.loads(train_summary.read_text()) if train_summary.is_file() else None}
+    for base in ("constant_velocity", "human", "pdm_closed"):
+        sh([exe, "eval", "--agent", base, "--data", args.world, "--split", "synthetic_test", "--metric-cache", str(out / "mc_test"),
+            "--out", str(out / "eval" / base)])
+        results[base] = {"eval": json.loads((out / "eval" / base / f"{base}.summary.json").read_text()), "train": None}
+    cols = ("no_at_fault_collisions", "drivable_area_compliance", "time_to_collision_within_bound", "comfort", "ego_progress", "score")
+    lines = ["| agent | NC | DAC | TTC | C | EP | PDMS | scenes | train steps | train time |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for v, r in results.items():
+        m = r["eval"]["metrics"]
+        t = r["train"] or {}
+        lines.append(f"| {v} | " + " | ".join(f"{100 * m[c]:.1f}" for c in cols) + f" | {r['eval']['scored']}/{r['eval']['expected']} | "
+                     f"{t.get('global_step', '')} | {t.get('seconds', 0) / 60:.1f} min |" if t else
+                     f"| {v} | " + " | ".join(f"{100 * m[c]:.1f}" for c in cols) + f" | {r['eval']['scored']}/{r['eval']['expected']} | | |")
+    table = "\n".join(lines)
+    print(table)
+    (out / "learning.md").write_text(table + "\n")
+    (out / "learning.json").write_text(json.dumps({"args": vars(args), "times_s": times, "results": results}, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
