@@ -151,3 +151,28 @@ def test_anchor_table_targets_train_the_sim_heads(ci_world, ci_caches, tmp_path)
     last = train(loader, _cfg(ci_caches["synthetic_train"], "train.max_epochs=1", "loss.sim_target=anchor", "data.limit_scenes=8",
                               f"data.anchors={tmp_path / 'anchors.npy'}", f"data.anchor_table={tmp_path / 'table'}"), tmp_path / "run")
     assert last.is_file()
+
+
+def test_a_killed_run_resumes_from_its_last_step_checkpoint(ci_world, ci_caches, tmp_path):
+    import signal
+    import time
+
+    exe = Path(sys.executable).with_name("prodrive")
+    cmd = [str(exe), "train", "--data", str(ci_world), "--out", str(tmp_path / "run"), "--workers", "1", "model=prodrive",
+           "model.preset=ci", f"data.metric_cache={ci_caches['synthetic_train']}", "train.max_epochs=4", "train.batch_size=4",
+           "train.progress=false", "train.checkpoint_every_n_steps=3", "data.limit_scenes=16", f"data.feature_cache={tmp_path / 'fc'}"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    last = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    t0 = time.time()
+    while not last.is_file() and p.poll() is None and time.time() - t0 < 240:
+        time.sleep(0.2)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert last.is_file(), "no checkpoint before the kill"
+    step_at_kill = torch.load(last, map_location="cpu", weights_only=True)["global_step"]
+    assert 0 < step_at_kill < 16
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert json.loads((tmp_path / "run" / "train_summary.json").read_text())["global_step"] == 16  # 4 epochs x 4 steps
+    assert f"resuming from {last}" in r.stdout and f"step {step_at_kill})" in r.stdout, r.stdout[-500:]

@@ -18,7 +18,7 @@ from prodrive.world.generator import generate_world
 
 
 def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None = None, prodrive_minutes: float = 15.0,
-             prodrive_epochs: int = 40, progress: bool = True) -> Path:
+             prodrive_epochs: int = 40, transfuser_minutes: float = 4.0, progress: bool = True) -> Path:
     """Generate a world, check it, render its scenario families and write ``report.md``; returns the report path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -55,7 +55,7 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     from prodrive.training.train import train
 
     tloader = SceneLoader(tpaths.navsim_logs, tpaths.sensor_blobs, load_scene_filter(tyaml), maps_root=tpaths.maps_root)
-    mlp_cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=30", "train.batch_size=32", "train.lr=1e-3", "train.progress=false"])
+    mlp_cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=100", "train.batch_size=32", "train.lr=1e-3", "train.progress=false"])
     mlp_ckpt = train(tloader, mlp_cfg, out / "train_ego_mlp")
     pd_over = (["model=prodrive", "model.preset=ci", "train.max_epochs=2", "train.batch_size=4"] if quick else
                ["model=prodrive", "model.preset=small", f"train.max_epochs={prodrive_epochs}", "train.batch_size=8",
@@ -67,10 +67,16 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     t_pd = time.perf_counter() - t0
     pd_summary = json.loads((out / "train_prodrive" / "train_summary.json").read_text())
     print(f"      ProDrive {pd_cfg.model.preset}: {pd_summary['global_step']} steps, {pd_summary['epochs_done']} epochs in {t_pd:.0f} s")
+    tf_over = (["model=transfuser", "model.preset=ci", "train.max_epochs=2", "train.batch_size=4"] if quick else
+               ["model=transfuser", "model.preset=small", "train.max_epochs=100", "train.batch_size=8",
+                f"train.max_time_minutes={transfuser_minutes}"])
+    tf_cfg = apply_overrides(ExperimentConfig(), tf_over + ["train.lr=1e-3", f"train.progress={str(progress).lower()}"])
+    tf_ckpt = train(tloader, tf_cfg, out / "train_transfuser", workers=workers)
+    tf_summary = json.loads((out / "train_transfuser" / "train_summary.json").read_text())
     print("[5/6] evaluating the agents on the test split")
     summaries = []
     for name, ck in (("human", None), ("constant_velocity", None), ("pdm_closed", None), ("ego_status_mlp", mlp_ckpt),
-                     ("prodrive", pd_ckpt)):
+                     ("transfuser", tf_ckpt), ("prodrive", pd_ckpt)):
         agent = build_agent(name, str(ck) if ck else None)
         summaries.append(evaluate_agent(agent, EvalJob(paths, scene_filter, cache, out / "eval"), progress=progress))
     table = format_table(summaries)
@@ -96,7 +102,10 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
                   f"{pd_summary['train_scenes']} train scenes in {t_pd:.0f} s (budget {pd_cfg.train.max_time_minutes or 'none'} min); "
                   f"validation PDMS of the selected proposal (online scorer) "
                   f"{100 * pd_summary['metrics'].get('val/pdms_selected', float('nan')):.1f}, of the best of its "
-                  f"{pd_cfg.model.prodrive.num_proposals} proposals {100 * pd_summary['metrics'].get('val/pdms_best_proposal', float('nan')):.1f}.", ""]
+                  f"{pd_cfg.model.prodrive.num_proposals} proposals {100 * pd_summary['metrics'].get('val/pdms_best_proposal', float('nan')):.1f}. "
+                  f"TransFuser `{tf_cfg.model.preset}`: {tf_summary['parameters'] / 1e6:.2f} M parameters, {tf_summary['global_step']} steps "
+                  f"in {tf_summary['seconds']:.0f} s. EgoStatusMLP: {mlp_cfg.train.max_epochs} epochs. Learning rates 1e-3 for every "
+                  "group (the paper's 1e-4 / 1e-5 are the defaults of `prodrive train`; a CPU budget needs faster steps).", ""]
     c = cm["counts"]
     lines += ["", f"Metric caching: {cm['expected']} scenes ({c['ok']} computed, {c['cached']} reused from an earlier run) "
                   f"in {cm['seconds']:.1f} s.", ""]

@@ -47,6 +47,7 @@ class TrainConfig:
     gradient_clip_val: float = 0.0
     num_threads: int = 1
     log_every_n_steps: int = 10
+    checkpoint_every_n_steps: int = 0  # also refresh last.ckpt every N steps (0 = at epoch ends only)
     logger: str = "csv"  # csv or tensorboard
     progress: bool = True
 

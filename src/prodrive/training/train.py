@@ -25,8 +25,17 @@ from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDa
 
 def _trainer(cfg: ExperimentConfig, out_dir: Path, callbacks: list) -> L.Trainer:
     t = cfg.train
-    logger = (L.pytorch.loggers.TensorBoardLogger(out_dir, name="logs") if t.logger == "tensorboard"
-              else L.pytorch.loggers.CSVLogger(out_dir, name="logs"))
+    if t.logger not in ("csv", "tensorboard"):
+        raise ConfigError(f"train.logger must be 'csv' or 'tensorboard', got {t.logger!r}")
+    if t.logger == "tensorboard":
+        try:
+            import tensorboard  # noqa: F401
+        except ImportError:
+            raise ConfigError("train.logger=tensorboard needs the tensorboard package (pip install tensorboard); "
+                              "the default train.logger=csv needs nothing") from None
+        logger = L.pytorch.loggers.TensorBoardLogger(out_dir, name="logs")
+    else:
+        logger = L.pytorch.loggers.CSVLogger(out_dir, name="logs")
     max_time = datetime.timedelta(minutes=t.max_time_minutes) if t.max_time_minutes > 0 else None
     devices = int(t.devices) if t.devices.isdigit() else t.devices
     return L.Trainer(
@@ -95,9 +104,17 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     module = ProDriveModule(to_dict(cfg)) if cfg.model.agent == "prodrive" else TransfuserModule(to_dict(cfg))
     ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=out_dir / "checkpoints", save_last=True, every_n_epochs=1, save_top_k=-1,
                                                filename="epoch{epoch:03d}", auto_insert_metric_name=False)
-    trainer = _trainer(cfg, out_dir, [ckpt])
+    callbacks = [ckpt]
+    if t.checkpoint_every_n_steps > 0:  # survive a kill in the middle of a long epoch
+        callbacks.append(L.pytorch.callbacks.ModelCheckpoint(dirpath=out_dir / "checkpoints", save_last=True, save_top_k=0,
+                                                             every_n_train_steps=t.checkpoint_every_n_steps))
+    trainer = _trainer(cfg, out_dir, callbacks)
     last = out_dir / "checkpoints" / "last.ckpt"
     t0 = time.perf_counter()
+    if last.is_file():
+        meta = torch.load(last, map_location="cpu", weights_only=True)
+        print(f"resuming from {last} (epoch {meta['epoch']}, step {meta['global_step']})", flush=True)
+        del meta
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
     trainer.save_checkpoint(last)  # also after a max_time stop mid-epoch; every rank calls it (it synchronises)
     if trainer.is_global_zero:
