@@ -85,6 +85,9 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     pics = save_family_pictures(world, out / "pictures", "synthetic_train", dpi=60)
     scored = _scored_picture(out, cache)
     proposals_pic = _proposals_picture(out, cache, pd_ckpt, paths, scene_filter)
+    from prodrive.viz.training import save_training_curves
+
+    curves = save_training_curves(out / "train_prodrive", out / "pictures" / "prodrive_training.png")
     lines = [
         "# prodrive demo report", "",
         f"World: preset-derived config `{cfg.preset}` (seed {seed}), generated in {t_gen:.1f} s.", "",
@@ -111,6 +114,7 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
                   f"in {cm['seconds']:.1f} s.", ""]
     if scored is not None:
         lines += [f"![scored scene]({scored.relative_to(out)})", ""]
+    lines += ["ProDrive's training curves:", "", f"![training]({curves.relative_to(out)})", ""]
     lines += ["ProDrive's proposals in one test scene (left: coloured by the world model's score R^k, the driven one in red; "
               "right: the same proposals' true PDMS from the scorer):", "", f"![proposals]({proposals_pic.relative_to(out)})", ""]
     lines += ["", "Scenario mix (train):", "", "```", json.dumps(manifest["mix"]["synthetic_train"], indent=1), "```", ""]

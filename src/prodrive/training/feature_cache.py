@@ -151,10 +151,18 @@ def build_feature_cache(loader: SceneLoader, cache_root: str | Path, cfg: Featur
             bar.update(len(r))
     bar.close()
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "cached", "failed")}
+    known: dict[str, str] = {}
+    old = root / "manifest.json"
+    if old.is_file():  # runs on other token subsets share the cache: keep what they listed
+        try:
+            known = {t: log for t, log in json.loads(old.read_text())["tokens"].items() if _sample_path(root, log, t).is_file()}
+        except (ValueError, KeyError):
+            known = {}
+    known.update({r["token"]: r["log_name"] for r in rows if r["status"] != "failed"})
     manifest = {"format": FEATURE_CACHE_FORMAT, "prodrive_version": __version__, "key": cfg.key, "expected": len(wanted),
                 "counts": counts, "seconds": time.perf_counter() - t0,
                 "failed": [{k: r[k] for k in ("token", "log_name", "error")} for r in rows if r["status"] == "failed"],
-                "tokens": {r["token"]: r["log_name"] for r in rows if r["status"] != "failed"}}
+                "tokens": known}
     atomic_write_text(root / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     if counts["failed"]:
         first = manifest["failed"][0]
