@@ -8,3 +8,7 @@ def test_quick_demo_runs_end_to_end_and_reports_every_agent(tmp_path):
         assert agent in text
     assert "PDMS" in text and (tmp_path / "demo" / "pictures" / "scored_scene.png").is_file()
     assert len(list((tmp_path / "demo" / "pictures").glob("*.png"))) >= 3
+    for pic in ("proposals.png", "prodrive_training.png"):
+        assert (tmp_path / "demo" / "pictures" / pic).is_file() and f"pictures/{pic}" in text
+    for agent in ("transfuser",):
+        assert agent in text

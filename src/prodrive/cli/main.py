@@ -162,6 +162,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from prodrive.evaluation.evaluate import EvalJob, evaluate_agent, format_table
     from prodrive.scoring import PDMScorerConfig, ScoringMode
 
+    import torch
+
+    torch.set_num_threads(args.threads)  # 2-thread torch on a shared 2-core machine slows 5-35x (cpu_feasibility.md §4)
     args.out = str(_out_dir(args, f"eval/{args.agent}"))
     if not args.metric_cache:
         args.metric_cache = str(_out_dir(argparse.Namespace(out=None, exp_root=args.exp_root), "metric_cache"))
@@ -294,6 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     ev.add_argument("--allow-partial", action="store_true", help="report instead of failing when scenes are missing/failed")
     ev.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
+    ev.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     ev.set_defaults(func=_cmd_eval)
 
     tr = sub.add_parser("train", help="train an agent (key=value overrides: train.max_epochs=3 model.hidden_dim=128 ...)")
