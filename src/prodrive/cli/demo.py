@@ -17,8 +17,8 @@ from prodrive.world.config import world_config
 from prodrive.world.generator import generate_world
 
 
-def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None = None, prodrive_minutes: float = 15.0,
-             prodrive_epochs: int = 40, transfuser_minutes: float = 4.0, progress: bool = True) -> Path:
+def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None = None, prodrive_minutes: float = 12.0,
+             prodrive_epochs: int = 40, transfuser_minutes: float = 3.0, progress: bool = True) -> Path:
     """Generate a world, check it, render its scenario families and write ``report.md``; returns the report path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

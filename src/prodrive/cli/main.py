@@ -277,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--quick", action="store_true", help="the smallest world (a few minutes less)")
     dm.add_argument("--seed", type=int, default=0)
     dm.add_argument("--workers", type=int, default=None)
-    dm.add_argument("--prodrive-minutes", type=float, default=15.0, help="wall-time budget of ProDrive training")
+    dm.add_argument("--prodrive-minutes", type=float, default=12.0, help="wall-time budget of ProDrive training")
     dm.set_defaults(func=_cmd_demo)
 
     cm = sub.add_parser("cache-metrics", help="build the metric cache (PDM-Closed, GT world, map) of every scene of a split")

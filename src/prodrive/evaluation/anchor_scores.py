@@ -21,7 +21,6 @@ import torch
 from tqdm import tqdm
 
 from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
-from prodrive.errors import DataFormatError
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.anchor_table import METRICS, load_anchor_table  # noqa: F401 (re-exported)
 from prodrive.scoring.cache_io import load_manifest, read_cache

@@ -7,11 +7,8 @@ per scene in the manifest, never dropped.
 
 from __future__ import annotations
 
-import gzip
 import hashlib
 import json
-import multiprocessing as mp
-import os
 import time
 import traceback
 from dataclasses import dataclass
@@ -20,12 +17,11 @@ from pathlib import Path
 from tqdm import tqdm
 
 from prodrive import __version__
-from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
+from prodrive.data.atomic import atomic_write_text
 from prodrive.data.loader import SceneLoader
+from prodrive.data.parallel import map_logs
 from prodrive.data.paths import DataPaths
 from prodrive.data.scene_filter import SceneFilter
-from prodrive.errors import DataFormatError
-
 from prodrive.scoring.cache_io import CACHE_FORMAT, cache_file, read_cache, write_cache  # noqa: F401 (re-exported)
 
 
@@ -103,17 +99,7 @@ def cache_metrics(job: CacheJob, workers: int | None = None, backend: str = "pro
             rows.extend(r)
             bar.update(len(r))
     else:
-        workers = workers or os.cpu_count() or 1
-        if workers > 1 and len(tasks) > 1:
-            with mp.get_context("fork").Pool(min(workers, len(tasks))) as pool:
-                for r in pool.imap_unordered(_cache_log, tasks):
-                    rows.extend(r)
-                    bar.update(len(r))
-        else:
-            for t in tasks:
-                r = _cache_log(t)
-                rows.extend(r)
-                bar.update(len(r))
+        rows.extend(map_logs(_cache_log, tasks, workers, bar))
     bar.close()
     from prodrive.scoring.config import PDMScorerConfig
 

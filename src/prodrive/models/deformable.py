@@ -69,6 +69,25 @@ def ms_deform_attn_reference(value, shapes, locations, weights) -> torch.Tensor:
     return out.reshape(b, q, hd * dh)
 
 
+def init_deformable(offsets: nn.Linear, weights: nn.Linear, value: nn.Linear, output: nn.Linear, heads: int, levels: int,
+                    points: int, ring_scale: bool = True) -> None:
+    """Deformable DETR's initialisation: zero offset weights with per-head unit directions as bias (scaled by the
+    point index when ``ring_scale``, else by 0.5), uniform attention (zeros), Xavier value/output projections."""
+    nn.init.zeros_(offsets.weight)
+    theta = torch.arange(heads, dtype=torch.float32) * (2.0 * math.pi / heads)
+    grid = torch.stack([theta.cos(), theta.sin()], -1)
+    grid = (grid / grid.abs().max(-1, keepdim=True)[0]).view(heads, 1, 1, 2).repeat(1, levels, points, 1)
+    for i in range(points):
+        grid[:, :, i, :] *= (i + 1) if ring_scale else 0.5
+    with torch.no_grad():
+        offsets.bias.copy_(grid.reshape(-1))
+    nn.init.zeros_(weights.weight)
+    nn.init.zeros_(weights.bias)
+    for lin in (value, output):
+        nn.init.xavier_uniform_(lin.weight)
+        nn.init.zeros_(lin.bias)
+
+
 class MSDeformAttn(nn.Module):
     """Deformable attention module: per query, ``num_points`` offsets per head and level around a reference point.
 
@@ -88,20 +107,8 @@ class MSDeformAttn(nn.Module):
         self._reset_parameters()
 
     def _reset_parameters(self) -> None:
-        nn.init.zeros_(self.sampling_offsets.weight)
-        theta = torch.arange(self.heads, dtype=torch.float32) * (2.0 * math.pi / self.heads)
-        grid = torch.stack([theta.cos(), theta.sin()], -1)
-        grid = (grid / grid.abs().max(-1, keepdim=True)[0]).view(self.heads, 1, 1, 2).repeat(1, self.levels, self.points, 1)
-        for i in range(self.points):
-            grid[:, :, i, :] *= i + 1
-        with torch.no_grad():
-            self.sampling_offsets.bias.copy_(grid.reshape(-1))
-        nn.init.zeros_(self.attention_weights.weight)
-        nn.init.zeros_(self.attention_weights.bias)
-        nn.init.xavier_uniform_(self.value_proj.weight)
-        nn.init.zeros_(self.value_proj.bias)
-        nn.init.xavier_uniform_(self.output_proj.weight)
-        nn.init.zeros_(self.output_proj.bias)
+        init_deformable(self.sampling_offsets, self.attention_weights, self.value_proj, self.output_proj, self.heads, self.levels,
+                        self.points)
 
     def forward(self, query: torch.Tensor, reference: torch.Tensor, value: torch.Tensor, shapes: list[tuple[int, int]],
                 value_mask: torch.Tensor | None = None) -> torch.Tensor:

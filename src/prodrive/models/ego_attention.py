@@ -9,12 +9,10 @@
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
-from prodrive.models.deformable import MSDeformAttn, ms_deform_attn
+from prodrive.models.deformable import MSDeformAttn, init_deformable, ms_deform_attn
 
 # Pacifica box relative to the rear axle (navsim / nuPlan vehicle parameters)
 REAR_AXLE_TO_CENTER = 1.461  # [m]
@@ -101,18 +99,8 @@ class SpatialCrossAttention(nn.Module):
         self.value_proj = nn.Linear(dim, dim)
         self.output_proj = nn.Linear(dim, dim)
         self.dropout = nn.Dropout(dropout)
-        nn.init.zeros_(self.sampling_offsets.weight)
-        theta = torch.arange(heads, dtype=torch.float32) * (2.0 * math.pi / heads)
-        grid = torch.stack([theta.cos(), theta.sin()], -1)
-        grid = (grid / grid.abs().max(-1, keepdim=True)[0]).view(heads, 1, 1, 2).repeat(1, levels, points, 1)
-        with torch.no_grad():
-            self.sampling_offsets.bias.copy_(grid.reshape(-1) * 0.5)
-        nn.init.zeros_(self.attention_weights.weight)
-        nn.init.zeros_(self.attention_weights.bias)
-        nn.init.xavier_uniform_(self.value_proj.weight)
-        nn.init.zeros_(self.value_proj.bias)
-        nn.init.xavier_uniform_(self.output_proj.weight)
-        nn.init.zeros_(self.output_proj.bias)
+        init_deformable(self.sampling_offsets, self.attention_weights, self.value_proj, self.output_proj, heads, levels, points,
+                        ring_scale=False)  # the samples sit around their own projected reference points
 
     def forward(self, tokens: torch.Tensor, value: torch.Tensor, shapes: list[tuple[int, int]], uv: torch.Tensor,
                 valid: torch.Tensor) -> torch.Tensor:

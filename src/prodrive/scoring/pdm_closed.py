@@ -17,7 +17,7 @@ import shapely.ops
 import torch
 from shapely.geometry import LineString, Point, Polygon
 
-from prodrive.scoring.config import AGENT_TYPES, PACIFICA, PDMScorerConfig
+from prodrive.scoring.config import PACIFICA, PDMScorerConfig
 from prodrive.scoring.observation import ForecastObject, box_corners
 from prodrive.scoring.road_graph import GraphLane
 

@@ -13,8 +13,6 @@ import dataclasses
 import hashlib
 import io
 import json
-import multiprocessing as mp
-import os
 import time
 import traceback
 from dataclasses import dataclass
@@ -30,6 +28,7 @@ from prodrive.agents.features import (TransfuserFeatureConfig, camera_feature, e
                                       planner_status_feature, status_feature)
 from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
 from prodrive.data.loader import SceneLoader
+from prodrive.data.parallel import map_logs
 from prodrive.datatypes.sensors import SensorConfig
 from prodrive.errors import DataFormatError
 from prodrive.maps.raster import BEVRasterConfig
@@ -135,20 +134,9 @@ def build_feature_cache(loader: SceneLoader, cache_root: str | Path, cfg: Featur
     wanted = set(loader.tokens if tokens is None else tokens)
     per_log = {log: [t for t in toks if t in wanted] for log, toks in loader.get_tokens_list_per_log().items()}
     tasks = [(loader, root, cfg, log, toks) for log, toks in sorted(per_log.items()) if toks]
-    rows: list[dict] = []
     t0 = time.perf_counter()
     bar = tqdm(total=sum(len(t[-1]) for t in tasks), desc="feature cache", unit="scene", disable=not progress)
-    workers = workers or os.cpu_count() or 1
-    if workers > 1 and len(tasks) > 1:
-        with mp.get_context("fork").Pool(min(workers, len(tasks))) as pool:
-            for r in pool.imap_unordered(_cache_log, tasks):
-                rows.extend(r)
-                bar.update(len(r))
-    else:
-        for t in tasks:
-            r = _cache_log(t)
-            rows.extend(r)
-            bar.update(len(r))
+    rows = map_logs(_cache_log, tasks, workers, bar)
     bar.close()
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "cached", "failed")}
     known: dict[str, str] = {}

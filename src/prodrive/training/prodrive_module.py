@@ -8,18 +8,18 @@ Adam with two parameter groups (Ego ``train.lr``, Env ``train.lr_env``).
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 
 from prodrive.models.prodrive import ProDrive, ProDriveOutput
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
+from prodrive.training.lightning_base import TermLoggingModule
 from prodrive.training.pdm_targets import AnchorTargets, MetricCacheStore, online_targets
 
 EGO_CLASS = 7  # the ego box class of the Env Module's 8-class maps
 
 
-class ProDriveModule(L.LightningModule):
+class ProDriveModule(TermLoggingModule):
     def __init__(self, config: dict) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -97,21 +97,8 @@ class ProDriveModule(L.LightningModule):
         feats, targets, tokens = batch
         out = self.model(feats, self.cfg.loss.future_proposal, targets["trajectory"])
         total, terms, metrics = self.compute_losses(out, targets, list(tokens))
-        bs = len(tokens)
-        on_step = stage == "train"
-        for k, v in terms.items():
-            self.log(f"{stage}/loss_{k}", v.detach(), on_step=on_step, on_epoch=True, batch_size=bs, sync_dist=not on_step)
-        for k, v in metrics.items():
-            self.log(f"{stage}/{k}", v, on_step=on_step, on_epoch=True, batch_size=bs, sync_dist=not on_step,
-                     prog_bar=k == "pdms_selected")
-        self.log(f"{stage}/loss", total.detach(), on_step=on_step, on_epoch=True, prog_bar=True, batch_size=bs, sync_dist=not on_step)
+        self.log_terms(stage, total, terms, metrics, len(tokens))
         return total
-
-    def training_step(self, batch, _):
-        return self._step(batch, "train")
-
-    def validation_step(self, batch, _):
-        return self._step(batch, "val")
 
     def configure_optimizers(self):
         env = self.model.env_parameters()

@@ -6,16 +6,16 @@ L = 10 L1(trajectory) + 10 BCE(agent labels) + 1 L1(matched agent boxes) + 10 CE
 
 from __future__ import annotations
 
-import lightning as L
 import torch
 import torch.nn.functional as F
 
 from prodrive.models.transfuser_model import TransfuserModel, transfuser_config
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
+from prodrive.training.lightning_base import TermLoggingModule
 
 
-class TransfuserModule(L.LightningModule):
+class TransfuserModule(TermLoggingModule):
     def __init__(self, config: dict) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -35,17 +35,8 @@ class TransfuserModule(L.LightningModule):
         terms["bev"] = Ls.bev_ce_loss(out["bev"], targets["bev"])
         total = (lw.tf_trajectory * terms["traj"] + lw.tf_agent_class * terms["agent_class"] + lw.tf_agent_box * terms["agent_box"]
                  + lw.tf_bev * terms["bev"])
-        on_step = stage == "train"
-        for k, v in terms.items():
-            self.log(f"{stage}/loss_{k}", v.detach(), on_step=on_step, on_epoch=True, batch_size=len(tokens), sync_dist=not on_step)
-        self.log(f"{stage}/loss", total.detach(), on_step=on_step, on_epoch=True, prog_bar=True, batch_size=len(tokens), sync_dist=not on_step)
+        self.log_terms(stage, total, terms, batch_size=len(tokens))
         return total
-
-    def training_step(self, batch, _):
-        return self._step(batch, "train")
-
-    def validation_step(self, batch, _):
-        return self._step(batch, "val")
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parameters(), lr=self.cfg.train.lr)

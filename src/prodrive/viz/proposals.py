@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
 
+from prodrive.viz.figure import save_figure  # noqa: E402
 from prodrive.viz.scored import TYPE_COLORS, _local  # noqa: E402
 
 
@@ -54,9 +55,4 @@ def save_proposals_picture(block: dict, proposals: np.ndarray, scores: np.ndarra
         ax.set_aspect("equal")
         ax.legend(loc="lower left", fontsize=8)
         ax.set_title(f"{title}\n{label}", fontsize=9)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

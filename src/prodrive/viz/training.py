@@ -10,6 +10,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from prodrive.viz.figure import save_figure  # noqa: E402
+
 
 def _epoch_series(rows: list[dict], key: str) -> tuple[list[int], list[float]]:
     xs, ys = [], []
@@ -46,9 +48,4 @@ def save_training_curves(run_dir: str | Path, path: str | Path) -> Path:
     axes[1].set_ylabel("PDMS (online scorer, validation logs)")
     axes[1].set_title("validation PDMS of the proposals")
     axes[1].legend(fontsize=8)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -26,7 +26,7 @@ from prodrive.world.checks import expert_collisions
 from prodrive.world.config import WorldConfig
 from prodrive.world.frames import build_frames, render_sensors
 from prodrive.world.scenario import FAMILY_EVENTS, build_log_world
-from prodrive.world.tiles import FAMILIES, TILE_SPACING, Tile, build_tile
+from prodrive.world.tiles import TILE_SPACING, Tile, build_tile
 
 #: Synthetic filter name -> NAVSIM data split folder.
 SYNTHETIC_SPLITS: dict[str, str] = {"synthetic_train": "trainval", "synthetic_test": "test"}
