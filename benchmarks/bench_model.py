@@ -66,12 +66,14 @@ def _sync(device):
         torch.cuda.synchronize()
 
 
-def time_train(module, data, device, steps: int) -> tuple[float, float]:
+def time_train(module, data, device, steps: int, warmup: int = 3) -> tuple[float, float]:
+    """Median and min seconds per full training step after ``warmup`` steps (TorchScript's profiling executor and
+    the allocator settle over the first few calls)."""
     opt = module.configure_optimizers()
     opt = opt["optimizer"] if isinstance(opt, dict) else opt
     module.log = lambda *a, **k: None  # outside a Trainer
     times = []
-    for i in range(steps + 1):
+    for i in range(steps + warmup):
         _sync(device)
         t0 = time.perf_counter()
         loss = module._step(data, "train")
@@ -79,7 +81,7 @@ def time_train(module, data, device, steps: int) -> tuple[float, float]:
         opt.step()
         opt.zero_grad(set_to_none=True)
         _sync(device)
-        if i:
+        if i >= warmup:
             times.append(time.perf_counter() - t0)
     return float(np.median(times)), float(np.min(times))
 
@@ -132,7 +134,7 @@ def main() -> None:
     ap.add_argument("--presets", default="small,paper")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--steps", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=8)
     ap.add_argument("--paper-batch", type=int, default=1, help="batch of the paper preset (16 per GPU in the paper)")
     ap.add_argument("--json", default="benchmarks/results/model.json")
     args = ap.parse_args()
@@ -141,7 +143,7 @@ def main() -> None:
     rows = []
     for preset in args.presets.split(","):
         b = {"paper": args.paper_batch, "small": 8, "ci": 4}[preset]
-        rows += run(preset, b, args.device, args.steps if preset != "paper" else 2)
+        rows += run(preset, b, args.device, args.steps if preset != "paper" else 3)
     print(f"{'preset':>7} {'agent':>11} {'B':>3} {'params':>8} {'step s':>8} {'infer ms':>9} {'max RSS MB':>10} {'ratio':>6}")
     for r in rows:
         ratio = f"{r['vs_transfuser_train']:.2f}" if "vs_transfuser_train" in r else ""
