@@ -159,9 +159,6 @@ def build_feature_cache(loader: SceneLoader, cache_root: str | Path, cfg: Featur
     return root
 
 
-FLOAT_KEYS = ("lidar2img", "ego_status", "env_status", "lidar", "trajectory", "agent_states")
-
-
 class FeatureCacheDataset(Dataset):
     """(features, targets, token) per cached scene; images become float in [0, 1]."""
 
