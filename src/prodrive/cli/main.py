@@ -59,6 +59,40 @@ def _cmd_viz_families(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_viz_training(args: argparse.Namespace) -> int:
+    from prodrive.viz.training import save_training_curves
+
+    print(f"wrote {save_training_curves(Path(args.run), Path(args.out))}")
+    return 0
+
+
+def _cmd_viz_proposals(args: argparse.Namespace) -> int:
+    import torch
+
+    from prodrive.agents.prodrive_agent import ProDriveAgent
+    from prodrive.cli.common import scene_loader
+    from prodrive.scoring import SceneBatch, score_proposals
+    from prodrive.scoring.cache_io import load_manifest, read_cache
+    from prodrive.scoring.interchange import scene_from_interchange
+    from prodrive.viz.proposals import save_proposals_picture
+
+    agent = ProDriveAgent(args.checkpoint)
+    loader = scene_loader(args, agent.get_sensor_config())
+    tok = args.token or loader.tokens[0]
+    res = agent.plan(loader.get_agent_input_from_token(tok))
+    props = res.ego.trajectories[0].double().numpy()
+    log = load_manifest(args.metric_cache, require_complete=False)["tokens"].get(tok)
+    if log is None:
+        raise ProdriveError(f"token {tok} is not in the metric cache {args.metric_cache}")
+    block = read_cache(Path(args.metric_cache) / log / f"{tok}.json.gz")
+    pdms = score_proposals(torch.as_tensor(props)[None], SceneBatch.collate([scene_from_interchange(block)])).score[0].numpy()
+    gt = loader.get_scene_from_token(tok).get_future_trajectory(8).poses
+    out = save_proposals_picture(block, props, res.reward.score[0].numpy(), int(res.selected[0]), args.out, gt=gt, pdms=pdms,
+                                 title=f"{tok}: driven PDMS {pdms[int(res.selected[0])]:.2f}")
+    print(f"wrote {out}")
+    return 0
+
+
 def _cmd_viz_scored(args: argparse.Namespace) -> int:
     import json
 
@@ -262,6 +296,17 @@ def build_parser() -> argparse.ArgumentParser:
     vf.add_argument("--split", default="synthetic_train")
     vf.add_argument("--out-dir", required=True)
     vf.set_defaults(func=_cmd_viz_families)
+    vt = vsub.add_parser("training", help="loss terms and validation PDMS per epoch of a prodrive train run")
+    vt.add_argument("--run", required=True, help="the run folder (with logs/version_*/metrics.csv)")
+    vt.add_argument("--out", required=True)
+    vt.set_defaults(func=_cmd_viz_training)
+    vp = vsub.add_parser("proposals", help="ProDrive's K proposals in one scene: world-model score beside true PDMS")
+    add_data_args(vp, split_default="synthetic_test")
+    vp.add_argument("--checkpoint", required=True)
+    vp.add_argument("--metric-cache", required=True)
+    vp.add_argument("--token", help="scene token (default: the first scene)")
+    vp.add_argument("--out", required=True)
+    vp.set_defaults(func=_cmd_viz_proposals)
 
     sc = sub.add_parser("score", help="score named trajectories against one metric cache (interchange JSON)")
     sc.add_argument("--metric-cache", required=True, help="metric cache in the interchange format (pdm_score_v1.md §10)")
