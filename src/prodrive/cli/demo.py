@@ -151,24 +151,13 @@ def _scored_picture(out: Path, cache: Path) -> Path | None:
 
 def _proposals_picture(out: Path, cache: Path, ckpt: Path, paths, scene_filter) -> Path:
     """ProDrive's K proposals in the test scene where its driven trajectory scores lowest (the instructive case)."""
-    import numpy as np
-    import torch
-
     from prodrive.agents.prodrive_agent import ProDriveAgent
     from prodrive.data.loader import SceneLoader
-    from prodrive.scoring import SceneBatch, score_proposals
-    from prodrive.scoring.interchange import scene_from_interchange
-    from prodrive.viz.proposals import save_proposals_picture
+    from prodrive.viz.proposals import save_agent_proposals
 
     rows = [json.loads(line) for line in (out / "eval" / "prodrive.jsonl").read_text().splitlines()]
-    ok = sorted((r["score"], r["token"]) for r in rows if r["status"] == "ok")
-    tok = ok[0][1]
+    tok = min((r["score"], r["token"]) for r in rows if r["status"] == "ok")[1]
     agent = ProDriveAgent(str(ckpt))
     loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, scene_filter, agent.get_sensor_config())
-    res = agent.plan(loader.get_agent_input_from_token(tok))
-    props = res.ego.trajectories[0].double().numpy()
     block = read_cache(next(cache.rglob(f"{tok}.json.gz")))
-    pdms = score_proposals(torch.as_tensor(props)[None], SceneBatch.collate([scene_from_interchange(block)])).score[0].numpy()
-    gt = loader.get_scene_from_token(tok).get_future_trajectory(8).poses
-    return save_proposals_picture(block, props, res.reward.score[0].numpy(), int(res.selected[0]), out / "pictures" / "proposals.png",
-                                  gt=np.asarray(gt), pdms=pdms, title=f"{tok}: driven PDMS {ok[0][0]:.2f}")
+    return save_agent_proposals(agent, loader, block, tok, out / "pictures" / "proposals.png")

@@ -67,29 +67,19 @@ def _cmd_viz_training(args: argparse.Namespace) -> int:
 
 
 def _cmd_viz_proposals(args: argparse.Namespace) -> int:
-    import torch
-
     from prodrive.agents.prodrive_agent import ProDriveAgent
     from prodrive.cli.common import scene_loader
-    from prodrive.scoring import SceneBatch, score_proposals
     from prodrive.scoring.cache_io import load_manifest, read_cache
-    from prodrive.scoring.interchange import scene_from_interchange
-    from prodrive.viz.proposals import save_proposals_picture
+    from prodrive.viz.proposals import save_agent_proposals
 
     agent = ProDriveAgent(args.checkpoint)
     loader = scene_loader(args, agent.get_sensor_config())
     tok = args.token or loader.tokens[0]
-    res = agent.plan(loader.get_agent_input_from_token(tok))
-    props = res.ego.trajectories[0].double().numpy()
     log = load_manifest(args.metric_cache, require_complete=False)["tokens"].get(tok)
     if log is None:
         raise ProdriveError(f"token {tok} is not in the metric cache {args.metric_cache}")
     block = read_cache(Path(args.metric_cache) / log / f"{tok}.json.gz")
-    pdms = score_proposals(torch.as_tensor(props)[None], SceneBatch.collate([scene_from_interchange(block)])).score[0].numpy()
-    gt = loader.get_scene_from_token(tok).get_future_trajectory(8).poses
-    out = save_proposals_picture(block, props, res.reward.score[0].numpy(), int(res.selected[0]), args.out, gt=gt, pdms=pdms,
-                                 title=f"{tok}: driven PDMS {pdms[int(res.selected[0])]:.2f}")
-    print(f"wrote {out}")
+    print(f"wrote {save_agent_proposals(agent, loader, block, tok, args.out)}")
     return 0
 
 

@@ -56,3 +56,24 @@ def save_proposals_picture(block: dict, proposals: np.ndarray, scores: np.ndarra
         ax.legend(loc="lower left", fontsize=8)
         ax.set_title(f"{title}\n{label}", fontsize=9)
     return save_figure(fig, path)
+
+
+def save_agent_proposals(agent, loader, block: dict, token: str, path: str | Path) -> Path:
+    """Run a ProDrive agent (``agent.plan``) on one scene and draw its proposals with their true PDMS.
+
+    Args:
+        agent: a :class:`~prodrive.agents.prodrive_agent.ProDriveAgent`. loader: a SceneLoader with the agent's
+            sensor config. block: the scene's metric cache (§10 interchange).
+    """
+    import torch
+
+    from prodrive.scoring import SceneBatch, score_proposals
+    from prodrive.scoring.interchange import scene_from_interchange
+
+    res = agent.plan(loader.get_agent_input_from_token(token))
+    props = res.ego.trajectories[0].double().numpy()
+    pdms = score_proposals(torch.as_tensor(props)[None], SceneBatch.collate([scene_from_interchange(block)])).score[0].numpy()
+    gt = np.asarray(loader.get_scene_from_token(token).get_future_trajectory(8).poses)
+    sel = int(res.selected[0])
+    return save_proposals_picture(block, props, res.reward.score[0].numpy(), sel, path, gt=gt, pdms=pdms,
+                                  title=f"{token}: driven PDMS {pdms[sel]:.2f}")
