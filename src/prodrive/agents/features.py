@@ -107,3 +107,41 @@ def ego_camera_features(agent_input: AgentInput, cameras: tuple[str, ...], image
 def planner_status_feature(agent_input: AgentInput) -> torch.Tensor:
     """(11,) iPad's ego status: pose (0, 0, 0 in the current frame), velocity (2), acceleration (2), command (4)."""
     return torch.cat([torch.zeros(3), status_feature(agent_input, "ego_mlp")])
+
+
+def model_inputs(agent_input: AgentInput, cameras: tuple[str, ...], ego_image_hw: tuple[int, int],
+                 tf: TransfuserFeatureConfig) -> dict[str, np.ndarray]:
+    """Every input of ProDrive / TransFuser / LTF in its storage dtype (what the training cache holds).
+
+    Images are uint8, the LiDAR raster float16; :func:`inputs_to_tensors` turns them into the model's tensors, so
+    training (from the cache) and driving (from an AgentInput) see bit-identical inputs.
+    """
+    images, lidar2img = ego_camera_features(agent_input, cameras, ego_image_hw)
+    return {
+        "ego_images": images.numpy(),  # (C, 3, H, W) uint8
+        "lidar2img": lidar2img.numpy(),  # (C, 4, 4) float32
+        "ego_status": planner_status_feature(agent_input).numpy(),  # (11,)
+        **env_inputs(agent_input, tf),
+    }
+
+
+def env_inputs(agent_input: AgentInput, tf: TransfuserFeatureConfig) -> dict[str, np.ndarray]:
+    """TransFuser's inputs (the Environment Module's) in their storage dtypes."""
+    return {
+        "env_status": status_feature(agent_input, "transfuser").numpy(),  # (8,)
+        "env_image": (camera_feature(agent_input, tf) * 255.0).round().to(torch.uint8).numpy(),  # (3, h, w) uint8
+        "lidar": lidar_feature(agent_input, tf).numpy().astype(np.float16),  # (1, P, P)
+    }
+
+
+INPUT_KEYS = ("ego_images", "lidar2img", "ego_status", "env_status", "env_image", "lidar")
+
+
+def inputs_to_tensors(arrays: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+    """Storage arrays of :func:`model_inputs` / :func:`env_inputs` -> float32 tensors (images scaled to [0, 1])."""
+    out = {}
+    for k in INPUT_KEYS:
+        if k in arrays:
+            t = torch.from_numpy(np.asarray(arrays[k]).astype(np.float32))
+            out[k] = t / 255.0 if k in ("ego_images", "env_image") else t
+    return out

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from prodrive.agents.base import AbstractAgent
-from prodrive.agents.features import (TransfuserFeatureConfig, camera_feature, ego_camera_features, lidar_feature,
-                                      planner_status_feature, status_feature)
+from prodrive.agents.features import TransfuserFeatureConfig, env_inputs, inputs_to_tensors, model_inputs
 from prodrive.datatypes.scene import AgentInput, Scene
 from prodrive.datatypes.sensors import SensorConfig
 from prodrive.datatypes.trajectory import Trajectory, TrajectorySampling
@@ -32,12 +30,8 @@ def load_prodrive_checkpoint(path: str | Path) -> tuple[ProDrive, dict]:
 
 def prodrive_features(agent_input: AgentInput, cfg) -> dict[str, torch.Tensor]:
     """The model's input tensors (batch of 1) from an AgentInput, with the same builders as the training cache."""
-    images, lidar2img = ego_camera_features(agent_input, tuple(cfg.ego_cameras), tuple(cfg.ego_image_hw))
     tf = TransfuserFeatureConfig(camera_width=cfg.env_image_hw[1], camera_height=cfg.env_image_hw[0], lidar_pixels=cfg.lidar_pixels)
-    env = (camera_feature(agent_input, tf) * 255.0).round() / 255.0  # the cache stores uint8
-    lidar = torch.from_numpy(lidar_feature(agent_input, tf).numpy().astype(np.float16).astype(np.float32))
-    f = {"ego_images": images.float() / 255.0, "lidar2img": lidar2img, "ego_status": planner_status_feature(agent_input),
-         "env_status": status_feature(agent_input, "transfuser"), "env_image": env, "lidar": lidar}
+    f = inputs_to_tensors(model_inputs(agent_input, tuple(cfg.ego_cameras), tuple(cfg.ego_image_hw), tf))
     return {k: v[None] for k, v in f.items()}
 
 
@@ -104,9 +98,8 @@ class TransfuserAgent(AbstractAgent):
             self.initialize()
         bb = self.model.cfg.backbone
         tf = TransfuserFeatureConfig(camera_width=bb.image_hw[1], camera_height=bb.image_hw[0], lidar_pixels=bb.lidar_pixels)
-        f = {"env_image": ((camera_feature(agent_input, tf) * 255.0).round() / 255.0)[None],
-             "env_status": status_feature(agent_input, "transfuser")[None]}
-        if not self.latent:
-            f["lidar"] = torch.from_numpy(lidar_feature(agent_input, tf).numpy().astype(np.float16).astype(np.float32))[None]
-        traj = self.model(f)["trajectory"][0]
+        t = inputs_to_tensors(env_inputs(agent_input, tf))  # as in the training cache
+        if self.latent:
+            del t["lidar"]
+        traj = self.model({k: v[None] for k, v in t.items()})["trajectory"][0]
         return Trajectory(traj.double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))

@@ -24,8 +24,7 @@ from torch.utils.data import Dataset
 from tqdm import tqdm
 
 from prodrive import __version__
-from prodrive.agents.features import (TransfuserFeatureConfig, camera_feature, ego_camera_features, lidar_feature,
-                                      planner_status_feature, status_feature)
+from prodrive.agents.features import TransfuserFeatureConfig, inputs_to_tensors, model_inputs
 from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
 from prodrive.data.loader import SceneLoader
 from prodrive.data.parallel import map_logs
@@ -75,18 +74,9 @@ class FeatureBuilderConfig:
 
 def build_sample(scene, cfg: FeatureBuilderConfig) -> dict[str, np.ndarray]:
     """Features and targets of one :class:`Scene` (loaded with the current frame's sensors and the map)."""
-    ai = scene.get_agent_input()
-    images, lidar2img = ego_camera_features(ai, cfg.ego_cameras, cfg.ego_image_hw)
-    tf = cfg.transfuser
-    env_image = (camera_feature(ai, tf) * 255.0).round().to(torch.uint8)
     states, labels = agent_targets(scene, cfg.num_boxes)
     return {
-        "ego_images": images.numpy(),  # (C, 3, H, W) uint8
-        "lidar2img": lidar2img.numpy(),  # (C, 4, 4) float32
-        "ego_status": planner_status_feature(ai).numpy(),  # (11,)
-        "env_status": status_feature(ai, "transfuser").numpy(),  # (8,)
-        "env_image": env_image.numpy(),  # (3, h, w) uint8
-        "lidar": lidar_feature(ai, tf).numpy().astype(np.float16),  # (1, P, P)
+        **model_inputs(scene.get_agent_input(), cfg.ego_cameras, cfg.ego_image_hw, cfg.transfuser),
         "trajectory": trajectory_target(scene, cfg.num_poses).numpy(),  # (T, 3) ego frame
         "agent_states": states.numpy(), "agent_labels": labels.numpy(),  # (N, 5), (N,)
         "bev": bev_semantic_target(scene, cfg.raster).numpy().astype(np.int8),  # (H, W)
@@ -184,14 +174,7 @@ class FeatureCacheDataset(Dataset):
                 a = {k: f[k] for k in f.files}
         except Exception as e:
             raise DataFormatError(f"{path}: unreadable feature-cache entry ({type(e).__name__}: {e})") from None
-        feats = {
-            "ego_images": torch.from_numpy(a["ego_images"]).float() / 255.0,
-            "lidar2img": torch.from_numpy(a["lidar2img"]).float(),
-            "ego_status": torch.from_numpy(a["ego_status"]).float(),
-            "env_status": torch.from_numpy(a["env_status"]).float(),
-            "env_image": torch.from_numpy(a["env_image"]).float() / 255.0,
-            "lidar": torch.from_numpy(a["lidar"].astype(np.float32)),
-        }
+        feats = inputs_to_tensors(a)
         targets = {
             "trajectory": torch.from_numpy(a["trajectory"]).float(),
             "agent_states": torch.from_numpy(a["agent_states"]).float(),

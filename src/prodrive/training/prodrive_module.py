@@ -101,11 +101,8 @@ class ProDriveModule(TermLoggingModule):
         return total
 
     def configure_optimizers(self):
-        env = self.model.env_parameters()
-        env_ids = {id(p) for p in env}
-        ego = [p for p in self.model.parameters() if id(p) not in env_ids]
-        opt = torch.optim.Adam([{"params": ego, "lr": self.cfg.train.lr, "name": "ego"},
-                                {"params": env, "lr": self.cfg.train.lr_env, "name": "env"}])
+        opt = torch.optim.Adam([{"params": list(self.model.ego.parameters()), "lr": self.cfg.train.lr, "name": "ego"},
+                                {"params": self.model.env_parameters(), "lr": self.cfg.train.lr_env, "name": "env"}])
         if self.cfg.train.warmup_steps <= 0:
             return opt
         w = self.cfg.train.warmup_steps

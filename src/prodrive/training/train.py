@@ -112,7 +112,7 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     last = out_dir / "checkpoints" / "last.ckpt"
     t0 = time.perf_counter()
     if last.is_file():
-        meta = torch.load(last, map_location="cpu", weights_only=True)
+        meta = torch.load(last, map_location="cpu", weights_only=True, mmap=True)  # reads only what is printed
         print(f"resuming from {last} (epoch {meta['epoch']}, step {meta['global_step']})", flush=True)
         del meta
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
