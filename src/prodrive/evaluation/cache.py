@@ -93,11 +93,14 @@ def cache_metrics(job: CacheJob, workers: int | None = None, backend: str = "pro
             import ray
         except ImportError as e:
             raise RuntimeError("backend 'ray' needs the optional extra: pip install -e '.[cluster]'") from e
-        ray.init(ignore_reinit_error=True, include_dashboard=False)
-        remote = ray.remote(_cache_log)
-        for r in ray.get([remote.remote(t) for t in tasks]):
-            rows.extend(r)
-            bar.update(len(r))
+        ray.init(ignore_reinit_error=True, include_dashboard=False)  # RAY_ADDRESS joins a running cluster
+        remote = ray.remote(num_cpus=1)(_cache_log)
+        pending = [remote.remote(t) for t in tasks]
+        while pending:  # collect logs as they finish, so the bar moves and a failing task raises at once
+            done, pending = ray.wait(pending, num_returns=1)
+            for r in ray.get(done):
+                rows.extend(r)
+                bar.update(len(r))
     else:
         rows.extend(map_logs(_cache_log, tasks, workers, bar))
     bar.close()

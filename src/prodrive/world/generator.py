@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import multiprocessing as mp
 import os
 from collections import Counter
 from dataclasses import asdict, dataclass
@@ -15,6 +14,7 @@ from tqdm import tqdm
 
 from prodrive import __version__
 from prodrive.data.atomic import atomic_write_text
+from prodrive.data.parallel import imap_unordered
 from prodrive.data.scene_filter import SceneFilter, save_scene_filter
 from prodrive.data.writer import write_log
 from prodrive.datatypes.enums import MAP_LOCATIONS
@@ -159,10 +159,9 @@ def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: in
     results: list[dict] = []
     bar = tqdm(total=len(jobs), desc="generating logs", unit="log", disable=not progress)
     if workers > 1:
-        with mp.get_context("spawn" if os.name == "nt" else "fork").Pool(workers) as pool:
-            for r in pool.imap_unordered(generate_log, jobs):
-                results.append(r)
-                bar.update()
+        for r in imap_unordered(generate_log, jobs, workers):
+            results.append(r)
+            bar.update()
     else:
         for job in jobs:
             results.append(generate_log(job))
