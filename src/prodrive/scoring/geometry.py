@@ -209,28 +209,31 @@ def project_on_linestring(points: torch.Tensor, line: torch.Tensor) -> torch.Ten
     """Arc length of the nearest point of a polyline (GEOS ``LengthIndexedLine.project``: first minimum wins).
 
     Args:
-        points: (..., 2). line: (N, 2) vertices (repeated vertices allowed).
+        points: (..., 2) against one line (N, 2), or (B, Q, 2) against B lines (B, N, 2) (repeated vertices allowed).
 
     Returns:
         (...,) distance along the line [m].
     """
-    A, B = line[:-1], line[1:]  # (S, 2)
+    if line.ndim == 3:  # one line per batch row: segments along a new axis after the query axis
+        line = line[:, None]  # (B, 1, N, 2)
+    A, B = line[..., :-1, :], line[..., 1:, :]  # (..., S, 2)
     d = B - A
     len2 = (d * d).sum(-1)
     seg_len = torch.sqrt(len2)
-    start = torch.cat([torch.zeros(1, dtype=line.dtype, device=line.device), torch.cumsum(seg_len, 0)[:-1]])
+    start = torch.cat([torch.zeros_like(seg_len[..., :1]), torch.cumsum(seg_len, -1)[..., :-1]], dim=-1)
     p = points[..., None, :]  # (..., 1, 2)
+    ax, ay, dx, dy = A[..., 0], A[..., 1], d[..., 0], d[..., 1]
     safe = torch.where(len2 == 0, torch.ones_like(len2), len2)
-    r = ((p[..., 0] - A[:, 0]) * d[:, 0] + (p[..., 1] - A[:, 1]) * d[:, 1]) / safe  # (..., S)
+    r = ((p[..., 0] - ax) * dx + (p[..., 1] - ay) * dy) / safe  # (..., S)
     r = torch.where(len2 == 0, torch.zeros_like(r), r)
-    dist_a = torch.hypot(p[..., 0] - A[:, 0], p[..., 1] - A[:, 1])
-    dist_b = torch.hypot(p[..., 0] - B[:, 0], p[..., 1] - B[:, 1])
-    s = ((A[:, 1] - p[..., 1]) * d[:, 0] - (A[:, 0] - p[..., 0]) * d[:, 1]) / safe
+    dist_a = torch.hypot(p[..., 0] - ax, p[..., 1] - ay)
+    dist_b = torch.hypot(p[..., 0] - B[..., 0], p[..., 1] - B[..., 1])
+    s = ((ay - p[..., 1]) * dx - (ax - p[..., 0]) * dy) / safe
     dist_mid = torch.abs(s) * seg_len
     dist = torch.where(r <= 0, dist_a, torch.where(r >= 1, dist_b, dist_mid))
     measure = torch.where(r <= 0, start, torch.where(r <= 1, start + r * seg_len, start + seg_len))
     k = torch.argmin(dist, dim=-1)  # first minimum, as GEOS's strict '<'
-    return torch.gather(measure, -1, k[..., None])[..., 0]
+    return torch.gather(measure.expand(dist.shape), -1, k[..., None])[..., 0]
 
 
 def agent_relative_angle(ego_pose: torch.Tensor, agent_xy: torch.Tensor) -> torch.Tensor:
@@ -254,33 +257,63 @@ def is_agent_behind(ego_pose: torch.Tensor, agent_xy: torch.Tensor, angle_tolera
     return agent_relative_angle(ego_pose, agent_xy) > math.radians(angle_tolerance)
 
 
-def boxes_hit_objects(ego: torch.Tensor, obj: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
-    """Which ego polygons intersect which objects, per time step, computed sparsely.
+def corner_box(poly: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Axis-aligned bounds (..., 2) min and max of (..., 4, 2) quadrilaterals (elementwise: faster than ``amin(-2)``)."""
+    c = [poly[..., i, :] for i in range(4)]
+    return (torch.minimum(torch.minimum(c[0], c[1]), torch.minimum(c[2], c[3])),
+            torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3])))
+
+
+def box_contacts(ego: torch.Tensor, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Tensor | None = None,
+                 ego_box: tuple | None = None, obj_box: tuple | None = None) -> tuple[torch.Tensor, ...]:
+    """Which ego polygons intersect which objects, per scene and time step, as a sparse list of contacts.
 
     Args:
-        ego: (K, T, 4, 2) ego polygons of K proposals. obj: (T, A, 4, 2) object polygons. valid: (T, A).
+        ego: (B, K, T, 4, 2) ego polygons of K proposals in each of B scenes. obj: (B, F, A, 4, 2) object polygons
+            per frame; valid: (B, F, A). frames: (T,) the object frame each ego step meets (default: step t, frame t).
+        ego_box / obj_box: their :func:`corner_box` bounds, (B, K, T, 2) / (B, F, A, 2) each, if the caller has them.
 
     Returns:
-        (K, T, A) bool; exact (the prefilters only drop pairs that cannot intersect).
+        (scene, proposal, step, object) index tensors (P,) of the intersecting pairs; exact (the prefilters only drop
+        pairs that cannot intersect). Contacts are few, so no (B, K, T, A) tensor is ever formed.
     """
-    k, t = ego.shape[:2]
-    a = obj.shape[1]
-    out = torch.zeros((k, t, a), dtype=torch.bool, device=ego.device)
-    if a == 0 or k == 0:
-        return out
-    emin, emax = ego.amin(-2), ego.amax(-2)  # (K, T, 2)
-    umin, umax = emin.amin(0), emax.amax(0)  # (T, 2) union over proposals
-    omin, omax = obj.amin(-2), obj.amax(-2)  # (T, A, 2)
-    near = ((umax[:, None] >= omin) & (omax >= umin[:, None])).all(-1) & valid  # (T, A)
-    ti, ai = torch.nonzero(near, as_tuple=True)
-    if len(ti) == 0:
-        return out
-    box = ((emax[:, ti] >= omin[ti, ai][None]) & (omax[ti, ai][None] >= emin[:, ti])).all(-1)  # (K, C)
-    ki, ci = torch.nonzero(box, as_tuple=True)
-    if len(ki) == 0:
-        return out
-    ae = ego[ki, ti[ci]]  # (P, 4, 2)
-    be = obj[ti[ci], ai[ci]]
-    hit = convex_intersects_dense(ae, be)
-    out[ki[hit], ti[ci][hit], ai[ci][hit]] = True
-    return out
+    k, t = ego.shape[1], ego.shape[2]
+    empty = torch.zeros(0, dtype=torch.long, device=ego.device)
+    if obj.shape[2] == 0 or k == 0:
+        return empty, empty, empty, empty
+    emin, emax = corner_box(ego) if ego_box is None else ego_box  # (B, K, T, 2)
+    umin, umax = emin.amin(1), emax.amax(1)  # (B, T, 2) union over a scene's proposals
+    omin, omax = corner_box(obj) if obj_box is None else obj_box  # (B, F, A, 2)
+    if frames is None:
+        omin, omax, valid = omin[:, :t], omax[:, :t], valid[:, :t]
+    else:  # only the bounds are gathered per step; the polygons of the few candidate pairs below
+        omin, omax, valid = omin[:, frames], omax[:, frames], valid[:, frames]
+    near = ((umax[:, :, None] >= omin) & (omax >= umin[:, :, None])).all(-1) & valid  # (B, T, A)
+    bi, ti, ai = torch.nonzero(near, as_tuple=True)
+    if len(bi) == 0:
+        return empty, empty, empty, empty
+    lo, hi = omin[bi, ti, ai][:, None], omax[bi, ti, ai][:, None]  # (C, 1, 2)
+    box = ((emax[bi, :, ti] >= lo) & (hi >= emin[bi, :, ti])).all(-1)  # (C, K)
+    ci, ki = torch.nonzero(box, as_tuple=True)
+    bc, tc, ac = bi[ci], ti[ci], ai[ci]
+    hit = convex_intersects_dense(ego[bc, ki, tc], obj[bc, tc if frames is None else frames[tc], ac])  # (P,) pairs
+    return bc[hit], ki[hit], tc[hit], ac[hit]
+
+
+def first_contact(contacts: tuple[torch.Tensor, ...], shape: tuple[int, int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per (scene, proposal, object): whether it has a contact and the earliest contact step (0 where none).
+
+    Args:
+        contacts: (scene, proposal, step, object) index tensors, as :func:`box_contacts` returns. shape: (B, K, A).
+
+    Returns:
+        has (B, K, A) bool, first (B, K, A) long.
+    """
+    b, k, a = shape
+    bi, ki, ti, ai = contacts
+    none = torch.iinfo(torch.long).max
+    first = torch.full((b * k * a,), none, dtype=torch.long, device=bi.device)
+    first.scatter_reduce_(0, (bi * k + ki) * a + ai, ti, reduce="amin")
+    first = first.reshape(b, k, a)
+    has = first != none
+    return has, torch.where(has, first, torch.zeros_like(first))

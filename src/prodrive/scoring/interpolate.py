@@ -97,6 +97,41 @@ def reference_poses(poses_ego: torch.Tensor, ego_state: torch.Tensor, time_us: i
     return torch.cat([xy, principal_value(heading)[..., None]], dim=-1)
 
 
+def batched_reference_poses(poses_ego: torch.Tensor, ego_state: torch.Tensor, time_us: list[int]) -> torch.Tensor:
+    """:func:`reference_poses` of B scenes at once (each with its own timestamps), bit-identical per scene.
+
+    Args:
+        poses_ego: (B, K, 8, 3) x, y [m], heading [rad]; ego rear-axle frame. ego_state: (B, 11). time_us: B stamps [us].
+
+    Returns:
+        (B, K, 41, 3) global poses at t = 0.0 ... 4.0 s.
+    """
+    b, k, n = poses_ego.shape[:3]
+    lo, hi, x_lo, x_hi, x_new = [], [], [], [], []
+    for t in time_us:  # the knot and grid stamps are integer-truncated per scene: plain numpy, a few us each
+        knots, grid = sample_times_us(int(t), num_poses=n)
+        idx = np.clip(np.searchsorted(knots, grid, side="left"), 1, len(knots) - 1)
+        lo.append(idx - 1)
+        hi.append(idx)
+        x_lo.append(knots[idx - 1].astype(np.float64))
+        x_hi.append(knots[idx].astype(np.float64))
+        x_new.append(grid.astype(np.float64))
+    dev, dt = poses_ego.device, poses_ego.dtype
+    lo_t, hi_t = (torch.as_tensor(np.stack(v), device=dev) for v in (lo, hi))  # (B, 41)
+    xl, xh, xn = (torch.as_tensor(np.stack(v), dtype=dt, device=dev)[:, None, :, None] for v in (x_lo, x_hi, x_new))
+    origin = ego_state[:, None, :3].expand(b, k, 3)
+    absolute = relative_to_absolute(origin, poses_ego)  # (B, K, 8, 3)
+    states = torch.cat([origin[..., None, :], absolute], dim=-2)  # (B, K, 9, 3)
+    values = torch.cat([states[..., :2], np_unwrap(states[..., 2], dim=-1)[..., None]], dim=-1)  # x, y, unwrapped heading
+
+    def pick(i: torch.Tensor) -> torch.Tensor:
+        return values.gather(-2, i[:, None, :, None].expand(b, k, i.shape[-1], 3))
+
+    y_lo, y_hi = pick(lo_t), pick(hi_t)
+    out = (y_hi - y_lo) / (xh - xl) * (xn - xl) + y_lo  # interp1d's arithmetic, as interp1d_linear
+    return torch.cat([out[..., :2], principal_value(out[..., 2])[..., None]], dim=-1)
+
+
 def resample_states(states: torch.Tensor, knot_times_us: np.ndarray, time_us: int) -> torch.Tensor:
     """Resample a (..., N, 3) pose trajectory with knot times [us] onto the 41-sample grid starting at ``time_us``."""
     _, grid = sample_times_us(time_us)

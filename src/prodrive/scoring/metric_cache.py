@@ -99,11 +99,10 @@ def build_metric_cache(ego: EgoInput, frames: list[list[TrackedBox]], graph: Roa
     states, _, ctx = unroll_proposals(rear, ego.vx, centerline, lane.speed_limit, world)
     fscene = _forecast_scene(world, polygons, list(lanes), centerline.states[:, :2], ego)
     from prodrive.scoring.scene import SceneBatch
-    from prodrive.scoring.score import _scene_tensors
 
     ref = torch.as_tensor(states[:, : 41, :3], dtype=torch.float64)
     sim = simulate(ref, torch.as_tensor(ego.state_array, dtype=torch.float64)[None], config.mode, PACIFICA, config.lstsq_solver)
-    best, _ = select_proposal(sim, _scene_tensors(SceneBatch.collate([fscene]), 0), config)
+    best, _ = select_proposal(sim, SceneBatch.collate([fscene]), config)
     traj = extend_best(ctx, world, best)  # (51, 11) path poses, velocities 0
     knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
     pdm_ref = resample_states(torch.as_tensor(traj[:, :3], dtype=torch.float64), knots, ego.time_us).numpy()

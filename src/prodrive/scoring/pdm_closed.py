@@ -202,11 +202,15 @@ def extend_best(ctx, world: ForecastWorld, best: int) -> np.ndarray:
     return ctx["state"][best]
 
 
-def select_proposal(states_sim: torch.Tensor, scene_tensors, config: PDMScorerConfig) -> tuple[int, torch.Tensor]:
-    """navsim ``PDMScorer.score_proposals`` over all proposals (EP normalised by the best of them) and argmax."""
-    from prodrive.scoring.score import _metrics
+def select_proposal(states_sim: torch.Tensor, batch, config: PDMScorerConfig) -> tuple[int, torch.Tensor]:
+    """navsim ``PDMScorer.score_proposals`` over all proposals (EP normalised by the best of them) and argmax.
 
-    m = _metrics(states_sim, scene_tensors, config, PACIFICA)
+    Args:
+        states_sim: (K, 41, 11) simulated proposals. batch: a one-scene :class:`~prodrive.scoring.scene.SceneBatch`.
+    """
+    from prodrive.scoring.score import batch_metrics
+
+    m = {k: v[0] for k, v in batch_metrics(states_sim[None], batch, config, PACIFICA).items() if k != "terms"}
     multi = m["nc"] * m["dac"]
     raw = m["progress"] * multi
     mx = raw.max()

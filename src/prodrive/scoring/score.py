@@ -10,9 +10,8 @@ from prodrive.datatypes.enums import PoseIndex  # noqa: F401  (documents the pos
 from prodrive.scoring.comfort import COMFORT_TERMS, comfort_terms
 from prodrive.scoring.config import INTERVAL, PACIFICA, PDMScorerConfig, VehicleParameters
 from prodrive.scoring.geometry import ego_coords
-from prodrive.scoring.interpolate import reference_poses
+from prodrive.scoring.interpolate import batched_reference_poses
 from prodrive.scoring.metrics import (
-    SceneTensors,
     driving_direction_compliance,
     drivable_area_compliance,
     ego_areas,
@@ -66,29 +65,17 @@ class PDMSubscores:
         return {f: float(getattr(self, f)[b, k]) for f in RESULT_FIELDS}
 
 
-def _scene_tensors(batch: SceneBatch, b: int) -> SceneTensors:
-    a = max(1, len(batch.obs_tokens[b]))  # drop the batch's object padding for this scene
-    return SceneTensors(
-        centerline=batch.centerline[b], map_edges=batch.map_edges[b], map_edge_valid=batch.map_edge_valid[b],
-        map_types=batch.map_types[b], map_on_route=batch.map_on_route[b], obs_corners=batch.obs_corners[b, :, :a],
-        obs_valid=batch.obs_valid[b, :, :a], obs_stopped=batch.obs_stopped[b, :a], obs_red_light=batch.obs_red_light[b, :a],
-        obs_collision_score=batch.obs_collision_score[b, :a],
-        polygon_index=batch.polygon_indices[b] if batch.polygon_indices else None,
-        obs_centroid=None if batch.obs_centroids is None else batch.obs_centroids[b, :, :a],
-    )
-
-
-def _metrics(states: torch.Tensor, scene: SceneTensors, config: PDMScorerConfig, vehicle: VehicleParameters) -> dict:
-    """All proposal-independent metrics of (K, 41, 11) simulated states in one scene."""
-    coords = ego_coords(states, vehicle)  # (K, 41, 5, 2) global
-    areas, in_inter = ego_areas(coords, states, scene)
-    nc, c_t, c_a = no_at_fault_collisions(coords, states, areas, scene)
-    ttc, t_t, t_a = time_to_collision(coords, states, areas, in_inter, scene, config, INTERVAL)
+def batch_metrics(states: torch.Tensor, batch: SceneBatch, config: PDMScorerConfig, vehicle: VehicleParameters) -> dict:
+    """All proposal-wise metrics of (B, N, 41, 11) simulated states in B scenes, each (B, N) unless stated."""
+    coords = ego_coords(states, vehicle)  # (B, N, 41, 5, 2) global
+    areas, in_inter = ego_areas(coords, states, batch)
+    nc, c_t, c_a = no_at_fault_collisions(coords, states, areas, batch)
+    ttc, t_t, t_a = time_to_collision(coords, states, areas, in_inter, batch, config, INTERVAL)
     terms = comfort_terms(states)
     comfort = torch.stack([terms[k] for k in COMFORT_TERMS], -1).all(-1)
     return {
         "nc": nc, "dac": drivable_area_compliance(areas), "ddc": driving_direction_compliance(coords, areas, config, INTERVAL),
-        "ttc": ttc, "comfort": comfort.to(states.dtype), "progress": ego_progress_raw(coords, scene.centerline),
+        "ttc": ttc, "comfort": comfort.to(states.dtype), "progress": ego_progress_raw(coords, batch.centerline),
         "areas": areas, "c_t": c_t, "c_a": c_a, "t_t": t_t, "t_a": t_a, "terms": terms,
     }
 
@@ -112,51 +99,31 @@ def score_proposals(
     if not torch.isfinite(proposals).all():
         raise ValueError("proposals contain NaN or inf")
     proposals = proposals.to(dtype=batch.ego_state.dtype, device=batch.device)
-    bsz, k = proposals.shape[:2]
-    out: dict[str, list] = {}
-    # references of every scene (index 0 of each scene = PDM-Closed), then one batched closed-loop simulation
-    refs = torch.stack([
-        torch.cat([batch.pdm_closed_reference[b][None],
-                   reference_poses(proposals[b], batch.ego_state[b].expand(k, -1), batch.time_us[b])], dim=0)
-        for b in range(bsz)
-    ])  # (B, K + 1, 41, 3)
-    all_states = simulate(refs, batch.ego_state[:, None, :], config.mode, vehicle, config.lstsq_solver)  # (B, K + 1, 41, 11)
-    for b in range(bsz):
-        states = all_states[b]
-        m = _metrics(states, _scene_tensors(batch, b), config, vehicle)
-        multi = m["nc"] * m["dac"]
-        raw = m["progress"] * multi
-        pair_max = torch.maximum(raw[:1], raw[1:])
-        ep = torch.where(pair_max > config.progress_distance_threshold, raw[1:] / torch.where(pair_max > 0, pair_max, torch.ones_like(pair_max)),
-                         (multi[1:] != 0).to(raw.dtype))
-        weights = (config.progress_weight, config.ttc_weight, config.comfortable_weight, config.driving_direction_weight)
-        weighted = (weights[0] * ep + weights[1] * m["ttc"][1:] + weights[2] * m["comfort"][1:] + weights[3] * m["ddc"][1:]) / sum(weights)
-        row = {
-            "no_at_fault_collisions": m["nc"][1:], "drivable_area_compliance": m["dac"][1:],
-            "driving_direction_compliance": m["ddc"][1:], "time_to_collision_within_bound": m["ttc"][1:],
-            "ego_progress": ep, "comfort": m["comfort"][1:], "score": multi[1:] * weighted,
-            "progress_raw": m["progress"][1:], "multiplicative": multi[1:],
-            "collision_time_idx": m["c_t"][1:], "collision_agent_idx": m["c_a"][1:],
-            "ttc_time_idx": m["t_t"][1:], "ttc_agent_idx": m["t_a"][1:], "ego_areas": m["areas"][1:],
-            "pdm_nc": m["nc"][0], "pdm_dac": m["dac"][0], "pdm_progress": m["progress"][0],
-            "pdm_ttc": m["ttc"][0], "pdm_comfort": m["comfort"][0],
-        }
-        for name, v in m["terms"].items():
-            row[f"term_{name}"] = v[1:]
-        if keep_states:
-            row["states"] = states[1:]
-            row["pdm_states"] = states[0]
-        for key, v in row.items():
-            out.setdefault(key, []).append(v)
-    st = {key: torch.stack(v) for key, v in out.items()}
+    # index 0 of every scene = the PDM-Closed reference, then one batched closed-loop simulation and metric pass
+    refs = torch.cat([batch.pdm_closed_reference[:, None],
+                      batched_reference_poses(proposals, batch.ego_state, batch.time_us)], dim=1)  # (B, K + 1, 41, 3)
+    states = simulate(refs, batch.ego_state[:, None, :], config.mode, vehicle, config.lstsq_solver)  # (B, K + 1, 41, 11)
+    m = batch_metrics(states, batch, config, vehicle)
+    multi = m["nc"] * m["dac"]
+    raw = m["progress"] * multi
+    pair_max = torch.maximum(raw[:, :1], raw[:, 1:])  # navsim normalises each proposal against PDM-Closed only
+    ep = torch.where(pair_max > config.progress_distance_threshold, raw[:, 1:] / torch.where(pair_max > 0, pair_max, torch.ones_like(pair_max)),
+                     (multi[:, 1:] != 0).to(raw.dtype))
+    weights = (config.progress_weight, config.ttc_weight, config.comfortable_weight, config.driving_direction_weight)
+    weighted = (weights[0] * ep + weights[1] * m["ttc"][:, 1:] + weights[2] * m["comfort"][:, 1:]
+                + weights[3] * m["ddc"][:, 1:]) / sum(weights)
     return PDMSubscores(
-        **{f: st[f] for f in RESULT_FIELDS + ("progress_raw", "multiplicative", "collision_time_idx", "collision_agent_idx",
-                                            "ttc_time_idx", "ttc_agent_idx", "ego_areas")},
-        comfort_terms={n: st[f"term_{n}"] for n in COMFORT_TERMS},
-        pdm_closed={"no_at_fault_collisions": st["pdm_nc"], "drivable_area_compliance": st["pdm_dac"],
-                    "progress_raw": st["pdm_progress"], "time_to_collision_within_bound": st["pdm_ttc"],
-                    "comfort": st["pdm_comfort"], "states": st.get("pdm_states")},
-        simulated_states=st.get("states"),
+        no_at_fault_collisions=m["nc"][:, 1:], drivable_area_compliance=m["dac"][:, 1:],
+        driving_direction_compliance=m["ddc"][:, 1:], time_to_collision_within_bound=m["ttc"][:, 1:],
+        ego_progress=ep, comfort=m["comfort"][:, 1:], score=multi[:, 1:] * weighted,
+        progress_raw=m["progress"][:, 1:], multiplicative=multi[:, 1:],
+        collision_time_idx=m["c_t"][:, 1:], collision_agent_idx=m["c_a"][:, 1:],
+        ttc_time_idx=m["t_t"][:, 1:], ttc_agent_idx=m["t_a"][:, 1:], ego_areas=m["areas"][:, 1:],
+        comfort_terms={n: m["terms"][n][:, 1:] for n in COMFORT_TERMS},
+        pdm_closed={"no_at_fault_collisions": m["nc"][:, 0], "drivable_area_compliance": m["dac"][:, 0],
+                    "progress_raw": m["progress"][:, 0], "time_to_collision_within_bound": m["ttc"][:, 0],
+                    "comfort": m["comfort"][:, 0], "states": states[:, 0] if keep_states else None},
+        simulated_states=states[:, 1:] if keep_states else None,
     )
 
 

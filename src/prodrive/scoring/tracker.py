@@ -114,8 +114,9 @@ def _normal_matrix_from_suffix(sfx: torch.Tensor, dt: float) -> torch.Tensor:
     [0, 0] = dt^2 s_0, [0, k] = dt^3 s_k, [j, k] = dt^4 s_max(j, k) (j, k >= 1)."""
     m = sfx.shape[-1]
     idx = torch.arange(m, device=sfx.device)
-    mx = torch.maximum(idx[:, None], idx[None, :])
-    out = sfx[..., mx] * dt**4
+    row_is_max = idx[:, None] >= idx[None, :]  # (M, M): max(j, k) = j
+    s4 = sfx * dt**4
+    out = torch.where(row_is_max, s4[..., :, None], s4[..., None, :])  # a broadcast select, not an (M, M) gather
     out[..., 0, 1:] = sfx[..., 1:] * dt**3
     out[..., 1:, 0] = sfx[..., 1:] * dt**3
     out[..., 0, 0] = sfx[..., 0] * dt**2
