@@ -69,7 +69,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     grid = [(1, 1), (1, 8), (1, 64), (1, 256), (1, 1024), (4, 64), (16, 64)]
     if args.quick:
-        grid = [(1, 8), (1, 64), (16, 64)]
+        grid = [(1, 8), (1, 64), (4, 64), (16, 64)]
     rows = []
     for b, k in grid:
         rows.append(run(args.device, b, k, PDMScorerConfig(), 3 if b * k <= 256 else 1))

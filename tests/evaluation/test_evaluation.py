@@ -96,3 +96,11 @@ def test_missing_caches_fail_loudly_and_the_run_resumes(test_cache, tmp_path):
     before = (tmp_path / "e" / "constant_velocity.jsonl").read_text()
     s2 = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, partial_cache, tmp_path / "e"), progress=False)
     assert (tmp_path / "e" / "constant_velocity.jsonl").read_text() == before and s2["pdms"] == s["pdms"]
+
+
+def test_ray_backend_writes_the_same_cache_as_the_process_pool(test_cache, tmp_path):
+    """Needs the optional extra `cluster` (ray); skipped in the default suite, which does not install it."""
+    pytest.importorskip("ray")
+    paths, sf, _, manifest = test_cache
+    ray_manifest = cache_metrics(CacheJob(paths, sf, tmp_path / "ray"), backend="ray", progress=False)
+    assert ray_manifest["counts"]["ok"] == manifest["expected"] and ray_manifest["hash"] == manifest["hash"]
