@@ -16,6 +16,7 @@ from torch import nn
 from prodrive.models.backbones import ResNet, ResNetConfig, load_local_weights
 from prodrive.models.bev_decoder import DetectionHead, EgoBEVHead
 from prodrive.models.ego_attention import SpatialCrossAttention, TokenGridSelfAttention, box_reference_points, project_to_cameras
+from prodrive.models.grid_mask import GridMask
 from prodrive.models.layers import GridPositionalEncoding, mlp
 from prodrive.models.prodrive_config import ProDriveConfig
 
@@ -50,6 +51,7 @@ class ImageEncoder(nn.Module):
         chans = cfg.ego_backbone_widths[-cfg.ego_feature_levels:]
         self.lateral = nn.ModuleList(nn.Conv2d(c, cfg.d_model, 1) for c in chans)
         self.output = nn.ModuleList(nn.Conv2d(cfg.d_model, cfg.d_model, 3, padding=1) for _ in chans)
+        self.grid_mask = GridMask(cfg.grid_mask_prob, cfg.grid_mask_ratio, cfg.grid_mask_mode)  # training only
         self.cam_embed = nn.Parameter(torch.randn(len(cfg.ego_cameras), cfg.d_model) * 0.02)
         self.level_embed = nn.Parameter(torch.randn(cfg.ego_feature_levels, cfg.d_model) * 0.02)
         self.levels = cfg.ego_feature_levels
@@ -57,7 +59,7 @@ class ImageEncoder(nn.Module):
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, list[tuple[int, int]]]:
         """(B, C, 3, H, W) -> value (B, C, S, D) with S = sum of the levels' H_l W_l, and the level shapes."""
         b, c = images.shape[:2]
-        feats = self.backbone.forward_features(images.flatten(0, 1))[-self.levels:]
+        feats = self.backbone.forward_features(self.grid_mask(images.flatten(0, 1)))[-self.levels:]
         out, shapes = [], []
         for i, f in enumerate(feats):
             f = self.output[i](self.lateral[i](f))  # (B*C, D, H_l, W_l)

@@ -34,6 +34,9 @@ class ProDriveConfig:
     ego_feature_levels: int = 1  # last n ResNet stages fed to the cross-attention
     cross_attn_heights: tuple[float, ...] = (-2.0, 2.0 / 3.0, 10.0 / 3.0, 6.0)  # [m] 4 corners x these = 16 points
     box_margin: tuple[float, float] = (0.25, 0.1)  # [m] added to the half length / half width
+    grid_mask_prob: float = 0.7  # GridMask on the ego camera images in training (iPad: p 0.7, ratio 0.5, mode 1); 0 = off
+    grid_mask_ratio: float = 0.5
+    grid_mask_mode: int = 1
     # --- ego heads
     num_key_agents: int = 2  # first at-fault collision agent, first TTC agent
     sim_steps: int = 40  # 0.1 s steps of the PDM simulation
@@ -91,7 +94,7 @@ _SMALL = dict(
     cross_attn_heights=(1.0,),
     env_image_hw=(64, 256), lidar_pixels=128, env_backbone_layers=(1, 1, 1, 1), env_backbone_widths=(16, 32, 64, 128),
     fusion_image_anchors=(2, 8), fusion_lidar_anchors=(4, 4), fusion_layers=1, bev_hw=(4, 4), wm_layers=2, wm_ffn=128,
-    wo_wm_hidden=256, num_detections=16, bev_map_hw=(32, 64),
+    wo_wm_hidden=256, num_detections=16, bev_map_hw=(32, 64), grid_mask_prob=0.0,
 )
 _CI = dict(
     num_proposals=8, d_model=32, num_heads=4, ffn_dim=64, head_dim=64, num_stages=1, ego_image_hw=(32, 64),
@@ -99,7 +102,7 @@ _CI = dict(
     ego_backbone_layers=(1, 1, 1, 1), ego_backbone_widths=(8, 16, 32, 64), self_attn_points=2,
     env_image_hw=(32, 128), lidar_pixels=64, env_backbone_layers=(1, 1, 1, 1), env_backbone_widths=(8, 16, 32, 64),
     fusion_image_anchors=(1, 4), fusion_lidar_anchors=(2, 2), fusion_layers=1, fusion_heads=2, bev_hw=(4, 4),
-    wm_layers=1, wm_ffn=64, wo_wm_hidden=64, num_detections=8, bev_map_hw=(32, 64), dropout=0.0,
+    wm_layers=1, wm_ffn=64, wo_wm_hidden=64, num_detections=8, bev_map_hw=(32, 64), dropout=0.0, grid_mask_prob=0.0,
 )
 PRESETS: dict[str, dict] = {"paper": {}, "small": _SMALL, "ci": _CI}
 
@@ -115,11 +118,19 @@ def prodrive_config(preset: str = "paper", **overrides) -> ProDriveConfig:
     return ProDriveConfig(**{**PRESETS[preset], **overrides})
 
 
+# Fields added after configs were first saved, with the value that reproduces how those older runs behaved.
+_ABSENT_MEANS = {"grid_mask_prob": 0.0}
+
+
 def config_from_dict(values: dict) -> ProDriveConfig:
-    """A :class:`ProDriveConfig` from its ``dataclasses.asdict`` form (JSON lists back to tuples; unknown keys fail)."""
+    """A :class:`ProDriveConfig` from its ``dataclasses.asdict`` form (JSON lists back to tuples; unknown keys fail).
+
+    A saved config without a later field gets the value older runs had (GridMask off), not today's default.
+    """
     known = {f.name for f in dataclasses.fields(ProDriveConfig)}
     bad = sorted(set(values) - known)
     if bad:
         raise ConfigError(f"unknown ProDrive config field(s) {bad}")
+    values = {**{k: v for k, v in _ABSENT_MEANS.items() if k not in values}, **values}
     conv = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v for k, v in values.items()}
     return ProDriveConfig(**conv)

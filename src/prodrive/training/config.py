@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from prodrive.errors import ConfigError
-from prodrive.models.prodrive_config import ProDriveConfig, prodrive_config
+from prodrive.models.prodrive_config import ProDriveConfig, config_from_dict, prodrive_config
 
 AGENTS = ("ego_status_mlp", "prodrive", "transfuser", "ltf")
 
@@ -181,7 +181,7 @@ def from_dict(d: dict) -> ExperimentConfig:
         for name, v in values.items():
             like = getattr(cls(), name) if name != "prodrive" else None
             if name == "prodrive":
-                kw[name] = build(ProDriveConfig, v)
+                kw[name] = config_from_dict(v)
             elif dataclasses.is_dataclass(like):
                 kw[name] = build(type(like), v)
             elif isinstance(like, tuple):
