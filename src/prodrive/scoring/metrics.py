@@ -4,8 +4,9 @@ Every metric takes B scenes' N simulated proposals at once (states (B, N, 41, 11
 :class:`~prodrive.scoring.scene.SceneBatch`; padding objects are never valid and padding polygons have no type,
 so they match nothing). NC and TTC keep navsim's per-proposal, permanent ignore lists; because a token enters a
 list at its first not-at-fault (resp. non-violating) contact, the first contact of each (proposal, token) pair
-decides its whole effect, which makes both metrics dense tensor operations without a Python loop over scenes,
-proposals, objects or time. Only the point-in-polygon test runs per scene (each scene has its own polygon index).
+decides its whole effect: contacts are found as a sparse list, the first one per (scene, proposal, object) is a
+scatter-min, and only touching triples are classified, without a Python loop over scenes, proposals, objects or time.
+Only the point-in-polygon test runs per scene (each scene has its own polygon index).
 """
 
 from __future__ import annotations
