@@ -116,7 +116,7 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
         print(f"resuming from {last} (epoch {meta['epoch']}, step {meta['global_step']})", flush=True)
         del meta
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
-    trainer.save_checkpoint(last)  # also after a max_time stop mid-epoch; every rank calls it (it synchronises)
+    trainer.save_checkpoint(last, weights_only=False)  # full state, also after a max_time stop; all ranks call it
     if trainer.is_global_zero:
         summary = {"agent": cfg.model.agent, "epochs_done": trainer.current_epoch, "global_step": trainer.global_step,
                    "seconds": time.perf_counter() - t0, "train_scenes": len(train_ds), "val_scenes": len(val_ds) if val_ds else 0,
