@@ -91,3 +91,39 @@ def test_bad_proposals_are_rejected(golden_dir):
     bad[0, 0, 3, 0] = float("nan")
     with pytest.raises(ValueError, match="NaN"):
         score_proposals(bad, batch)
+
+
+def test_a_batch_of_mixed_scenes_scores_as_each_scene_alone(golden_dir):
+    """Batching pads objects, polygons and centrelines to the largest scene; none of it may change a result.
+
+    The discrete results (NC, DAC, DDC, TTC, comfort, infraction steps/objects, ego areas) must be identical; the
+    continuous ones (states, progress, EP, score) agree to float64 round-off, because torch's CPU kernels evaluate
+    sin/cos/atan2 with SIMD code in the body of a tensor and scalar code in its tail, so an element's last bit can
+    depend on its position in the batch.
+    """
+    names = golden_scenes()
+    scenes = [load_interchange(golden_dir / "full" / f"{n}.result.json") for n in names]
+    rng = np.random.default_rng(3)
+    props = []
+    for n in names:
+        _, _, p = _load(golden_dir, n)
+        pick = p[rng.integers(len(p), size=12)]
+        props.append(pick * torch.tensor(rng.uniform(0.7, 1.3, (12, 1, 1))) + torch.tensor(rng.normal(0, 0.4, pick.shape)))
+    batched = score_proposals(torch.stack(props), SceneBatch.collate(scenes), keep_states=True)
+    assert len({s.num_objects for s in scenes}) > 1 and len({len(s.map_rings) for s in scenes}) > 1  # padding happens
+    fields = RESULT_FIELDS + ("progress_raw", "collision_time_idx", "collision_agent_idx", "ttc_time_idx", "ttc_agent_idx",
+                              "ego_areas", "simulated_states")
+    hit_nc = hit_ttc = 0
+    for b, (scene, p) in enumerate(zip(scenes, props)):
+        alone = score_proposals(p[None], SceneBatch.collate([scene]), keep_states=True)
+        for f in fields:
+            mine, ref = getattr(batched, f)[b], getattr(alone, f)[0]
+            if f in ("simulated_states", "progress_raw", "ego_progress", "score"):  # continuous: round-off allowed
+                torch.testing.assert_close(mine, ref, rtol=0, atol=1e-12, msg=lambda m: f"{names[b]} {f}: {m}")
+            else:
+                assert torch.equal(mine, ref), (names[b], f)
+        for term, v in alone.comfort_terms.items():
+            assert torch.equal(batched.comfort_terms[term][b], v[0]), (names[b], term)
+        hit_nc += int((alone.no_at_fault_collisions < 1).sum())
+        hit_ttc += int((alone.time_to_collision_within_bound < 1).sum())
+    assert hit_nc > 0 and hit_ttc > 0  # the collision and TTC paths were exercised
