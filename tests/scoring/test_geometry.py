@@ -19,7 +19,8 @@ def test_polygon_index_matches_shapely_contains_including_boundaries_and_holes()
               shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5))]
     edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
     idx = PolygonIndex.build(edges)
-    special = [[0, 0], [5, 3], [10, 5], [-10, 0], [30, 5.25], [0, 5.25], [5, -5], [5, 0], [2.5, 0], [0, 10], [10, 10], [-5, -5], [0, -5]]
+    special = [[0, 0], [5, 3], [10, 5], [-10, 0], [30, 5.25], [0, 5.25], [5, -5], [5, 0], [2.5, 0], [0, 10], [10, 10], [-5, -5], [0, -5],
+               [7.5, 6.5], [2.5, 6.5], [6.0, 4.4]]  # the last three on slanted edges (exact zero cross product)
     pts = np.concatenate([rng.uniform(-35, 35, (5000, 2)), np.array(special, dtype=float)])
     got = idx.contains(torch.tensor(pts)).numpy()
     ref = np.stack([shapely.contains_xy(p, pts[:, 0], pts[:, 1]) for p in polys], 1)
