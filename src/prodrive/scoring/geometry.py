@@ -264,24 +264,26 @@ def corner_box(poly: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3])))
 
 
-def box_contacts(ego: torch.Tensor, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Tensor | None = None,
+def box_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Tensor | None = None,
                  ego_box: tuple | None = None, obj_box: tuple | None = None) -> tuple[torch.Tensor, ...]:
     """Which ego polygons intersect which objects, per scene and time step, as a sparse list of contacts.
 
     Args:
-        ego: (B, K, T, 4, 2) ego polygons of K proposals in each of B scenes. obj: (B, F, A, 4, 2) object polygons
-            per frame; valid: (B, F, A). frames: (T,) the object frame each ego step meets (default: step t, frame t).
+        ego: (B, K, T, 4, 2) ego polygons of K proposals in each of B scenes, or a function (scene, proposal, step)
+            index tensors -> (P, 4, 2) polygons that builds only the candidate pairs' polygons (then ``ego_box`` is
+            required). obj: (B, F, A, 4, 2) object polygons per frame; valid: (B, F, A). frames: (T,) the object
+            frame each ego step meets (default: step t, frame t).
         ego_box / obj_box: their :func:`corner_box` bounds, (B, K, T, 2) / (B, F, A, 2) each, if the caller has them.
 
     Returns:
         (scene, proposal, step, object) index tensors (P,) of the intersecting pairs; exact (the prefilters only drop
         pairs that cannot intersect). Contacts are few, so no (B, K, T, A) tensor is ever formed.
     """
-    k, t = ego.shape[1], ego.shape[2]
-    empty = torch.zeros(0, dtype=torch.long, device=ego.device)
+    emin, emax = corner_box(ego) if ego_box is None else ego_box  # (B, K, T, 2)
+    k, t = emin.shape[1], emin.shape[2]
+    empty = torch.zeros(0, dtype=torch.long, device=emin.device)
     if obj.shape[2] == 0 or k == 0:
         return empty, empty, empty, empty
-    emin, emax = corner_box(ego) if ego_box is None else ego_box  # (B, K, T, 2)
     umin, umax = emin.amin(1), emax.amax(1)  # (B, T, 2) union over a scene's proposals
     omin, omax = corner_box(obj) if obj_box is None else obj_box  # (B, F, A, 2)
     if frames is None:
@@ -296,7 +298,8 @@ def box_contacts(ego: torch.Tensor, obj: torch.Tensor, valid: torch.Tensor, fram
     box = ((emax[bi, :, ti] >= lo) & (hi >= emin[bi, :, ti])).all(-1)  # (C, K)
     ci, ki = torch.nonzero(box, as_tuple=True)
     bc, tc, ac = bi[ci], ti[ci], ai[ci]
-    hit = convex_intersects_dense(ego[bc, ki, tc], obj[bc, tc if frames is None else frames[tc], ac])  # (P,) pairs
+    polys = ego(bc, ki, tc) if callable(ego) else ego[bc, ki, tc]  # (P, 4, 2)
+    hit = convex_intersects_dense(polys, obj[bc, tc if frames is None else frames[tc], ac])  # (P,) pairs
     return bc[hit], ki[hit], tc[hit], ac[hit]
 
 

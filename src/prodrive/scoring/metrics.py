@@ -187,14 +187,18 @@ def time_to_collision(coords, states, areas, in_intersection, batch: SceneBatch,
     n_off = len(TTC_OFFSETS)
     offs = torch.as_tensor(TTC_OFFSETS, device=coords.device)
     dts = torch.as_tensor([float(o) * interval for o in TTC_OFFSETS], dtype=coords.dtype, device=coords.device)
-    # all (t, offset) pairs in one batch, time-major as navsim loops: index t * 4 + offset
-    proj = ego[..., None, :, :] + dxy[..., None, None, :] * dts[:, None, None]  # (B, N, T, 4 offsets, 4, 2)
+    # all (t, offset) pairs in one batch, time-major as navsim loops: index t * 4 + offset; the projected boxes
+    # ego + dxy * dt are built only for the candidate pairs, (P, 4, 2)
+    def projected(bi: torch.Tensor, ki: torch.Tensor, ti: torch.Tensor) -> torch.Tensor:
+        step = torch.div(ti, n_off, rounding_mode="floor")
+        return ego[bi, ki, step] + dxy[bi, ki, step][:, None, :] * dts[ti % n_off][:, None, None]
+
     frames = (torch.arange(t, device=coords.device)[:, None] + offs[None]).reshape(-1)  # (T*4,)
     # bounds of the projected boxes = the ego bounds shifted (rounding is monotone, so this is exact)
     emin, emax = corner_box(ego)  # (B, N, T, 2)
     shift = dxy[..., None, :] * dts[:, None]  # (B, N, T, 4 offsets, 2)
     pmin, pmax = (e[..., None, :] + shift for e in (emin, emax))
-    bi, ki, ti, ai = box_contacts(proj.reshape(b, n, t * n_off, 4, 2), batch.obs_corners, _object_validity(batch), frames,
+    bi, ki, ti, ai = box_contacts(projected, batch.obs_corners, _object_validity(batch), frames,
                                   ego_box=(pmin.reshape(b, n, t * n_off, 2), pmax.reshape(b, n, t * n_off, 2)),
                                   obj_box=_object_boxes(batch))  # contacts at step index t * 4 + offset
     moving = speed[bi, ki, torch.div(ti, n_off, rounding_mode="floor")] >= config.stopped_speed_threshold
