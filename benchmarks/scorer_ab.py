@@ -1,0 +1,64 @@
+"""Check that two scorer versions give the same results: dump every output field for fixed random proposals, compare.
+
+Three batches of the golden scenes (16 x 64, 3 x 200, 1 x 5 proposals, rescaled and jittered golden trajectories),
+both modes. Usage (the old version from a git worktree):
+    git worktree add /tmp/old <rev>
+    PYTHONPATH=/tmp/old/src python benchmarks/scorer_ab.py --out /tmp/old.npz
+    python benchmarks/scorer_ab.py --out /tmp/new.npz --compare /tmp/old.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from bench_scoring import _golden, _proposals
+from prodrive.scoring import PDMScorerConfig, SceneBatch, ScoringMode, score_proposals
+from prodrive.scoring.interchange import load_interchange
+
+FIELDS = ("no_at_fault_collisions", "drivable_area_compliance", "driving_direction_compliance",
+          "time_to_collision_within_bound", "ego_progress", "comfort", "score", "progress_raw", "multiplicative",
+          "collision_time_idx", "collision_agent_idx", "ttc_time_idx", "ttc_agent_idx", "ego_areas", "simulated_states")
+BATCHES = ((16, 64, 0), (3, 200, 1), (1, 5, 2))
+
+
+def dump() -> dict[str, np.ndarray]:
+    names = sorted(p.name.replace(".result.json", "") for p in (_golden() / "full").glob("*.result.json"))
+    out = {}
+    for mode in (ScoringMode.NAVSIM, ScoringMode.STABLE):
+        for b, k, seed in BATCHES:
+            scenes = [load_interchange(_golden() / "full" / f"{names[i % len(names)]}.result.json") for i in range(b)]
+            props = torch.tensor(_proposals([names[i % len(names)] for i in range(b)], k, np.random.default_rng(seed)))
+            props = props + torch.tensor(np.random.default_rng(seed).normal(0, 0.5, props.shape))
+            r = score_proposals(props, SceneBatch.collate(scenes), PDMScorerConfig(mode=mode), keep_states=True)
+            tag = f"{mode.value}_{b}x{k}"
+            out.update({f"{tag}/{f}": getattr(r, f).numpy() for f in FIELDS})
+            out.update({f"{tag}/term_{n}": v.numpy() for n, v in r.comfort_terms.items()})
+            out.update({f"{tag}/pdm_{n}": v.numpy() for n, v in r.pdm_closed.items() if v is not None})
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--compare", help="an earlier --out file to compare with")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    mine = dump()
+    np.savez(args.out, **mine)
+    proposals = sum(b * k for b, k, _ in BATCHES)
+    print(f"wrote {args.out}: {len(mine)} arrays, {proposals} proposals per mode")
+    if args.compare:
+        ref = dict(np.load(args.compare))
+        if set(ref) != set(mine):
+            raise SystemExit(f"different fields: {sorted(set(ref) ^ set(mine))}")
+        bad = {k: float(np.abs(ref[k].astype(float) - mine[k].astype(float)).max()) for k in mine if not np.array_equal(ref[k], mine[k])}
+        if bad:
+            raise SystemExit(f"{len(bad)} of {len(mine)} arrays differ (max abs diff): {bad}")
+        print(f"identical: all {len(mine)} arrays bit for bit")
+
+
+if __name__ == "__main__":
+    main()
