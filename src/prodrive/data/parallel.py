@@ -34,7 +34,7 @@ def imap_unordered(worker: Callable, tasks: list, workers: int) -> Iterator:
     """
     ctx = mp.get_context("spawn" if os.name == "nt" else "forkserver")
     if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload([worker.__module__])  # takes effect when the server first starts
+        ctx.set_forkserver_preload(["torch", worker.__module__])  # at the server's first start; children fork warm
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
         futures = [pool.submit(worker, t) for t in tasks]
         try:
