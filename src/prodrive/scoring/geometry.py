@@ -1,8 +1,8 @@
 """Batch-polymorphic torch geometry with shapely/GEOS semantics where the PDM score depends on them.
 
 Every function accepts leading batch dimensions. Conventions follow navsim/nuPlan: polygons are (..., 4, 2)
-corner arrays FL, RL, RR, FR (closed implicitly); "intersects" includes touching; point-in-polygon uses
-shapely ``contains`` semantics (a point on the boundary is outside).
+corner arrays FL, RL, RR, FR (closed implicitly); "intersects" includes touching. Point-in-polygon (shapely
+``contains``: a point on the boundary is outside) lives in :mod:`prodrive.scoring.polygon_index`.
 """
 
 from __future__ import annotations
@@ -123,51 +123,6 @@ def segment_intersects_polygon(p0: torch.Tensor, p1: torch.Tensor, poly: torch.T
     """Whether segment p0-p1 (..., 2) intersects convex polygon (..., V, 2) (boundary included)."""
     seg = torch.stack([p0, p1], dim=-2)
     return convex_intersects(seg, poly)
-
-
-def ring_edges(ring: torch.Tensor) -> torch.Tensor:
-    """(..., V, 2) ring vertices (not repeated) to (..., V, 2, 2) edges."""
-    return torch.stack([ring, torch.roll(ring, shifts=-1, dims=-2)], dim=-2)
-
-
-def points_in_polygons(points: torch.Tensor, edges: torch.Tensor, edge_valid: torch.Tensor, max_elements: int = 2_000_000) -> torch.Tensor:
-    """Chunked :func:`points_in_polygons_dense` (bounded memory: about ``max_elements`` point-edge pairs at once)."""
-    q = points.shape[0]
-    per = max(1, max_elements // max(1, edges.shape[0] * edges.shape[1]))
-    if q <= per:
-        return points_in_polygons_dense(points, edges, edge_valid)
-    return torch.cat([points_in_polygons_dense(points[i : i + per], edges, edge_valid) for i in range(0, q, per)], dim=0)
-
-
-def points_in_polygons_dense(points: torch.Tensor, edges: torch.Tensor, edge_valid: torch.Tensor) -> torch.Tensor:
-    """Strict point-in-polygon (shapely ``contains``) by crossing number, boundary points excluded.
-
-    Holes need no special case: their edges are extra edges of the polygon, so crossing parity handles them.
-
-    Args:
-        points: (Q, 2) query points [m].
-        edges: (M, E, 2, 2) polygon edges (start, end); edge_valid: (M, E) real edges.
-
-    Returns:
-        (Q, M) bool.
-    """
-    a = edges[..., 0, :][None]  # (1, M, E, 2)
-    b = edges[..., 1, :][None]
-    p = points[:, None, None, :]  # (Q, 1, 1, 2)
-    ay, by, py = a[..., 1], b[..., 1], p[..., 1]
-    straddle = (ay > py) != (by > py)
-    dy = by - ay
-    safe_dy = torch.where(dy == 0, torch.ones_like(dy), dy)
-    x_cross = (b[..., 0] - a[..., 0]) * (py - ay) / safe_dy + a[..., 0]
-    crosses = straddle & (p[..., 0] < x_cross) & edge_valid[None]
-    inside = (crosses.sum(-1) % 2) == 1
-    cross = (b[..., 0] - a[..., 0]) * (py - ay) - (b[..., 1] - ay) * (p[..., 0] - a[..., 0])
-    within_box = (
-        (p[..., 0] >= torch.minimum(a[..., 0], b[..., 0])) & (p[..., 0] <= torch.maximum(a[..., 0], b[..., 0]))
-        & (py >= torch.minimum(ay, by)) & (py <= torch.maximum(ay, by))
-    )
-    on_edge = (cross == 0) & within_box & edge_valid[None]
-    return inside & ~on_edge.any(-1)
 
 
 def quad_centroid(poly: torch.Tensor) -> torch.Tensor:

@@ -45,19 +45,25 @@ def np_unwrap(p: torch.Tensor, dim: int = -1) -> torch.Tensor:
     return out.movedim(-1, dim)
 
 
-def interp1d_linear(x: np.ndarray, y: torch.Tensor, x_new: np.ndarray) -> torch.Tensor:
-    """scipy ``interp1d(kind='linear')`` arithmetic along the second-to-last dim of ``y`` (..., N, C)."""
-    idx = np.clip(np.searchsorted(x, x_new, side="left"), 1, len(x) - 1)
-    lo, hi = idx - 1, idx
+def _bracket(x: np.ndarray, x_new: np.ndarray) -> tuple[np.ndarray, ...]:
+    """scipy ``interp1d``'s bracketing: lower / upper knot index and abscissa (float64) of every ``x_new``."""
+    hi = np.clip(np.searchsorted(x, x_new, side="left"), 1, len(x) - 1)
     xf = x.astype(np.float64)
-    x_lo = torch.as_tensor(xf[lo], dtype=y.dtype, device=y.device)
-    x_hi = torch.as_tensor(xf[hi], dtype=y.dtype, device=y.device)
-    xn = torch.as_tensor(x_new.astype(np.float64), dtype=y.dtype, device=y.device)
-    lo_t = torch.as_tensor(lo, device=y.device)
-    hi_t = torch.as_tensor(hi, device=y.device)
-    y_lo, y_hi = y.index_select(-2, lo_t), y.index_select(-2, hi_t)
-    slope = (y_hi - y_lo) / (x_hi - x_lo)[:, None]
-    return slope * (xn - x_lo)[:, None] + y_lo
+    return hi - 1, hi, xf[hi - 1], xf[hi], x_new.astype(np.float64)
+
+
+def _lerp(y_lo: torch.Tensor, y_hi: torch.Tensor, x_lo: torch.Tensor, x_hi: torch.Tensor, x_new: torch.Tensor) -> torch.Tensor:
+    """scipy ``interp1d(kind='linear')`` arithmetic: slope = dy / dx, then slope * (x - x_lo) + y_lo."""
+    return (y_hi - y_lo) / (x_hi - x_lo) * (x_new - x_lo) + y_lo
+
+
+def interp1d_linear(x: np.ndarray, y: torch.Tensor, x_new: np.ndarray) -> torch.Tensor:
+    """scipy ``interp1d(kind='linear')`` along the second-to-last dim of ``y`` (..., N, C)."""
+    lo, hi, x_lo, x_hi, xn = _bracket(x, x_new)
+    t = lambda a: torch.as_tensor(a, dtype=y.dtype, device=y.device)[:, None]  # noqa: E731  (G, 1)
+    y_lo = y.index_select(-2, torch.as_tensor(lo, device=y.device))
+    y_hi = y.index_select(-2, torch.as_tensor(hi, device=y.device))
+    return _lerp(y_lo, y_hi, t(x_lo), t(x_hi), t(xn))
 
 
 def relative_to_absolute(origin: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
@@ -76,59 +82,32 @@ def relative_to_absolute(origin: torch.Tensor, poses: torch.Tensor) -> torch.Ten
     return torch.stack([x, y, torch.atan2(m10, m00)], dim=-1)
 
 
-def reference_poses(poses_ego: torch.Tensor, ego_state: torch.Tensor, time_us: int) -> torch.Tensor:
-    """The 41 reference rear-axle poses the tracker follows for agent trajectories.
+def reference_poses(poses_ego: torch.Tensor, ego_state: torch.Tensor, time_us: list[int]) -> torch.Tensor:
+    """The 41 reference rear-axle poses the tracker follows, for the proposals of B scenes at once.
 
     Args:
-        poses_ego: (..., 8, 3) x, y [m], heading [rad]; ego rear-axle frame; t = 0.5 ... 4.0 s.
-        ego_state: (..., 11) initial state array (global); its first 3 entries are the rear-axle pose.
-        time_us: the initial timestamp [us] (shared by the batch: one scene).
-
-    Returns:
-        (..., 41, 3) global poses at t = 0.0 ... 4.0 s.
-    """
-    n = poses_ego.shape[-2]
-    knots, grid = sample_times_us(time_us, num_poses=n)
-    origin = ego_state[..., :3]
-    absolute = relative_to_absolute(origin, poses_ego)  # (..., 8, 3)
-    states = torch.cat([origin[..., None, :], absolute], dim=-2)  # (..., 9, 3)
-    xy = interp1d_linear(knots, states[..., :2], grid)
-    heading = interp1d_linear(knots, np_unwrap(states[..., 2], dim=-1)[..., None], grid)[..., 0]
-    return torch.cat([xy, principal_value(heading)[..., None]], dim=-1)
-
-
-def batched_reference_poses(poses_ego: torch.Tensor, ego_state: torch.Tensor, time_us: list[int]) -> torch.Tensor:
-    """:func:`reference_poses` of B scenes at once (each with its own timestamps), bit-identical per scene.
-
-    Args:
-        poses_ego: (B, K, 8, 3) x, y [m], heading [rad]; ego rear-axle frame. ego_state: (B, 11). time_us: B stamps [us].
+        poses_ego: (B, K, 8, 3) x, y [m], heading [rad]; ego rear-axle frame; t = 0.5 ... 4.0 s.
+        ego_state: (B, 11) initial state arrays (global); their first 3 entries are the rear-axle pose.
+        time_us: the B initial timestamps [us] (each scene's knots and grid are integer-truncated from its own).
 
     Returns:
         (B, K, 41, 3) global poses at t = 0.0 ... 4.0 s.
     """
     b, k, n = poses_ego.shape[:3]
-    lo, hi, x_lo, x_hi, x_new = [], [], [], [], []
-    for t in time_us:  # the knot and grid stamps are integer-truncated per scene: plain numpy, a few us each
-        knots, grid = sample_times_us(int(t), num_poses=n)
-        idx = np.clip(np.searchsorted(knots, grid, side="left"), 1, len(knots) - 1)
-        lo.append(idx - 1)
-        hi.append(idx)
-        x_lo.append(knots[idx - 1].astype(np.float64))
-        x_hi.append(knots[idx].astype(np.float64))
-        x_new.append(grid.astype(np.float64))
+    brackets = [_bracket(*sample_times_us(int(t), num_poses=n)) for t in time_us]  # plain numpy, a few us each
     dev, dt = poses_ego.device, poses_ego.dtype
-    lo_t, hi_t = (torch.as_tensor(np.stack(v), device=dev) for v in (lo, hi))  # (B, 41)
-    xl, xh, xn = (torch.as_tensor(np.stack(v), dtype=dt, device=dev)[:, None, :, None] for v in (x_lo, x_hi, x_new))
+    lo, hi = (torch.as_tensor(np.stack([br[i] for br in brackets]), device=dev) for i in (0, 1))  # (B, 41)
+    x_lo, x_hi, x_new = (torch.as_tensor(np.stack([br[i] for br in brackets]), dtype=dt, device=dev)[:, None, :, None]
+                         for i in (2, 3, 4))  # (B, 1, 41, 1)
     origin = ego_state[:, None, :3].expand(b, k, 3)
     absolute = relative_to_absolute(origin, poses_ego)  # (B, K, 8, 3)
     states = torch.cat([origin[..., None, :], absolute], dim=-2)  # (B, K, 9, 3)
     values = torch.cat([states[..., :2], np_unwrap(states[..., 2], dim=-1)[..., None]], dim=-1)  # x, y, unwrapped heading
 
-    def pick(i: torch.Tensor) -> torch.Tensor:
+    def pick(i: torch.Tensor) -> torch.Tensor:  # (B, K, 41, 3) knot values at per-scene indices
         return values.gather(-2, i[:, None, :, None].expand(b, k, i.shape[-1], 3))
 
-    y_lo, y_hi = pick(lo_t), pick(hi_t)
-    out = (y_hi - y_lo) / (xh - xl) * (xn - xl) + y_lo  # interp1d's arithmetic, as interp1d_linear
+    out = _lerp(pick(lo), pick(hi), x_lo, x_hi, x_new)
     return torch.cat([out[..., :2], principal_value(out[..., 2])[..., None]], dim=-1)
 
 

@@ -16,7 +16,7 @@ import torch.nn.functional as F
 
 from prodrive.scoring.config import BBCoordsIndex, EgoAreaIndex, MapType, PDMScorerConfig, StateIndex
 from prodrive.scoring.geometry import (box_contacts, convex_intersects, corner_box, first_contact, is_agent_ahead, is_agent_behind,
-                                       points_in_polygons, project_on_linestring, quad_centroid)
+                                       project_on_linestring, quad_centroid)
 from prodrive.scoring.scene import SceneBatch
 
 TTC_OFFSETS = (0, 3, 6, 9)  # [steps of 0.1 s], hard-coded in navsim
@@ -67,15 +67,10 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     # one polygon pass per scene: corners against lanes and drivable areas, the centre against on-route lanes,
     # the rear axle against intersections
     groups = torch.stack([lanes | drivable] * 4 + [on_route, is_inter], dim=1)  # (B, 6, M)
-    for i in range(b):
-        q = pts[i].reshape(-1, 2)
-        if batch.polygon_indices:
-            idx = batch.polygon_indices[i]
-            mi = idx.num_polygons
-            mask = groups[i, :, :mi][None, None].expand(n, t, -1, -1).reshape(-1, mi)
-            inside[i, ..., :mi] = idx.contains(q, mask).reshape(n, t, 6, mi)
-        else:
-            inside[i] = points_in_polygons(q, batch.map_edges[i], batch.map_edge_valid[i]).reshape(n, t, 6, m)
+    for i, idx in enumerate(batch.polygon_indices):
+        mi = idx.num_polygons
+        mask = groups[i, :, :mi][None, None].expand(n, t, -1, -1).reshape(-1, mi)
+        inside[i, ..., :mi] = idx.contains(pts[i].reshape(-1, 2), mask).reshape(n, t, 6, mi)
     c = [inside[..., i, :] for i in range(4)]  # (B, N, T, M) per corner; elementwise, no reductions over the corners
     center, rear_in = inside[..., 4, :], inside[..., 5, :]
     lanes_b, drivable_b = lanes[:, None, None], drivable[:, None, None]  # (B, 1, 1, M)

@@ -51,6 +51,14 @@ class ScoringScene:
     def num_objects(self) -> int:
         return len(self.obs_tokens)
 
+    def obs_centroids(self) -> torch.Tensor:
+        """(51, A, 2) GEOS centroids of the object boxes (cached: a scene is scored in many batches)."""
+        cached = self.__dict__.get("_obs_centroids")
+        if cached is None:
+            cached = quad_centroid(self.obs_corners)
+            self.__dict__["_obs_centroids"] = cached
+        return cached
+
     def polygon_index(self):
         """The (cached) :class:`~prodrive.scoring.polygon_index.PolygonIndex` of the drivable-area polygons."""
         cached = self.__dict__.get("_polygon_index")
@@ -139,7 +147,7 @@ class SceneBatch:
 
     Attributes:
         ego_state (B, 11), time_us (B,) list, pdm_closed_reference (B, 41, 3), centerline (B, N, 2) padded by
-        repeating the last vertex, map_edges (B, M, E, 2, 2), map_edge_valid (B, M, E), map_types (B, M) (-1 pad),
+        repeating the last vertex, map_types (B, M) (-1 pad),
         map_on_route (B, M), obs_corners (B, 51, A, 4, 2), obs_valid (B, 51, A), obs_is_agent / obs_stopped /
         obs_red_light (B, A), obs_collision_score (B, A).
     """
@@ -148,8 +156,6 @@ class SceneBatch:
     time_us: list[int]
     pdm_closed_reference: torch.Tensor
     centerline: torch.Tensor
-    map_edges: torch.Tensor
-    map_edge_valid: torch.Tensor
     map_types: torch.Tensor
     map_on_route: torch.Tensor
     obs_corners: torch.Tensor
@@ -159,7 +165,7 @@ class SceneBatch:
     obs_red_light: torch.Tensor
     obs_collision_score: torch.Tensor
     obs_tokens: list[list[str]]
-    polygon_indices: list = field(default_factory=list)
+    polygon_indices: list  # B PolygonIndex of the drivable-area polygons (ScoringScene.polygon_index)
     obs_centroids: torch.Tensor | None = None  # (B, 51, A, 2)
 
     @property
@@ -182,22 +188,9 @@ class SceneBatch:
             cl[i, : len(s.centerline)] = s.centerline
             cl[i, len(s.centerline) :] = s.centerline[-1]
         m = max(1, max(len(s.map_rings) for s in scenes))
-        e = max([1] + [sum(len(r) for r in rings) for s in scenes for rings in s.map_rings])
-        edges = np.zeros((b, m, e, 2, 2))
-        ev = np.zeros((b, m, e), dtype=bool)
         types = torch.full((b, m), -1, dtype=torch.long, device=dev)
         route = torch.zeros((b, m), dtype=torch.bool, device=dev)
         for i, s in enumerate(scenes):
-            for j, rings in enumerate(s.map_rings):
-                k = 0
-                for r in rings:
-                    if len(r) > 1 and np.array_equal(r[0], r[-1]):
-                        r = r[:-1]
-                    nr = len(r)
-                    edges[i, j, k : k + nr, 0] = r
-                    edges[i, j, k : k + nr, 1] = np.roll(r, -1, axis=0)
-                    ev[i, j, k : k + nr] = True
-                    k += nr
             types[i, : len(s.map_rings)] = s.map_types
             route[i, : len(s.map_rings)] = s.map_on_route
         a = max(1, max(s.num_objects for s in scenes))
@@ -207,9 +200,11 @@ class SceneBatch:
         stopped = torch.ones((b, a), dtype=torch.bool, device=dev)
         red = torch.zeros((b, a), dtype=torch.bool, device=dev)
         score = torch.ones((b, a), dtype=dt, device=dev)
+        centroids = torch.zeros((b, NUM_OBS_FRAMES, a, 2), dtype=dt, device=dev)  # padding is never gathered
         for i, s in enumerate(scenes):
             na = s.num_objects
             corners[i, :, :na] = s.obs_corners
+            centroids[i, :, :na] = s.obs_centroids()
             valid[i, :, :na] = s.obs_valid
             is_agent[i, :na] = s.obs_is_agent
             stopped[i, :na] = s.obs_stopped
@@ -218,9 +213,8 @@ class SceneBatch:
         return cls(
             ego_state=torch.stack([s.ego_state for s in scenes]), time_us=[s.time_us for s in scenes],
             pdm_closed_reference=torch.stack([s.pdm_closed_reference for s in scenes]), centerline=cl,
-            map_edges=torch.as_tensor(edges, dtype=dt, device=dev), map_edge_valid=torch.as_tensor(ev, device=dev),
             map_types=types, map_on_route=route, obs_corners=corners, obs_valid=valid, obs_is_agent=is_agent,
             obs_stopped=stopped, obs_red_light=red, obs_collision_score=score, obs_tokens=[s.obs_tokens for s in scenes],
             polygon_indices=[s.polygon_index() for s in scenes],
-            obs_centroids=quad_centroid(corners),
+            obs_centroids=centroids,
         )

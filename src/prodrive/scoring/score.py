@@ -10,7 +10,7 @@ from prodrive.datatypes.enums import PoseIndex  # noqa: F401  (documents the pos
 from prodrive.scoring.comfort import COMFORT_TERMS, comfort_terms
 from prodrive.scoring.config import INTERVAL, PACIFICA, PDMScorerConfig, VehicleParameters
 from prodrive.scoring.geometry import ego_coords
-from prodrive.scoring.interpolate import batched_reference_poses
+from prodrive.scoring.interpolate import reference_poses
 from prodrive.scoring.metrics import (
     driving_direction_compliance,
     drivable_area_compliance,
@@ -101,7 +101,7 @@ def score_proposals(
     proposals = proposals.to(dtype=batch.ego_state.dtype, device=batch.device)
     # index 0 of every scene = the PDM-Closed reference, then one batched closed-loop simulation and metric pass
     refs = torch.cat([batch.pdm_closed_reference[:, None],
-                      batched_reference_poses(proposals, batch.ego_state, batch.time_us)], dim=1)  # (B, K + 1, 41, 3)
+                      reference_poses(proposals, batch.ego_state, batch.time_us)], dim=1)  # (B, K + 1, 41, 3)
     states = simulate(refs, batch.ego_state[:, None, :], config.mode, vehicle, config.lstsq_solver)  # (B, K + 1, 41, 11)
     m = batch_metrics(states, batch, config, vehicle)
     multi = m["nc"] * m["dac"]
