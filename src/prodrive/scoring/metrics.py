@@ -199,7 +199,7 @@ def time_to_collision(coords, states, areas, in_intersection, batch: SceneBatch,
     moving = speed[bi, ki, torch.div(ti, n_off, rounding_mode="floor")] >= config.stopped_speed_threshold
     has, first = first_contact((bi[moving], ki[moving], ti[moving], ai[moving]), (b, n, batch.obs_corners.shape[2]))  # (B, N, A)
     step = torch.div(first, n_off, rounding_mode="floor")  # (B, N, A)
-    bi, ni, ai = torch.nonzero(has, as_tuple=True)  # the violating candidates only: (P,) each
+    bi, ni, ai = torch.nonzero(has, as_tuple=True)  # triples with a contact while moving: (P,) each
     fi, si = first[bi, ni, ai], step[bi, ni, ai]
     centroid = _centroids(batch)[bi, si + offs[fi % n_off], ai]  # (P, 2) object at t + offset
     r = rear[bi, ni, si]  # (P, 3) ego rear axle at t
