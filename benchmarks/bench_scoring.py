@@ -38,11 +38,16 @@ def _proposals(names, k, rng):
     return np.stack(out)
 
 
-def run(device: str, b: int, k: int, cfg: PDMScorerConfig, repeats: int) -> dict:
+def inputs(device: str, b: int, k: int, seed: int = 0) -> tuple[torch.Tensor, SceneBatch]:
+    """(B, K, 8, 3) proposals and the batch of B golden scenes (cycled) they are scored against."""
     names = sorted(p.name.replace(".result.json", "") for p in (_golden() / "full").glob("*.result.json"))
     scenes = [load_interchange(_golden() / "full" / f"{names[i % len(names)]}.result.json", device=device) for i in range(b)]
-    batch = SceneBatch.collate(scenes)
-    props = torch.tensor(_proposals([names[i % len(names)] for i in range(b)], k, np.random.default_rng(0)), device=device)
+    props = torch.tensor(_proposals([names[i % len(names)] for i in range(b)], k, np.random.default_rng(seed)), device=device)
+    return props, SceneBatch.collate(scenes)
+
+
+def run(device: str, b: int, k: int, cfg: PDMScorerConfig, repeats: int) -> dict:
+    props, batch = inputs(device, b, k)
     score_proposals(props, batch, cfg)  # warm-up
     times = []
     for _ in range(repeats):
@@ -75,10 +80,7 @@ def _call_memory(device: str, b: int, k: int, cfg: PDMScorerConfig) -> float:
     Resets the kernel's peak-RSS counter (``/proc/self/clear_refs`` = 5, Linux) before the call; NaN elsewhere.
     """
     torch.set_num_threads(1)
-    names = sorted(p.name.replace(".result.json", "") for p in (_golden() / "full").glob("*.result.json"))
-    scenes = [load_interchange(_golden() / "full" / f"{names[i % len(names)]}.result.json", device=device) for i in range(b)]
-    batch = SceneBatch.collate(scenes)
-    props = torch.tensor(_proposals([names[i % len(names)] for i in range(b)], k, np.random.default_rng(0)), device=device)
+    props, batch = inputs(device, b, k)
     try:
         Path("/proc/self/clear_refs").write_text("5")
         before = _status_mb("VmRSS")

@@ -14,9 +14,8 @@ import argparse
 import numpy as np
 import torch
 
-from bench_scoring import _golden, _proposals
-from prodrive.scoring import PDMScorerConfig, SceneBatch, ScoringMode, score_proposals
-from prodrive.scoring.interchange import load_interchange
+from bench_scoring import inputs
+from prodrive.scoring import PDMScorerConfig, ScoringMode, score_proposals
 
 FIELDS = ("no_at_fault_collisions", "drivable_area_compliance", "driving_direction_compliance",
           "time_to_collision_within_bound", "ego_progress", "comfort", "score", "progress_raw", "multiplicative",
@@ -25,14 +24,12 @@ BATCHES = ((16, 64, 0), (3, 200, 1), (1, 5, 2))
 
 
 def dump() -> dict[str, np.ndarray]:
-    names = sorted(p.name.replace(".result.json", "") for p in (_golden() / "full").glob("*.result.json"))
     out = {}
     for mode in (ScoringMode.NAVSIM, ScoringMode.STABLE):
         for b, k, seed in BATCHES:
-            scenes = [load_interchange(_golden() / "full" / f"{names[i % len(names)]}.result.json") for i in range(b)]
-            props = torch.tensor(_proposals([names[i % len(names)] for i in range(b)], k, np.random.default_rng(seed)))
+            props, batch = inputs("cpu", b, k, seed)
             props = props + torch.tensor(np.random.default_rng(seed).normal(0, 0.5, props.shape))
-            r = score_proposals(props, SceneBatch.collate(scenes), PDMScorerConfig(mode=mode), keep_states=True)
+            r = score_proposals(props, batch, PDMScorerConfig(mode=mode), keep_states=True)
             tag = f"{mode.value}_{b}x{k}"
             out.update({f"{tag}/{f}": getattr(r, f).numpy() for f in FIELDS})
             out.update({f"{tag}/term_{n}": v.numpy() for n, v in r.comfort_terms.items()})

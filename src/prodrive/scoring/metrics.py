@@ -16,29 +16,13 @@ import torch.nn.functional as F
 
 from prodrive.scoring.config import BBCoordsIndex, EgoAreaIndex, MapType, PDMScorerConfig, StateIndex
 from prodrive.scoring.geometry import (box_contacts, convex_intersects, corner_box, first_contact, is_agent_ahead, is_agent_behind,
-                                       project_on_linestring, quad_centroid)
+                                       project_on_linestring)
 from prodrive.scoring.scene import SceneBatch
 
 TTC_OFFSETS = (0, 3, 6, 9)  # [steps of 0.1 s], hard-coded in navsim
 EGO_STOPPED_SPEED = 5e-2  # [m/s] collision classification (<=)
 DRIVABLE_TYPES = (MapType.ROADBLOCK, MapType.INTERSECTION, MapType.DRIVABLE_AREA, MapType.CARPARK_AREA)
 LANE_TYPES = (MapType.LANE, MapType.LANE_CONNECTOR)
-
-
-def _centroids(batch: SceneBatch) -> torch.Tensor:
-    """(B, 51, A, 2) GEOS centroids of the object boxes (computed once per batch)."""
-    if batch.obs_centroids is None:
-        batch.obs_centroids = quad_centroid(batch.obs_corners)
-    return batch.obs_centroids
-
-
-def _object_boxes(batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, 51, A, 2) min and max corners of the object boxes (computed once per batch)."""
-    cached = batch.__dict__.get("_obs_box")
-    if cached is None:
-        cached = corner_box(batch.obs_corners)
-        batch.__dict__["_obs_box"] = cached
-    return cached
 
 
 def _isin(types: torch.Tensor, wanted: tuple) -> torch.Tensor:
@@ -100,14 +84,15 @@ def no_at_fault_collisions(coords, states, areas, batch: SceneBatch) -> tuple[to
     """
     b, n, t = coords.shape[:3]
     obj = batch.obs_corners  # (B, 51, A, 4, 2)
-    contacts = box_contacts(coords[..., :4, :], obj, _object_validity(batch), obj_box=_object_boxes(batch))
+    contacts = box_contacts(coords[..., :4, :], obj, _object_validity(batch),
+                            obj_box=(batch.obs_box_min, batch.obs_box_max))
     has, first = first_contact(contacts, (b, n, obj.shape[2]))  # (B, N, A) the first contact decides (ignore lists are permanent)
     # classify only the (scene, proposal, object) triples that touch: (P,) each
     bi, ni, ai = torch.nonzero(has, as_tuple=True)
     fi = first[bi, ni, ai]
     st = states[bi, ni, fi]  # (P, 11) ego state at the first contact
     ego_stopped = torch.hypot(st[:, StateIndex.VELOCITY_X], st[:, StateIndex.VELOCITY_Y]) <= EGO_STOPPED_SPEED
-    behind = is_agent_behind(st[:, :3], _centroids(batch)[bi, fi, ai])
+    behind = is_agent_behind(st[:, :3], batch.obs_centroids[bi, fi, ai])
     cf = coords[bi, ni, fi]  # (P, 5, 2)
     front_edge = torch.stack([cf[:, BBCoordsIndex.FRONT_LEFT], cf[:, BBCoordsIndex.FRONT_RIGHT]], -2)  # (P, 2, 2)
     front = convex_intersects(front_edge, obj[bi, fi, ai])
@@ -195,13 +180,13 @@ def time_to_collision(coords, states, areas, in_intersection, batch: SceneBatch,
     pmin, pmax = (e[..., None, :] + shift for e in (emin, emax))
     bi, ki, ti, ai = box_contacts(projected, batch.obs_corners, _object_validity(batch), frames,
                                   ego_box=(pmin.reshape(b, n, t * n_off, 2), pmax.reshape(b, n, t * n_off, 2)),
-                                  obj_box=_object_boxes(batch))  # contacts at step index t * 4 + offset
+                                  obj_box=(batch.obs_box_min, batch.obs_box_max))  # contacts at step index t * 4 + offset
     moving = speed[bi, ki, torch.div(ti, n_off, rounding_mode="floor")] >= config.stopped_speed_threshold
     has, first = first_contact((bi[moving], ki[moving], ti[moving], ai[moving]), (b, n, batch.obs_corners.shape[2]))  # (B, N, A)
     step = torch.div(first, n_off, rounding_mode="floor")  # (B, N, A)
     bi, ni, ai = torch.nonzero(has, as_tuple=True)  # triples with a contact while moving: (P,) each
     fi, si = first[bi, ni, ai], step[bi, ni, ai]
-    centroid = _centroids(batch)[bi, si + offs[fi % n_off], ai]  # (P, 2) object at t + offset
+    centroid = batch.obs_centroids[bi, si + offs[fi % n_off], ai]  # (P, 2) object at t + offset
     r = rear[bi, ni, si]  # (P, 3) ego rear axle at t
     viol = is_agent_ahead(r, centroid) | (fault_area[bi, ni, si] & ~is_agent_behind(r, centroid))
     counted = torch.zeros_like(has)

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from prodrive.scoring.config import AGENT_TYPES, NUM_OBS_FRAMES, MapType
-from prodrive.scoring.geometry import quad_centroid
+from prodrive.scoring.geometry import corner_box, quad_centroid
 
 RED_LIGHT_TOKEN = "red_light"
 
@@ -166,7 +166,9 @@ class SceneBatch:
     obs_collision_score: torch.Tensor
     obs_tokens: list[list[str]]
     polygon_indices: list  # B PolygonIndex of the drivable-area polygons (ScoringScene.polygon_index)
-    obs_centroids: torch.Tensor | None = None  # (B, 51, A, 2)
+    obs_centroids: torch.Tensor  # (B, 51, A, 2) GEOS centroids of obs_corners (padding: 0, never gathered)
+    obs_box_min: torch.Tensor  # (B, 51, A, 2) axis-aligned bounds of obs_corners
+    obs_box_max: torch.Tensor
 
     @property
     def size(self) -> int:
@@ -210,11 +212,12 @@ class SceneBatch:
             stopped[i, :na] = s.obs_stopped
             red[i, :na] = s.obs_red_light
             score[i, :na] = s.obs_collision_score
+        box_min, box_max = corner_box(corners)
         return cls(
             ego_state=torch.stack([s.ego_state for s in scenes]), time_us=[s.time_us for s in scenes],
             pdm_closed_reference=torch.stack([s.pdm_closed_reference for s in scenes]), centerline=cl,
             map_types=types, map_on_route=route, obs_corners=corners, obs_valid=valid, obs_is_agent=is_agent,
             obs_stopped=stopped, obs_red_light=red, obs_collision_score=score, obs_tokens=[s.obs_tokens for s in scenes],
             polygon_indices=[s.polygon_index() for s in scenes],
-            obs_centroids=centroids,
+            obs_centroids=centroids, obs_box_min=box_min, obs_box_max=box_max,
         )
