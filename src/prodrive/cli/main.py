@@ -13,6 +13,7 @@ from prodrive.errors import ProdriveError
 
 
 def _cmd_world(args: argparse.Namespace) -> int:
+    from prodrive.evaluation.curation import generate_benchmark_world
     from prodrive.world.config import world_config
     from prodrive.world.generator import generate_world
 
@@ -25,7 +26,10 @@ def _cmd_world(args: argparse.Namespace) -> int:
         overrides["camera_width"], overrides["camera_height"] = args.width, round(args.width * 9 / 16)
     cfg = world_config(args.preset, **overrides)
     t0 = time.perf_counter()
-    manifest = generate_world(cfg, args.out, seed=args.seed, workers=args.workers)
+    if args.no_curate:
+        manifest = generate_world(cfg, args.out, seed=args.seed, workers=args.workers)
+    else:
+        manifest = generate_benchmark_world(cfg, args.out, seed=args.seed, workers=args.workers, threshold=args.threshold)
     dt = time.perf_counter() - t0
     scenes = sum(s["num_scenes"] for s in manifest["splits"].values())
     print(f"wrote {args.out}: {scenes} scenes in {dt:.1f} s ({scenes / dt:.1f} scenes/s)")
@@ -34,9 +38,20 @@ def _cmd_world(args: argparse.Namespace) -> int:
         print(f"  {split} ({s['data_split']}): {s['num_logs']} logs, {s['num_scenes']} scenes")
         print(f"    families: {mix['families']}")
         print(f"    events:   {mix['events']}")
+    if "curation" in manifest:
+        for name, c in manifest["curation"]["splits"].items():
+            print(f"  {name}: {c['num_scenes']} of {c['of']} scenes of {c['from']} (constant velocity solves {c['dropped_cv_solves']}, "
+                  f"human below {manifest['curation']['threshold']} on {c['dropped_human_fails']}); human faults on the unfiltered "
+                  f"split: {c['human_faults_unfiltered']}")
+        repaired = [n for n, r in manifest["logs"].items() if r["repairs"]]
+        print(f"  expert repaired in {len(repaired)} log(s) by re-simulation")
     bad = [n for n, r in manifest["logs"].items() if r["expert_collision_steps"]]
     if bad:
         print(f"WARNING: the expert collides in {len(bad)} log(s) after all attempts: {bad}", file=sys.stderr)
+    faulted = [n for n, r in manifest["logs"].items() if r.get("expert_check") and not r["expert_check"]["accepted"]]
+    if faulted:
+        print(f"WARNING: the scorer still faults the expert in {len(faulted)} log(s) after all attempts (see world.json): "
+              f"{faulted}", file=sys.stderr)
     return 0
 
 
@@ -266,6 +281,10 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--train-logs", type=int, default=None)
     w.add_argument("--test-logs", type=int, default=None)
     w.add_argument("--width", type=int, default=None, help="camera width [px] (height = width * 9 / 16)")
+    w.add_argument("--threshold", type=float, default=0.8,
+                   help="curation: keep scenes with constant-velocity PDMS <= T and human PDMS >= T (default 0.8)")
+    w.add_argument("--no-curate", action="store_true",
+                   help="skip the scorer's expert check and the curated synthetic_navtrain / synthetic_navtest filters")
     w.set_defaults(func=_cmd_world)
 
     v = sub.add_parser("viz", help="pictures of scenes")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -116,18 +118,82 @@ def _decals(b: RenderBox, name: str, face: np.ndarray, normal: np.ndarray) -> li
     elif b.kind == "barrier" and name != "top":
         for k in range(4):
             out.append((_face_rect(face, k / 4 + 0.02, k / 4 + 0.12, 0.1, 0.9, eps), (245, 245, 245)))
+    elif b.kind == "building" and name in ("front", "rear", "left", "right"):
+        L, _, H = b.size
+        floors = max(1, int(H // 3.0))
+        glass = (70, 85, 100)
+        for k in range(min(floors, 6)):  # window bands, one per storey
+            v0 = (k * 3.0 + 1.0) / H
+            out.append((_face_rect(face, 0.06, 0.94, v0, min(v0 + 1.2 / H, 0.98), eps), glass))
+    elif b.kind == "fence" and name in ("left", "right"):
+        out.append((_face_rect(face, 0.0, 1.0, 0.85, 1.0, eps), (80, 80, 80)))
     elif b.kind == "signal" and name == "front" and b.lamp is not None:
         red = b.lamp[0] > 200
         out.append((_face_rect(face, 0.2, 0.8, 0.68 if red else 0.08, 0.92 if red else 0.32, eps), b.lamp))
     return out
 
 
-def render_camera(cam: CameraCalibration, ego_pose: np.ndarray, surfaces: list[Surface], boxes: list[RenderBox]) -> np.ndarray:
+MAX_BOX_DISTANCE = 90.0  # [m] boxes further from the camera are not drawn
+
+
+def _spheres_in_view(cam: CameraCalibration, centers: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(N,) bool: the bounding sphere (ego-frame centre, radius [m]) reaches into the camera's horizontal field of
+    view and lies within :data:`MAX_BOX_DISTANCE`."""
+    pc = cam.ego_to_camera(centers)  # (N, 3) x right, y down, z forward
+    half_tan = 0.5 * cam.width / cam.intrinsics[0, 0]
+    ok = (pc[:, 2] > -radius) & (np.abs(pc[:, 0]) - radius * np.sqrt(1 + half_tan**2) <= np.maximum(pc[:, 2], 0.0) * half_tan)
+    return ok & (np.linalg.norm(pc, axis=1) - radius < MAX_BOX_DISTANCE)
+
+
+def in_frustum(cam: CameraCalibration, boxes: list[RenderBox]) -> list[RenderBox]:
+    """The boxes whose bounding sphere reaches into the camera's horizontal field of view (vectorised cull)."""
+    if not boxes:
+        return []
+    ok = _spheres_in_view(cam, np.stack([b.center for b in boxes]), 0.5 * np.linalg.norm(np.array([b.size for b in boxes]), axis=1))
+    return [b for b, k in zip(boxes, ok) if k]
+
+
+@dataclass(frozen=True)
+class LocalSurface:
+    """A ground polygon in the ego frame: (P, 3) exterior and hole rings at z = 0, and its colour."""
+
+    exterior: np.ndarray
+    holes: tuple[np.ndarray, ...]
+    color: tuple[int, int, int]
+
+    @property
+    def sphere(self) -> tuple[np.ndarray, float]:
+        lo, hi = self.exterior.min(0), self.exterior.max(0)
+        return 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+
+
+def localize_surfaces(ego_pose: np.ndarray, surfaces: list[Surface]) -> list[LocalSurface]:
+    """Every surface's rings in the ego frame, in one transform (shared by the eight cameras of a frame)."""
+    rings = []
+    for s in surfaces:
+        rings.append(np.asarray(s.polygon.exterior.coords)[:, :2])
+        rings.extend(np.asarray(h.coords)[:, :2] for h in s.polygon.interiors)
+    if not rings:
+        return []
+    flat = transform_points_to_frame(ego_pose, np.concatenate(rings))
+    flat = np.concatenate([flat, np.zeros((len(flat), 1))], axis=1)
+    parts = np.split(flat, np.cumsum([len(r) for r in rings])[:-1])
+    out, i = [], 0
+    for s in surfaces:
+        n_h = len(s.polygon.interiors)
+        out.append(LocalSurface(parts[i], tuple(parts[i + 1 : i + 1 + n_h]), s.color))
+        i += 1 + n_h
+    return out
+
+
+def render_camera(cam: CameraCalibration, ego_pose: np.ndarray, surfaces: list[Surface] | list[LocalSurface],
+                  boxes: list[RenderBox]) -> np.ndarray:
     """Render one camera image.
 
     Args:
-        cam: the camera. ego_pose: (3,) global rear-axle pose. surfaces: ground polygons (global) in draw order.
-        boxes: participants and signal heads (ego frame).
+        cam: the camera. ego_pose: (3,) global rear-axle pose. surfaces: ground polygons in draw order, global
+        (:class:`Surface`) or already in the ego frame (:func:`localize_surfaces`). boxes: participants, signal heads
+        and roadside structure (ego frame).
 
     Returns:
         (H, W, 3) uint8 RGB.
@@ -135,21 +201,20 @@ def render_camera(cam: CameraCalibration, ego_pose: np.ndarray, surfaces: list[S
     img = _background(cam)
     cam_xy = cam.translation[:2]
     fwd = cam.rotation[:, 2]
-    for s in surfaces:
-        ext = np.asarray(s.polygon.exterior.coords)[:, :2]
-        local = transform_points_to_frame(ego_pose, ext)
-        rel = local - cam_xy
-        if ((rel @ fwd[:2]) < NEAR).all():
+    if surfaces and isinstance(surfaces[0], Surface):
+        surfaces = localize_surfaces(ego_pose, surfaces)
+    if surfaces:
+        spheres = [s.sphere for s in surfaces]
+        seen = _spheres_in_view(  # conservative: a polygon lies inside its bounding sphere
+            cam, np.stack([c for c, _ in spheres]), np.array([r for _, r in spheres]))
+    for k, s in enumerate(surfaces):
+        if not seen[k] or (((s.exterior[:, :2] - cam_xy) @ fwd[:2]) < NEAR).all():
             continue
-        _fill(img, cam, np.concatenate([local, np.zeros((len(local), 1))], axis=1), s.color)
-        for hole in s.polygon.interiors:
-            hl = transform_points_to_frame(ego_pose, np.asarray(hole.coords)[:, :2])
-            _fill(img, cam, np.concatenate([hl, np.zeros((len(hl), 1))], axis=1), (92, 108, 70))
+        _fill(img, cam, s.exterior, s.color)
+        for hole in s.holes:
+            _fill(img, cam, hole, GROUND)
     cam_pos = cam.translation
-    order = sorted(boxes, key=lambda b: -float(np.linalg.norm(b.center - cam_pos)))
-    for b in order:
-        if float((b.center - cam_pos) @ fwd) < -max(b.size):
-            continue
+    for b in sorted(in_frustum(cam, boxes), key=lambda b: -float(np.linalg.norm(b.center - cam_pos))):
         for name, face, normal in _box_faces(b):
             if float((face.mean(0) - cam_pos) @ normal) >= 0.0:
                 continue  # back face

@@ -10,10 +10,10 @@ from prodrive.data.writer import write_camera_blob, write_lidar_blob
 from prodrive.datatypes.enums import CAMERA_NAMES
 from prodrive.geometry.polyline import PolylinePath
 from prodrive.geometry.quaternion import quaternion_from_yaw
-from prodrive.geometry.se2 import absolute_to_relative_poses
+from prodrive.geometry.se2 import absolute_to_relative_poses, transform_points_to_frame
 from prodrive.world.calibration import CameraCalibration, LidarConfig
-from prodrive.world.camera_render import render_camera
-from prodrive.world.lidar_sim import simulate_lidar
+from prodrive.world.camera_render import localize_surfaces, render_camera
+from prodrive.world.lidar_sim import StaticStructure, simulate_lidar
 from prodrive.world.scenario import LogWorld, hex_token
 from prodrive.world.scenery import RenderBox, Scenery
 
@@ -142,6 +142,23 @@ def frame_render_boxes(world: LogWorld, scenery: Scenery, n: int) -> list[Render
     return out + scenery.signal_boxes(world.tile, ego, n * 0.1)
 
 
+def roadside_in_view(world: LogWorld, ego: np.ndarray, radius: float) -> tuple[StaticStructure, list[RenderBox]]:
+    """The tile's roadside boxes within ``radius`` [m] of the rear-axle pose ``ego`` (3,), in the ego frame: for the
+    LiDAR's height field (every box) and for the cameras (every box but the kerb, which the cameras see as a surface)."""
+    rs = world.tile.roadside
+    idx = rs.near(ego[:2], radius)
+    if not len(idx):
+        return StaticStructure(np.zeros((0, 4, 2)), np.zeros((0, 2)), np.zeros(0)), []
+    corners = transform_points_to_frame(ego, rs.corners()[idx].reshape(-1, 2)).reshape(-1, 4, 2)
+    local = absolute_to_relative_poses(ego, rs.pose[idx])
+    boxes = [
+        RenderBox(np.array([p[0], p[1], 0.5 * (z[0] + z[1])]), float(p[2]), (float(sz[0]), float(sz[1]), float(z[1] - z[0])), str(k),
+                  tuple(int(c) for c in rgb))
+        for p, sz, z, k, rgb in zip(local, rs.size[idx], rs.z[idx], rs.kind[idx], rs.color[idx]) if k != "kerb"
+    ]
+    return StaticStructure(corners, rs.z[idx], rs.intensity[idx]), boxes
+
+
 def render_sensors(
     rng: np.random.Generator, world: LogWorld, frames: list[dict], sensor_blobs_dir: Path,
     rig: dict[str, CameraCalibration], lidar: LidarConfig,
@@ -153,6 +170,9 @@ def render_sensors(
         ego = world.ego_states[n, :3]
         surfaces = scenery.visible_surfaces(ego[:2], 120.0)
         boxes = frame_render_boxes(world, scenery, n)
+        structure, static_boxes = roadside_in_view(world, ego, lidar.max_range)
+        local = localize_surfaces(ego, surfaces)
         for cam in CAMERA_NAMES:
-            write_camera_blob(sensor_blobs_dir, frame["cams"][cam]["data_path"], render_camera(rig[cam], ego, surfaces, boxes))
-        write_lidar_blob(sensor_blobs_dir, frame["lidar_path"], simulate_lidar(rng, lidar, ego, surfaces, boxes))
+            write_camera_blob(sensor_blobs_dir, frame["cams"][cam]["data_path"],
+                              render_camera(rig[cam], ego, local, static_boxes + boxes))
+        write_lidar_blob(sensor_blobs_dir, frame["lidar_path"], simulate_lidar(rng, lidar, ego, surfaces, boxes, structure))

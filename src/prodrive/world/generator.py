@@ -104,26 +104,50 @@ def build_spec_tile(spec: LogSpec, cfg: WorldConfig, attempt: int = 0) -> Tile:
     return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs)
 
 
-def generate_log(args: tuple[LogSpec, WorldConfig, str]) -> dict:
-    """Worker: simulate (re-trying while the expert collides), write the pickle and the sensor blobs of one log."""
-    spec, cfg, out = args
+def generate_log(args: tuple) -> dict:
+    """Worker: simulate (re-trying while the expert collides or the judge faults it), write the pickle and the sensor
+    blobs of one log.
+
+    ``args`` is (spec, cfg, out) or (spec, cfg, out, judge). ``judge(frames, map_api) -> {"ok", "score", ...}`` scores
+    an attempt (lower score is better); the first accepted attempt is kept, else the best one. Every rejected attempt
+    is recorded under ``repairs`` in the returned row (world.json).
+    """
+    spec, cfg, out = args[:3]
+    judge = args[3] if len(args) > 3 else None
     import cv2
 
     cv2.setNumThreads(1)
     tile = build_spec_tile(spec, cfg)
     api = MapAPI.from_layers(spec.location, tile.layers)
-    world = None
-    collisions: list = []
-    attempt = 0
+    rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
+    best = None  # (rank, attempt, world, frames, collisions, verdict)
+    repairs: list[dict] = []
+    tried = 0
     for attempt in range(cfg.max_attempts):
+        tried = attempt + 1
         rng = np.random.default_rng([spec.seed, 2, attempt])
         world = build_log_world(rng, tile, api, cfg.frames_per_log, list(spec.events))
         collisions = expert_collisions(world)
-        if not collisions:
+        if collisions:
+            repairs.append({"attempt": attempt, "reason": f"expert collision on {len(collisions)} steps"})
+            rank = (1, len(collisions))
+            if best is None or rank < best[0]:
+                best = (rank, attempt, world, None, collisions, None)
+            continue
+        frames = build_frames(np.random.default_rng([spec.seed, 3]), world, spec.log_name, spec.location, spec.start_us, rig,
+                              vehicle_name=f"veh-{spec.index % 50:02d}")
+        verdict = judge(frames, api) if judge is not None else {"ok": True, "score": 0}
+        rank = (0, verdict["score"])
+        if best is None or rank < best[0]:
+            best = (rank, attempt, world, frames, collisions, verdict)
+        if verdict["ok"]:
             break
-    rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
-    rng = np.random.default_rng([spec.seed, 3])
-    frames = build_frames(rng, world, spec.log_name, spec.location, spec.start_us, rig, vehicle_name=f"veh-{spec.index % 50:02d}")
+        repairs.append({"attempt": attempt, "reason": f"scorer faults the human on {verdict['score']} scenes",
+                        "faults": dict(list(verdict.get("faults", {}).items())[:5])})
+    _, attempt, world, frames, collisions, verdict = best
+    if frames is None:
+        frames = build_frames(np.random.default_rng([spec.seed, 3]), world, spec.log_name, spec.location, spec.start_us, rig,
+                              vehicle_name=f"veh-{spec.index % 50:02d}")
     data_split = SYNTHETIC_SPLITS[spec.split]
     root = Path(out)
     render_sensors(np.random.default_rng([spec.seed, 4]), world, frames, root / "sensor_blobs" / data_split, rig, cfg.lidar)
@@ -131,14 +155,26 @@ def generate_log(args: tuple[LogSpec, WorldConfig, str]) -> dict:
     return {
         "log_name": spec.log_name, "split": spec.split, "family": spec.family, "events": list(spec.events),
         "location": spec.location, "num_frames": len(frames), "num_scenes": max(0, len(frames) - NUM_SCENE_FRAMES + 1),
-        "attempts": attempt + 1, "expert_collision_steps": len(collisions),
+        "attempts": tried,
+        "kept_attempt": attempt, "expert_collision_steps": len(collisions),
+        "expert_check": None if judge is None or verdict is None else {
+            "accepted": bool(verdict["ok"]), **{k: v for k, v in verdict.items() if k not in ("ok", "score")}},
+        "repairs": repairs,
         "num_agents": int(sum(t.valid.any() for t in world.tracks)),
+        "parked_vehicles": int(sum(1 for t in world.tracks if t.scripted and t.category == "vehicle" and t.valid.all()
+                                   and not t.xyhv[:, 3].any())),
+        "roadside": tile.roadside.counts() | {"styles": list(tile.roadside.styles), "parking_bays": len(tile.bays)},
         "focus_time": round(float(world.info.get("focus_time", 0.0)), 1),
     }
 
 
-def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: int | None = None, progress: bool = True) -> dict:
-    """Generate the whole dataset under ``out``; returns the manifest (also written as ``world.json``)."""
+def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: int | None = None, progress: bool = True,
+                   judge=None) -> dict:
+    """Generate the whole dataset under ``out``; returns the manifest (also written as ``world.json``).
+
+    ``judge``: an optional picklable ``judge(frames, map_api)`` that accepts or rejects each simulated attempt of a
+    log (see :func:`generate_log`); ``prodrive world`` passes the scorer's expert check.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     specs = plan_logs(cfg, seed)
@@ -155,7 +191,7 @@ def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: in
             maps.setdefault(loc, MapLayers(crs=tile.layers.crs)).extend(tile.layers)
     write_maps_root(out / "maps", maps, version=MAP_VERSION_TAG)
     workers = workers or min(len(specs), os.cpu_count() or 1)
-    jobs = [(s, cfg, str(out)) for s in specs]
+    jobs = [(s, cfg, str(out)) + ((judge,) if judge is not None else ()) for s in specs]
     results: list[dict] = []
     bar = tqdm(total=len(jobs), desc="generating logs", unit="log", disable=not progress)
     if workers > 1:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -20,14 +22,74 @@ def _ray_directions(cfg: LidarConfig) -> tuple[np.ndarray, np.ndarray]:
     return d, ring
 
 
+HEIGHT_FIELD_RES = 0.2  # [m] cells of the static-structure height field
+MARCH_STEP = 0.1  # [m] horizontal step of the ray march through it
+
+
+@dataclass(frozen=True)
+class StaticStructure:
+    """Static roadside boxes in the ego frame, for the LiDAR: (M, 4, 2) footprint corners [m], (M, 2) bottom / top
+    heights [m], (M,) intensities. Overlapping footprints: later boxes overwrite earlier ones."""
+
+    corners: np.ndarray
+    z: np.ndarray
+    intensity: np.ndarray
+
+
+def _structure_ranges(cfg: LidarConfig, d: np.ndarray, structure: StaticStructure) -> tuple[np.ndarray, np.ndarray]:
+    """First hit range of every ray against the static structure, and its intensity (inf / 0 where none).
+
+    The structure is rasterised into a height field (bottom and top height per 0.2 m cell); every azimuth's ground
+    track is sampled every 0.1 m, and each beam of that azimuth hits the first sample whose height band contains the
+    beam's height there. All beams of one azimuth share the ground track, so the cost is beams x azimuths x samples
+    comparisons, independent of the number of boxes.
+    """
+    half = cfg.max_range
+    size = int(round(2 * half / HEIGHT_FIELD_RES))
+    zbot = np.full((size, size), np.inf, dtype=np.float32)
+    ztop = np.full((size, size), -np.inf, dtype=np.float32)
+    inten = np.zeros((size, size), dtype=np.float32)
+    pix = np.round((structure.corners + half) / HEIGHT_FIELD_RES * 16).astype(np.int32)  # (M, 4, 2) x, y -> col, row
+    for k in range(len(pix)):
+        cv2.fillPoly(zbot, [pix[k]], color=float(structure.z[k, 0]), shift=4)
+        cv2.fillPoly(ztop, [pix[k]], color=float(structure.z[k, 1]), shift=4)
+        cv2.fillPoly(inten, [pix[k]], color=float(structure.intensity[k]), shift=4)
+    o = np.asarray(cfg.position, dtype=np.float64)
+    r = np.arange(MARCH_STEP, cfg.max_range, MARCH_STEP)  # (R,) horizontal distance [m]
+    az = np.linspace(-np.pi, np.pi, cfg.num_azimuths, endpoint=False)
+    gx = o[0] + np.cos(az)[:, None] * r  # (A, R)
+    gy = o[1] + np.sin(az)[:, None] * r
+    ix = np.clip(((gx + half) / HEIGHT_FIELD_RES).astype(np.int64), 0, size - 1)
+    iy = np.clip(((gy + half) / HEIGHT_FIELD_RES).astype(np.int64), 0, size - 1)
+    bot, top = zbot[iy, ix], ztop[iy, ix]  # (A, R)
+    occupied = np.isfinite(bot)
+    t_out = np.full(len(d), np.inf)
+    i_out = np.zeros(len(d), dtype=np.float32)
+    if not occupied.any():
+        return t_out, i_out
+    # only the samples of azimuths that meet any structure, and only up to the last occupied sample
+    last = int(np.nonzero(occupied.any(0))[0].max()) + 1
+    elev = np.deg2rad(np.linspace(cfg.min_elevation_deg, cfg.max_elevation_deg, cfg.num_beams))
+    z = (o[2] + np.tan(elev)[:, None] * r[None, :last]).astype(np.float32)  # (B, R') beam height over the track
+    hit = (z[:, None, :] >= bot[None, :, :last]) & (z[:, None, :] <= top[None, :, :last])  # (B, A, R')
+    first = hit.argmax(-1)  # (B, A)
+    any_hit = hit.any(-1)
+    t = np.where(any_hit, r[first] / np.cos(elev)[:, None], np.inf)  # horizontal distance -> range
+    a_idx = np.broadcast_to(np.arange(len(az))[None], first.shape)
+    t_out[:] = t.reshape(-1)
+    i_out[:] = np.where(any_hit, inten[iy[a_idx, first], ix[a_idx, first]], 0.0).reshape(-1)
+    return t_out, i_out
+
+
 def simulate_lidar(
-    rng: np.random.Generator, cfg: LidarConfig, ego_pose: np.ndarray, surfaces: list[Surface], boxes: list[RenderBox]
+    rng: np.random.Generator, cfg: LidarConfig, ego_pose: np.ndarray, surfaces: list[Surface], boxes: list[RenderBox],
+    structure: StaticStructure | None = None,
 ) -> np.ndarray:
     """Cast every beam and return the merged cloud.
 
     Args:
         rng: noise generator. ego_pose: (3,) global rear-axle pose. surfaces: ground polygons (global).
-        boxes: obstacles in the ego frame.
+        boxes: obstacles in the ego frame. structure: static roadside boxes in the ego frame (height field).
 
     Returns:
         (6, N) float32 rows x, y, z [m] (ego frame), intensity [0, 255], ring, lidar id (0 = top).
@@ -44,6 +106,12 @@ def simulate_lidar(
     ground = np.ones(len(d), dtype=bool)
     az_ray = np.arctan2(d[:, 1], d[:, 0])
     refl = {"vehicle": 90.0, "pedestrian": 40.0}
+    if structure is not None and len(structure.corners):
+        t_s, i_s = _structure_ranges(cfg, d, structure)
+        closer = t_s < t_hit
+        t_hit = np.where(closer, t_s, t_hit)
+        intensity = np.where(closer, i_s, intensity)
+        ground &= ~closer
     for b in boxes:
         rel = b.center - o
         dist = float(np.hypot(rel[0], rel[1]))

@@ -16,6 +16,7 @@ from prodrive.maps.schema import MapLayers
 
 LANE_WIDTH = 3.5  # [m]
 SIDEWALK_WIDTH = 3.0  # [m]
+BAY_WIDTH = 2.5  # [m] kerbside parking bay
 
 
 def offset_polyline(xy: np.ndarray, offset: float) -> np.ndarray:
@@ -85,6 +86,7 @@ class NetworkBuilder:
     speed_limit: float = 13.4
     lights: dict[int, int] = field(default_factory=dict)  # lane connector id -> signal group
     connector_turn: dict[int, str] = field(default_factory=dict)  # lane connector id -> straight/left/right
+    bays: list[np.ndarray] = field(default_factory=list)  # centre lines (P, 2) of kerbside parking bays
 
     def fid(self) -> int:
         self.next_fid += 1
@@ -126,13 +128,22 @@ class NetworkBuilder:
         bwd = self.add_direction(ref[::-1].copy(), num_backward, speed_limit) if num_backward else None
         return Road(ref, fwd, bwd)
 
-    def add_sidewalks(self, road: Road) -> list[np.ndarray]:
-        """Walkway strips along both outer road edges; returns the kerb lines, each with its walkway on its right."""
+    def add_sidewalks(self, road: Road, bays: tuple[bool, bool] = (False, False)) -> list[np.ndarray]:
+        """Walkway strips along both outer road edges; returns the kerb lines, each with its walkway on its right.
+
+        ``bays`` (forward, backward): put a kerbside parking bay (a car-park strip of :data:`BAY_WIDTH`, drivable in
+        navsim's sense) between that direction's road edge and its walkway; its centre line goes to ``self.bays``.
+        """
         kerbs = []
-        for d in (road.forward, road.backward):
+        for d, bay in zip((road.forward, road.backward), bays):
             if d is None:
                 continue
             edge = d.boundaries[-1]
+            if bay:
+                outer_bay = offset_polyline(edge, -BAY_WIDTH)
+                self.layers.add("carpark_areas", fid=self.fid(), geometry=strip_polygon(edge, outer_bay))
+                self.bays.append(offset_polyline(edge, -BAY_WIDTH / 2))
+                edge = outer_bay
             outer = offset_polyline(edge, -SIDEWALK_WIDTH)
             self.layers.add("walkways", fid=self.fid(), geometry=strip_polygon(edge, outer))
             kerbs.append(edge)

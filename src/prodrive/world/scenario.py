@@ -304,6 +304,7 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
             pts = pts + 1.6 * np.array([np.sin(h), -np.cos(h)])
             if np.hypot(*(pts[-1] - pts[0])) > 5:
                 scripted.append(_walker(rng, steps, pts, float(rng.uniform(1.0, 1.5)), 0.0))
+    scripted += _parked_cars(rng, tile, steps, scripted)
     # Background traffic: every lane of every road, plus entries over time.
     followers = _background_traffic(rng, tile, api, steps, ego, clear_ahead, scripted)
     simulate(tile, ego, followers, scripted, steps)
@@ -311,6 +312,30 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
     ego_states = np.asarray(ego.states)
     info["focus_time"] = _focus_time(events, info, ego_states, tile, scripted)
     return LogWorld(tile, list(events), ego_states, tracks, route_path, steps, info)
+
+
+def _parked_cars(rng: np.random.Generator, tile: Tile, steps: int, scripted: list[TrackRecord]) -> list[TrackRecord]:
+    """Cars parked in the tile's kerbside bays (annotated as vehicles, as navsim annotates parked cars), with the
+    slots near any scripted actor's path left free (a walker steps out between two parked cars)."""
+    out: list[TrackRecord] = []
+    if not tile.bays:
+        return out
+    busy = [r.xyhv[r.valid, :2][::5] for r in scripted if r.valid.any()]
+    busy_xy = np.concatenate(busy) if busy else np.zeros((0, 2))
+    for bay in tile.bays:
+        path = PolylinePath.from_points(bay)
+        occupancy = float(rng.uniform(0.35, 0.85))
+        s = float(rng.uniform(1.0, 8.0))
+        while s < path.length - 6.0:
+            length, width, height = _vehicle_size(rng)
+            if length > 6.0:  # no trucks in a 2.5 m bay
+                length, width, height = 4.7, 1.9, 1.6
+            p = path.interpolate(s + length / 2)
+            free = not len(busy_xy) or np.hypot(*(busy_xy - p[:2]).T).min() > 4.0
+            if free and rng.random() < occupancy:
+                out.append(_static(rng, "vehicle", steps, (length, width, height), (p[0], p[1], p[2] + (np.pi if rng.random() < 0.1 else 0.0))))
+            s += length + float(rng.uniform(0.8, 3.0))
+    return out
 
 
 def _focus_time(events, info, ego_states, tile, scripted) -> float:

@@ -18,9 +18,10 @@ WALKWAY = (160, 156, 148)
 CARPARK = (98, 98, 104)
 WHITE = (235, 235, 235)
 YELLOW = (230, 190, 40)
+KERB = (182, 178, 170)
 
 #: Drawing order of ground surfaces (later ones over earlier ones).
-SURFACE_ORDER = ("walkway", "carpark", "road", "marking")
+SURFACE_ORDER = ("walkway", "carpark", "kerb", "road", "marking")
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,17 @@ def _dashes(line: np.ndarray, on: float = 3.0, off: float = 6.0) -> list[np.ndar
     return out
 
 
+def _kerb_surfaces(tile: Tile) -> list[Surface]:
+    """The raised kerbs as seen from above: one strip per kerb piece run, from the tile's roadside boxes."""
+    rs = tile.roadside
+    sel = np.nonzero(rs.kind == "kerb")[0]
+    if not len(sel):
+        return []
+    merged = shapely.unary_union(shapely.polygons(rs.corners()[sel]))
+    parts = getattr(merged, "geoms", [merged])
+    return [Surface("kerb", shapely.Polygon(p.exterior), KERB, 45.0) for p in parts if p.geom_type == "Polygon" and p.area > 0.05]
+
+
 class Scenery:
     """The static scene of one tile (surfaces and signal heads) with a spatial index for per-frame culling."""
 
@@ -78,6 +90,7 @@ class Scenery:
         surf: list[Surface] = []
         surf += [Surface("walkway", r["geometry"], WALKWAY, 20.0) for r in L["walkways"]]
         surf += [Surface("carpark", r["geometry"], CARPARK, 12.0) for r in L["carpark_areas"]]
+        surf += _kerb_surfaces(tile)
         surf += [Surface("road", r["geometry"], ASPHALT, 8.0) for r in L["lane_groups_polygons"]]
         surf += [Surface("road", r["geometry"], ASPHALT, 8.0) for r in L["intersections"]]
         surf += [Surface("road", r["geometry"], ASPHALT, 8.0) for r in L["gen_lane_connectors_scaled_width_polygons"]]

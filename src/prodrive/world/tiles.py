@@ -9,6 +9,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from prodrive.maps.schema import MapLayers
+from prodrive.world.roadside import RoadsideStructure, build_roadside
 from prodrive.world.network import (
     LANE_WIDTH,
     SIDEWALK_WIDTH,
@@ -33,10 +34,11 @@ class Tile:
         family: the road family (one of :data:`FAMILIES`).
         layers: the map rows of this tile (global frame).
         roads: every road of the tile. junction: the junction, if any.
-        kerbs: kerb polylines (P, 2) next to walkways, for pedestrians.
+        kerbs: kerb polylines (P, 2) next to walkways (walkway on the right), for pedestrians and the roadside.
         parking_spots: (x, y, heading) poses of car-park / kerb parking spots.
         ego_lane_ids: ego's lane / connector sequence. route_roadblock_ids: the route.
         signal_groups, green_time, all_red_time, signal_offset: the fixed-time signal plan (one group per arm).
+        bays: centre lines (P, 2) of kerbside parking bays. roadside: kerbs, frontages and street furniture.
     """
 
     family: str
@@ -53,6 +55,8 @@ class Tile:
     green_time: float = 8.0  # [s]
     all_red_time: float = 1.0  # [s]
     signal_offset: float = 0.0  # [s]
+    bays: list[np.ndarray] = field(default_factory=list)
+    roadside: RoadsideStructure = field(default_factory=RoadsideStructure.empty)
 
     def is_red(self, connector_id: int, t: float) -> bool:
         """Fixed-time plan: group g is green during its slot of the cycle, red otherwise."""
@@ -96,7 +100,9 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
         else:
             ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
         road = b.add_road(ref, n_fwd, n_bwd, speed)
-        kerbs = b.add_sidewalks(road)
+        # kerbside parking bays on some straight and curved roads (parked cars that occlude walkers, as in cities)
+        bays = (False, False) if family == "carpark" else (bool(rng.random() < 0.45), bool(n_bwd and rng.random() < 0.3))
+        kerbs = b.add_sidewalks(road, bays)
         roads = [road]
         ego_lane = road.forward.lane_ids[int(rng.integers(n_fwd))]
         ego_lanes = [ego_lane]
@@ -156,12 +162,21 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
         num_signal_groups=len(junction.arms) if junction is not None and junction.signalised else 0,
         green_time=float(rng.uniform(7.0, 10.0)),
         signal_offset=float(rng.uniform(0.0, 40.0)),
+        bays=list(b.bays),
     )
+    tile.roadside = build_roadside(np.random.default_rng(int(rng.integers(2**62))), kerbs, drivable_union(tile), walkway_union(tile))
     return tile
 
 
 def _connectors_of(layers: MapLayers, rbc: int) -> list[tuple[int, int]]:
     return [(int(r["fid"]), int(r["exit_lane_fid"])) for r in layers.layers["lane_connectors"] if r["lane_group_connector_fid"] == rbc]
+
+
+def drivable_union(tile: Tile) -> Polygon:
+    """Union of the tile's drivable polygons (navsim's drivable layers: roadblocks, connectors, intersections, car parks)."""
+    L = tile.layers.layers
+    return shapely.unary_union([r["geometry"] for key in ("lane_groups_polygons", "gen_lane_connectors_scaled_width_polygons",
+                                                          "intersections", "carpark_areas") for r in L[key]])
 
 
 def walkway_union(tile: Tile) -> Polygon:
