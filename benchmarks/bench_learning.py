@@ -2,8 +2,11 @@
 
 Every step is a ``prodrive`` command (so it can be rerun piecemeal, and every stage resumes): metric caches of both
 splits, then for each variant ``prodrive train`` with ``train.max_time_minutes`` and ``prodrive eval`` on the test
-split. Prints the paper-style table (NC, DAC, TTC, C, EP, PDMS) and writes JSON + markdown.
+split. Prints the paper-style table (NC, DAC, TTC, C, EP, PDMS) per test split, the curated synthetic_navtest first,
+with per-family PDMS, and writes JSON + markdown. The world's own metric caches (``<world>/metric_cache/<split>``,
+written by ``prodrive world``) are used when present.
     python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--variants prodrive,wo_wm,wo_et,wo_pg,transfuser]
+        [--test-splits synthetic_navtest,synthetic_test]
 """
 
 from __future__ import annotations
@@ -56,13 +59,26 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--lr", default="1e-3")
     ap.add_argument("--parallel", type=int, default=2, help="trainings run side by side (1 torch thread each)")
+    ap.add_argument("--test-splits", default="synthetic_navtest,synthetic_test", help="evaluation splits, headline first")
     args = ap.parse_args()
     exe = str(Path(sys.executable).with_name("prodrive"))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     times = {}
-    for split, name in (("synthetic_train", "mc_train"), ("synthetic_test", "mc_test")):
-        times[name] = sh([exe, "cache-metrics", "--data", args.world, "--split", split, "--out", str(out / name), "--workers", str(args.workers)])
+    caches = {}
+    for split in ("synthetic_train", "synthetic_test"):
+        own = Path(args.world) / "metric_cache" / split
+        if (own / "manifest.json").is_file():
+            caches[split] = own
+            continue
+        caches[split] = out / f"mc_{split}"
+        times[f"mc_{split}"] = sh([exe, "cache-metrics", "--data", args.world, "--split", split, "--out", str(caches[split]),
+                                   "--workers", str(args.workers)])
+    test_splits = args.test_splits.split(",")
+
+    def cache_of(split: str) -> Path:  # the curated filters select scenes of the unfiltered splits
+        return caches["synthetic_train" if split in ("synthetic_train", "synthetic_navtrain") else "synthetic_test"]
+
     # the feature cache of the small preset, once, before the trainings share it
     from prodrive.data.loader import SceneLoader
     from prodrive.data.paths import data_paths
@@ -78,7 +94,7 @@ def main() -> None:
     variants = args.variants.split(",")
     jobs = []
     for v in variants:
-        over = VARIANTS[v] + ["model.preset=small", f"data.metric_cache={out / 'mc_train'}", f"data.feature_cache={out / 'feature_cache'}",
+        over = VARIANTS[v] + ["model.preset=small", f"data.metric_cache={caches['synthetic_train']}", f"data.feature_cache={out / 'feature_cache'}",
                               f"train.lr={args.lr}", f"train.lr_env={args.lr}", "train.batch_size=8", "train.max_epochs=100",
                               f"train.max_time_minutes={args.minutes}", "train.progress=false"]
         if v == "ego_status_mlp":
@@ -89,28 +105,40 @@ def main() -> None:
     for i in range(0, len(jobs), args.parallel):
         chunk = jobs[i:i + args.parallel]
         times["train_" + "+".join(j[0] for j in chunk)] = parallel([j[3] for j in chunk], [j[2] / "train.log" for j in chunk])
-        evals = [[exe, "eval", "--agent", agent, "--checkpoint", str(run / "checkpoints" / "last.ckpt"), "--data", args.world,
-                  "--split", "synthetic_test", "--metric-cache", str(out / "mc_test"), "--out", str(out / "eval" / v)]
-                 for v, agent, run, _ in chunk]
-        times["eval_" + "+".join(j[0] for j in chunk)] = parallel(evals, [out / "eval" / f"{j[0]}.log" for j in chunk])
-    results = {}
-    for v, agent, run, _ in jobs:
-        summary = json.loads((out / "eval" / v / f"{agent}.summary.json").read_text())
-        train_summary = run / "train_summary.json"
-        results[v] = {"eval": summary, "train": json.loads(train_summary.read_text()) if train_summary.is_file() else None}
-    for base in ("constant_velocity", "human", "pdm_closed"):
-        sh([exe, "eval", "--agent", base, "--data", args.world, "--split", "synthetic_test", "--metric-cache", str(out / "mc_test"),
-            "--out", str(out / "eval" / base)])
-        results[base] = {"eval": json.loads((out / "eval" / base / f"{base}.summary.json").read_text()), "train": None}
+        for split in test_splits:
+            evals = [[exe, "eval", "--agent", agent, "--checkpoint", str(run / "checkpoints" / "last.ckpt"), "--data", args.world,
+                      "--split", split, "--metric-cache", str(cache_of(split)), "--out", str(out / "eval" / split / v)]
+                     for v, agent, run, _ in chunk]
+            times[f"eval_{split}_" + "+".join(j[0] for j in chunk)] = parallel(
+                evals, [out / "eval" / split / f"{j[0]}.log" for j in chunk])
+    results: dict[str, dict] = {split: {} for split in test_splits}
+    for split in test_splits:
+        for v, agent, run, _ in jobs:
+            summary = json.loads((out / "eval" / split / v / f"{agent}.summary.json").read_text())
+            train_summary = run / "train_summary.json"
+            results[split][v] = {"eval": summary, "train": json.loads(train_summary.read_text()) if train_summary.is_file() else None}
+        for base in ("constant_velocity", "human", "pdm_closed"):
+            sh([exe, "eval", "--agent", base, "--data", args.world, "--split", split, "--metric-cache", str(cache_of(split)),
+                "--out", str(out / "eval" / split / base)])
+            results[split][base] = {"eval": json.loads((out / "eval" / split / base / f"{base}.summary.json").read_text()), "train": None}
     cols = ("no_at_fault_collisions", "drivable_area_compliance", "time_to_collision_within_bound", "comfort", "ego_progress", "score")
-    lines = ["| agent | NC | DAC | TTC | C | EP | PDMS | scenes | train steps | train time |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for v, r in results.items():
-        m = r["eval"]["metrics"]
-        t = r["train"] or {}
-        lines.append(f"| {v} | " + " | ".join(f"{100 * m[c]:.1f}" for c in cols) + f" | {r['eval']['scored']}/{r['eval']['expected']} | "
-                     f"{t.get('global_step', '')} | {t.get('seconds', 0) / 60:.1f} min |" if t else
-                     f"| {v} | " + " | ".join(f"{100 * m[c]:.1f}" for c in cols) + f" | {r['eval']['scored']}/{r['eval']['expected']} | | |")
-    table = "\n".join(lines)
+    md = []
+    for split in test_splits:
+        lines = [f"### {split}", "", "| agent | NC | DAC | TTC | C | EP | PDMS | scenes | train steps | train time |",
+                 "|---|---|---|---|---|---|---|---|---|---|"]
+        for v, r in results[split].items():
+            m = r["eval"]["metrics"]
+            t = r["train"] or {}
+            lines.append(f"| {v} | " + " | ".join(f"{100 * m[c]:.1f}" for c in cols) + f" | {r['eval']['scored']}/{r['eval']['expected']} | "
+                         + (f"{t.get('global_step', '')} | {t.get('seconds', 0) / 60:.1f} min |" if t else " | |"))
+        fams = sorted({f for r in results[split].values() for f in r["eval"]["per_family"]})
+        lines += ["", "| agent | " + " | ".join(f"{f} ({results[split]['human']['eval']['per_family'].get(f, {}).get('scenes', 0)})"
+                                               for f in fams) + " |", "|---|" + "---|" * len(fams)]
+        for v, r in results[split].items():
+            pf = r["eval"]["per_family"]
+            lines.append(f"| {v} | " + " | ".join(f"{100 * pf[f]['pdms']:.1f}" if f in pf else "-" for f in fams) + " |")
+        md += lines + [""]
+    table = "\n".join(md)
     print(table)
     (out / "learning.md").write_text(table + "\n")
     (out / "learning.json").write_text(json.dumps({"args": vars(args), "times_s": times, "results": results}, indent=1) + "\n")

@@ -8,13 +8,13 @@ from pathlib import Path
 
 from prodrive.agents import build_agent
 from prodrive.data.doctor import run_doctor
-from prodrive.evaluation.cache import CacheJob, cache_metrics, read_cache
-from prodrive.evaluation.evaluate import EvalJob, evaluate_agent, format_table
+from prodrive.evaluation.cache import read_cache
+from prodrive.evaluation.curation import generate_benchmark_world
+from prodrive.evaluation.evaluate import EvalJob, evaluate_agent, evaluate_subset, format_table
 from prodrive.data.paths import data_paths
 from prodrive.data.scene_filter import load_scene_filter
 from prodrive.viz.families import save_family_pictures
 from prodrive.world.config import world_config
-from prodrive.world.generator import generate_world
 
 
 def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None = None, prodrive_minutes: float = 12.0,
@@ -25,30 +25,26 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     t_start = time.perf_counter()
     cfg = world_config("ci") if quick else world_config("ci", num_train_logs=20, num_test_logs=8, frames_per_log=40, camera_width=480, camera_height=270)
     world = out / "world"
-    print(f"[1/6] generating the synthetic world ({cfg.num_train_logs} + {cfg.num_test_logs} logs) -> {world}")
+    print(f"[1/6] generating the synthetic world ({cfg.num_train_logs} + {cfg.num_test_logs} logs, expert checked by the scorer, "
+          f"curated) -> {world}")
     t0 = time.perf_counter()
-    manifest = generate_world(cfg, world, seed=seed, workers=workers)
+    manifest = generate_benchmark_world(cfg, world, seed=seed, workers=workers, progress=progress)
     t_gen = time.perf_counter() - t0
-    print("[2/6] checking both splits with prodrive doctor")
+    print("[2/6] checking both splits and their curated filters with prodrive doctor")
     reports = {}
-    for split in ("synthetic_train", "synthetic_test"):
+    for split in ("synthetic_train", "synthetic_test", "synthetic_navtrain", "synthetic_navtest"):
         paths, yaml_path = data_paths(world, split)
         rep = run_doctor(paths, load_scene_filter(yaml_path), sensors="all")
         if not rep.ok:
             raise RuntimeError(f"doctor found problems in {split}:\n{rep.format()}")
         reports[split] = rep.counts
-    print("[3/6] metric caching both splits (prodrive's PDM-Closed, GT world, drivable map)")
+    print("[3/6] metric caches of both splits: built with the world (prodrive's PDM-Closed, GT world, drivable map)")
     paths, yaml_path = data_paths(world, "synthetic_test")
     scene_filter = load_scene_filter(yaml_path)
-    cache = out / "metric_cache"
-    cm = cache_metrics(CacheJob(paths, scene_filter, cache), workers=workers)
-    if cm["counts"]["failed"]:
-        raise RuntimeError(f"metric caching failed for {cm['counts']['failed']} scenes: {cm['failed'][:3]}")
+    cache = world / "metric_cache" / "synthetic_test"
+    cm = json.loads((cache / "manifest.json").read_text())
     tpaths, tyaml = data_paths(world, "synthetic_train")
-    train_cache = out / "metric_cache_train"
-    cmt = cache_metrics(CacheJob(tpaths, load_scene_filter(tyaml), train_cache), workers=workers)
-    if cmt["counts"]["failed"]:
-        raise RuntimeError(f"metric caching failed for {cmt['counts']['failed']} train scenes: {cmt['failed'][:3]}")
+    train_cache = world / "metric_cache" / "synthetic_train"
     print("[4/6] training EgoStatusMLP and ProDrive on the train split")
     from prodrive.data.loader import SceneLoader
     from prodrive.training.config import ExperimentConfig, apply_overrides
@@ -73,13 +69,20 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     tf_cfg = apply_overrides(ExperimentConfig(), tf_over + ["train.lr=1e-3", f"train.progress={str(progress).lower()}"])
     tf_ckpt = train(tloader, tf_cfg, out / "train_transfuser", workers=workers)
     tf_summary = json.loads((out / "train_transfuser" / "train_summary.json").read_text())
-    print("[5/6] evaluating the agents on the test split")
-    summaries = []
+    print("[5/6] evaluating the agents on the test split (every scene), then on its curated subset synthetic_navtest")
+    cpaths, cyaml = data_paths(world, "synthetic_navtest")
+    curated_filter = load_scene_filter(cyaml)
+    summaries, curated = [], []
     for name, ck in (("human", None), ("constant_velocity", None), ("pdm_closed", None), ("ego_status_mlp", mlp_ckpt),
                      ("transfuser", tf_ckpt), ("prodrive", pd_ckpt)):
         agent = build_agent(name, str(ck) if ck else None)
         summaries.append(evaluate_agent(agent, EvalJob(paths, scene_filter, cache, out / "eval"), progress=progress))
+        curated.append(evaluate_subset(agent, out / "eval", EvalJob(cpaths, curated_filter, cache, out / "eval_navtest"), progress=progress))
     table = format_table(summaries)
+    curated_table = format_table(curated)
+    print("synthetic_navtest (curated):")
+    print(curated_table)
+    print("synthetic_test (all scenes):")
     print(table)
     print("[6/6] rendering one picture per scenario family and a scored scene")
     pics = save_family_pictures(world, out / "pictures", "synthetic_train", dpi=60)
@@ -95,11 +98,18 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
     ]
     for split, s in manifest["splits"].items():
         lines.append(f"| {split} | {s['num_logs']} | {s['num_scenes']} | {reports[split]['sensor_files_checked']} |")
-    lines += ["", "PDMS on synthetic_test (navsim v1.1 definition, x100):", "", "```", table, "```", ""]
-    lines += ["Per scenario family:", "", "| agent | " + " | ".join(sorted(summaries[0]["per_family"])) + " |",
-              "|---|" + "---|" * len(summaries[0]["per_family"])]
-    for s_ in summaries:
-        lines.append(f"| {s_['agent']} | " + " | ".join(f"{100 * s_['per_family'][f]['pdms']:.1f}" for f in sorted(s_["per_family"])) + " |")
+    cur = manifest["curation"]["splits"]["synthetic_navtest"]
+    lines += ["", f"PDMS on **synthetic_navtest** (navsim v1.1 definition, x100): the {cur['num_scenes']} of {cur['of']} test scenes "
+                  f"where constant velocity scores <= {manifest['curation']['threshold']} and the human >= it (NAVSIM's curation):",
+              "", "```", curated_table, "```", ""]
+    lines += ["PDMS on synthetic_test (every scene):", "", "```", table, "```", ""]
+    for title, rows in (("synthetic_navtest", curated), ("synthetic_test", summaries)):
+        fams = sorted({f for s_ in rows for f in s_["per_family"]})
+        lines += [f"Per scenario family ({title}):", "", "| agent | " + " | ".join(fams) + " |", "|---|" + "---|" * len(fams)]
+        for s_ in rows:
+            lines.append(f"| {s_['agent']} | " + " | ".join(f"{100 * s_['per_family'][f]['pdms']:.1f}" if f in s_["per_family"] else "-"
+                                                           for f in fams) + " |")
+        lines.append("")
     lines += ["", f"ProDrive `{pd_cfg.model.preset}` preset: {pd_summary['parameters'] / 1e6:.2f} M parameters, "
                   f"{pd_summary['global_step']} steps ({pd_summary['epochs_done']} epochs, batch {pd_cfg.train.batch_size}) on "
                   f"{pd_summary['train_scenes']} train scenes in {t_pd:.0f} s (budget {pd_cfg.train.max_time_minutes or 'none'} min); "
@@ -110,8 +120,8 @@ def run_demo(out: Path, quick: bool = False, seed: int = 0, workers: int | None 
                   f"in {tf_summary['seconds']:.0f} s. EgoStatusMLP: {mlp_cfg.train.max_epochs} epochs. Learning rates 1e-3 for every "
                   "group (the paper's 1e-4 / 1e-5 are the defaults of `prodrive train`; a CPU budget needs faster steps).", ""]
     c = cm["counts"]
-    lines += ["", f"Metric caching: {cm['expected']} scenes ({c['ok']} computed, {c['cached']} reused from an earlier run) "
-                  f"in {cm['seconds']:.1f} s.", ""]
+    lines += ["", f"Metric caching (test split, with the world): {cm['expected']} scenes ({c['ok']} computed, {c['cached']} reused "
+                  f"from an earlier run) in {cm['seconds']:.1f} s.", ""]
     if scored is not None:
         lines += [f"![scored scene]({scored.relative_to(out)})", ""]
     lines += ["ProDrive's training curves:", "", f"![training]({curves.relative_to(out)})", ""]

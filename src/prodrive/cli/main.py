@@ -31,10 +31,10 @@ def _cmd_world(args: argparse.Namespace) -> int:
     else:
         manifest = generate_benchmark_world(cfg, args.out, seed=args.seed, workers=args.workers, threshold=args.threshold)
     dt = time.perf_counter() - t0
-    scenes = sum(s["num_scenes"] for s in manifest["splits"].values())
+    scenes = sum(manifest["splits"][s]["num_scenes"] for s in manifest["mix"])
     print(f"wrote {args.out}: {scenes} scenes in {dt:.1f} s ({scenes / dt:.1f} scenes/s)")
-    for split, s in manifest["splits"].items():
-        mix = manifest["mix"][split]
+    for split, mix in manifest["mix"].items():
+        s = manifest["splits"][split]
         print(f"  {split} ({s['data_split']}): {s['num_logs']} logs, {s['num_scenes']} scenes")
         print(f"    families: {mix['families']}")
         print(f"    events:   {mix['events']}")

@@ -1,6 +1,6 @@
 """A benchmark world: the expert checked by the exact scorer at generation time, and curated splits as NAVSIM's.
 
-Two steps turn a generated world into a benchmark (docs/benchmarks.md, "The synthetic benchmark"):
+Two steps turn a generated world into a benchmark (docs/world.md):
 
 1. **Expert repair** (:func:`judge_expert`, run inside the generator's workers): every scene of a freshly simulated log
    is metric-cached in memory and the logged human trajectory is scored with the navsim-mode scorer. A log whose human

@@ -124,6 +124,25 @@ def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig =
     return _write_outputs(name, job, rows, tokens, config, cache_hash, time.perf_counter() - t0)
 
 
+def evaluate_subset(agent: AbstractAgent, full_out: Path, job: EvalJob, config: PDMScorerConfig = PDMScorerConfig(),
+                    progress: bool = True) -> dict:
+    """Evaluate ``agent`` on ``job``'s filter, reusing the per-scene rows of an evaluation of a superset in ``full_out``.
+
+    The rows of the scenes ``job`` selects are copied into ``job.out_dir``'s resume log and :func:`evaluate_agent`
+    runs on it: scenes the superset lacks are computed, nothing is averaged over a partial set. This is how a curated
+    split (synthetic_navtest) is scored from the unfiltered evaluation without driving the agent twice.
+    """
+    out = Path(job.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    src = Path(full_out) / f"{agent.name()}.jsonl"
+    wanted = set(job.scene_filter.tokens or ())
+    if src.is_file() and wanted:
+        rows = [line for line in src.read_text().splitlines() if line.strip() and json.loads(line)["token"] in wanted]
+        ok = [r for r in rows if json.loads(r)["status"] == "ok"]
+        atomic_write_text(out / f"{agent.name()}.jsonl", "".join(r + "\n" for r in ok))
+    return evaluate_agent(agent, job, config, progress)
+
+
 def _write_outputs(name: str, job: EvalJob, rows: list[dict], tokens: list[str], config, cache_hash, seconds: float) -> dict:
     out = Path(job.out_dir)
     ok = [r for r in rows if r["status"] == "ok"]

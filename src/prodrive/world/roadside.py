@@ -15,7 +15,7 @@ Every piece is an oriented box with a bottom and a top height, global frame. Not
 touches the drivable area (lanes, connectors, intersections, car parks) or, for frontage pieces, the walkways. Parked
 vehicles are participants (annotated as ``vehicle``, as navsim annotates them) and live in the scenario, not here.
 The LiDAR ray-casts these boxes through a height field (:mod:`prodrive.world.lidar_sim`); the cameras draw them
-as boxes (:mod:`prodrive.world.camera_render`).
+as boxes (:mod:`prodrive.world.camera_render`). Sizes and rates: docs/world.md.
 """
 
 from __future__ import annotations

@@ -1,0 +1,46 @@
+"""The benchmark world: expert repair at generation time and the curated navtrain / navtest filters."""
+
+import json
+
+from prodrive.data.scene_filter import load_scene_filter
+from prodrive.evaluation.curation import CURATED_SPLITS
+from prodrive.world.config import world_config
+from prodrive.world.generator import generate_world
+
+
+def _rows(path):
+    return {r["token"]: r for r in map(json.loads, path.read_text().splitlines()) if r["status"] == "ok"}
+
+
+def test_curated_filters_keep_exactly_the_scenes_the_rule_selects(ci_world, ci_manifest):
+    threshold = ci_manifest["curation"]["threshold"]
+    for split, curated in CURATED_SPLITS.items():
+        human = _rows(ci_world / "curation" / split / "human.jsonl")
+        cv = _rows(ci_world / "curation" / split / "constant_velocity.jsonl")
+        expected = {t for t in human if human[t]["score"] >= threshold and cv[t]["score"] <= threshold}
+        sf = load_scene_filter(ci_world / "scene_filters" / f"{curated}.yaml")
+        assert set(sf.tokens) == expected and expected
+        assert len(human) == ci_manifest["splits"][split]["num_scenes"]  # every scene was scored, none dropped silently
+        assert ci_manifest["splits"][curated]["num_scenes"] == len(expected)
+
+
+def test_the_unfiltered_human_is_never_faulted_on_collisions_or_the_drivable_area(ci_manifest):
+    for info in ci_manifest["curation"]["splits"].values():
+        faults = info["human_faults_unfiltered"]
+        assert faults["no_at_fault_collisions"] == 0 and faults["drivable_area_compliance"] == 0
+    assert all(r["expert_check"]["accepted"] for r in ci_manifest["logs"].values())
+
+
+def _reject_first_attempt(frames, map_api):
+    _reject_first_attempt.calls += 1
+    ok = _reject_first_attempt.calls > 1
+    return {"ok": ok, "score": 0 if ok else 3, "faults": {} if ok else {frames[5]["token"]: ["drivable_area_compliance"]}}
+
+
+def test_a_rejected_attempt_is_resimulated_and_recorded(tmp_path):
+    _reject_first_attempt.calls = 0
+    cfg = world_config("ci", num_train_logs=1, num_test_logs=0, frames_per_log=16, max_attempts=3)
+    m = generate_world(cfg, tmp_path, seed=2, workers=1, progress=False, judge=_reject_first_attempt)
+    (log,) = m["logs"].values()
+    assert log["attempts"] == 2 and log["kept_attempt"] == 1 and log["expert_check"]["accepted"]
+    assert len(log["repairs"]) == 1 and "3 scenes" in log["repairs"][0]["reason"]

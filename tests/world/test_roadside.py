@@ -1,0 +1,70 @@
+"""Roadside structure: consistent with the map, seen by the LiDAR at the right place, parked cars in their bays."""
+
+import numpy as np
+import pytest
+import shapely
+
+from prodrive.maps.api import MapAPI
+from prodrive.world.calibration import LidarConfig
+from prodrive.world.lidar_sim import StaticStructure, simulate_lidar
+from prodrive.world.scenario import build_log_world
+from prodrive.world.tiles import FAMILIES, build_tile, drivable_union
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_roadside_never_stands_on_the_drivable_area(family):
+    tile = build_tile(np.random.default_rng(3), family, np.array([1000.0, 2000.0]), 10_000, 300.0, "EPSG:32611")
+    rs = tile.roadside
+    counts = rs.counts()
+    assert counts.get("kerb", 0) > 50 and counts.get("trunk", 0) + counts.get("pole", 0) > 5
+    assert sum(counts.get(k, 0) for k in ("building", "wall", "fence", "hedge")) > 5
+    feet = shapely.buffer(shapely.polygons(rs.corners()), -0.05)
+    assert not shapely.intersects(feet, drivable_union(tile)).any()
+    assert (rs.z[:, 1] > rs.z[:, 0]).all() and (rs.z[:, 0] >= 0).all()
+
+
+def _wall(x: float, y0: float, y1: float, height: float) -> StaticStructure:
+    corners = np.array([[[x + 0.15, y1], [x - 0.15, y1], [x - 0.15, y0], [x + 0.15, y0]]])
+    return StaticStructure(corners, np.array([[0.0, height]]), np.array([100.0]))
+
+
+def test_lidar_sees_a_wall_at_its_range_and_not_above_its_top():
+    cfg = LidarConfig(num_azimuths=360)
+    pc = simulate_lidar(np.random.default_rng(0), cfg, np.zeros(3), [], [], _wall(15.0, -5.0, 5.0, 2.5))
+    on_wall = pc[:, (np.abs(pc[1]) < 4.0) & (pc[2] > 0.2) & (pc[0] > 5.0)]
+    assert on_wall.shape[1] > 10
+    assert np.median(on_wall[0]) == pytest.approx(14.85, abs=0.2)  # the near face
+    assert on_wall[2].max() <= 2.5 + 0.2
+    assert np.allclose(on_wall[3], 100.0, atol=10.0)
+    # beams that pass over the top reach further; nothing behind the wall below its top
+    behind = pc[:, (np.abs(pc[1]) < 4.0) & (pc[0] > 15.5)]
+    assert (behind[2] < 0.3).sum() == 0
+
+
+def test_a_participant_in_front_of_a_wall_hides_it():
+    from prodrive.world.scenery import RenderBox
+
+    cfg = LidarConfig(num_azimuths=360)
+    car = RenderBox(np.array([8.0, 0.0, 0.8]), 0.0, (4.0, 2.0, 1.6), "vehicle", (0, 0, 0))
+    pc = simulate_lidar(np.random.default_rng(0), cfg, np.zeros(3), [], [car], _wall(15.0, -5.0, 5.0, 2.5))
+    straight = pc[:, (np.abs(pc[1]) < 0.3) & (pc[2] > 0.2) & (pc[2] < 1.5)]
+    assert straight.shape[1] > 0 and straight[0].max() < 10.5  # car's rear face at 6 m, nothing at the wall
+
+
+def test_parked_cars_stand_in_their_bays_and_are_vehicles():
+    for seed in range(40):
+        tile = build_tile(np.random.default_rng(seed), "straight", np.array([0.0, 0.0]), 10_000, 250.0, "EPSG:32611")
+        if tile.bays:
+            break
+    assert tile.bays, "no seed gave a parking bay"
+    api = MapAPI.from_layers("us-nv-las-vegas-strip", tile.layers)
+    world = build_log_world(np.random.default_rng(0), tile, api, 16, ["lead_brake"])
+    bays = shapely.unary_union([r["geometry"] for r in tile.layers.layers["carpark_areas"]])
+    parked = [t for t in world.tracks if t.scripted and t.category == "vehicle" and t.valid.all() and not t.xyhv[:, 3].any()
+              and bays.contains(shapely.Point(t.xyhv[0, :2]))]
+    assert len(parked) >= 2
+    from prodrive.geometry.boxes import box_corners
+
+    for t in parked:
+        foot = shapely.polygons(box_corners(t.xyhv[0, 0], t.xyhv[0, 1], t.xyhv[0, 2], t.length, t.width))
+        assert bays.buffer(0.05).contains(foot)
