@@ -24,6 +24,7 @@ VARIANTS = {
     "wo_et": ["model=prodrive", "model.ego_token_injection=false"],
     "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
     "transfuser": ["model=transfuser"],
+    "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
     "ltf": ["model=ltf"],
     "ego_status_mlp": ["model=ego_status_mlp", "train.batch_size=32", "train.max_epochs=30"],
 }

@@ -55,3 +55,15 @@ def test_deformable_module_gradients_reach_queries_and_values():
     out = m(query, ref, value, shapes)
     (out ** 2).sum().backward()
     assert out.shape == (1, 5, 16) and query.grad.abs().sum() > 0 and value.grad.abs().sum() > 0
+
+
+def test_privileged_raster_puts_each_bev_class_where_the_lidar_raster_has_that_place():
+    from prodrive.models.transfuser_model import privileged_raster
+
+    bev = torch.zeros(1, 32, 64, dtype=torch.long)  # x in [0, 32) m at 1 m, y in [-32, 32) m at 1 m
+    bev[0, 10, 32] = 5  # a vehicle cell at x = 10 m, y = 0 m
+    bev[0, 0:4, 0:2] = 1  # road at x in [0, 4) m, y in [-32, -30) m
+    r = privileged_raster(bev, 64)  # (1, 6, 64, 64): rows x in [-32, 32) m, columns y in [-32, 32) m
+    assert r.shape == (1, 6, 64, 64) and r[:, :, :32].sum() == 0
+    assert r[0, 4, 32 + 10, 32] == 1 and r[0, 4].sum() == 1
+    assert r[0, 0, 32:36, 0:2].sum() == 8 and r[0, 0].sum() == 8

@@ -17,16 +17,9 @@ from prodrive.training.config import ExperimentConfig, apply_overrides, from_dic
 
 
 @pytest.fixture(scope="module")
-def ci_caches(ci_world, tmp_path_factory):
-    from prodrive.evaluation.cache import CacheJob, cache_metrics
-
-    out = tmp_path_factory.mktemp("mc")
-    caches = {}
-    for split in ("synthetic_train", "synthetic_test"):
-        paths, yaml_path = data_paths(ci_world, split)
-        cache_metrics(CacheJob(paths, load_scene_filter(yaml_path), out / split), workers=2, progress=False)
-        caches[split] = out / split
-    return caches
+def ci_caches(ci_world):
+    """The metric caches ``prodrive world`` built with the world."""
+    return {split: ci_world / "metric_cache" / split for split in ("synthetic_train", "synthetic_test")}
 
 
 def _loader(world):
@@ -129,6 +122,24 @@ def test_transfuser_baselines_train_and_drive(ci_world, tmp_path, agent):
     a = build_agent(agent, str(last))
     ai = SceneLoader(loader.navsim_log_path, loader.sensor_blobs_path, loader.scene_filter, a.get_sensor_config()).get_agent_input_from_token(loader.tokens[0])
     assert a.compute_trajectory(ai).poses.shape == (8, 3)
+
+
+def test_privileged_transfuser_trains_on_the_true_bev_and_drives_from_the_scene_map(ci_world, ci_caches, tmp_path):
+    from prodrive.agents import build_agent
+    from prodrive.evaluation.evaluate import EvalJob, evaluate_agent
+    from prodrive.training.train import train
+
+    cfg = apply_overrides(ExperimentConfig(), ["model=transfuser", "model.transfuser_input=privileged", "model.preset=ci",
+                                               "train.max_epochs=1", "train.batch_size=8", "train.progress=false",
+                                               "data.limit_scenes=16"])
+    last = train(_loader(ci_world), cfg, tmp_path / "tf_priv")
+    agent = build_agent("transfuser", str(last))
+    paths, yaml_path = data_paths(ci_world, "synthetic_navtest")
+    summary = evaluate_agent(agent, EvalJob(paths, load_scene_filter(yaml_path), ci_caches["synthetic_test"], tmp_path / "eval"),
+                             progress=False)
+    assert agent.requires_map and summary["complete"] and summary["scored"] == summary["expected"] > 0
+    with pytest.raises(ConfigError, match="transfuser_input"):
+        apply_overrides(ExperimentConfig(), ["model=ltf", "model.transfuser_input=privileged"])
 
 
 def test_anchor_table_targets_train_the_sim_heads(ci_world, ci_caches, tmp_path):

@@ -19,6 +19,7 @@ class AbstractAgent(ABC):
 
     requires_scene: bool = False
     requires_metric_cache: bool = False
+    requires_map: bool = False  # with requires_scene: the scene comes with its map (set at the latest in initialize)
 
     @abstractmethod
     def name(self) -> str: ...

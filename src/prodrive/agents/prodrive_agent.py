@@ -11,7 +11,9 @@ from prodrive.agents.features import TransfuserFeatureConfig, env_inputs, inputs
 from prodrive.datatypes.scene import AgentInput, Scene
 from prodrive.datatypes.sensors import SensorConfig
 from prodrive.datatypes.trajectory import Trajectory, TrajectorySampling
+from prodrive.maps.raster import bev_raster_config, bev_semantic_map
 from prodrive.models.prodrive import ProDrive
+from prodrive.models.transfuser_model import privileged_raster
 from prodrive.models.prodrive_config import config_from_dict
 
 
@@ -84,7 +86,10 @@ class TransfuserAgent(AbstractAgent):
         config = ck["hyper_parameters"]["config"]
         if config["model"]["agent"] != self.name():
             raise ValueError(f"{self.checkpoint} is a {config['model']['agent']} checkpoint, not {self.name()}")
-        self.model = TransfuserModel(transfuser_config(config["model"]["preset"], latent=self.latent))
+        self.privileged = config["model"].get("transfuser_input", "lidar") == "privileged"
+        # the privileged model reads the ground-truth BEV of the scene's current frame (map + annotations)
+        self.requires_scene = self.requires_map = self.privileged
+        self.model = TransfuserModel(transfuser_config(config["model"]["preset"], latent=self.latent, privileged=self.privileged))
         self.model.load_state_dict({k[len("model."):]: v for k, v in ck["state_dict"].items() if k.startswith("model.")})
         self.model.eval()
         self.preset = config["model"]["preset"]
@@ -101,5 +106,12 @@ class TransfuserAgent(AbstractAgent):
         t = inputs_to_tensors(env_inputs(agent_input, tf))  # as in the training cache
         if self.latent:
             del t["lidar"]
+        if self.privileged:
+            if scene is None or scene.map_api is None:
+                raise ValueError("the privileged TransFuser needs the scene with its map")
+            fr = scene.current_frame
+            bev = bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names,
+                                   bev_raster_config(self.model.cfg.bev_map_hw))
+            t["lidar"] = privileged_raster(torch.from_numpy(bev).long()[None], bb.lidar_pixels)[0]
         traj = self.model({k: v[None] for k, v in t.items()})["trajectory"][0]
         return Trajectory(traj.double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))

@@ -82,7 +82,7 @@ def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig =
                 done[row["token"]] = row
     agent.initialize()
     loader = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, job.scene_filter, agent.get_sensor_config(),
-                         maps_root=None)
+                         maps_root=job.paths.maps_root if agent.requires_map else None)
     tokens = loader.tokens
     per_log = {tok: log for log, toks in loader.get_tokens_list_per_log().items() for tok in toks}
     cache_manifest = Path(job.cache_dir) / "manifest.json"

@@ -25,6 +25,12 @@ class BEVRasterConfig:
     centerline_thickness: int = 2  # [px]
 
 
+def bev_raster_config(bev_map_hw: tuple[int, int]) -> BEVRasterConfig:
+    """The raster of a (H, W) BEV map over the front 32 m x +-32 m (H rows forward, W columns across)."""
+    h, w = bev_map_hw
+    return BEVRasterConfig(pixel_width=w, pixel_height=h, pixel_size=32.0 / h, centerline_thickness=max(1, round(h / 64)))
+
+
 BEV_CLASSES: tuple[str, ...] = ("background", "road", "walkway", "centerline", "static_object", "vehicle", "pedestrian")
 STATIC_NAMES = frozenset({"czone_sign", "barrier", "traffic_cone", "generic_object"})
 

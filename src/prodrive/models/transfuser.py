@@ -30,6 +30,7 @@ class TransfuserBackboneConfig:
     dropout: float = 0.1
     latent: bool = False
     image_weights: str = ""
+    lidar_channels: int = 1  # 1: the LiDAR histogram; 6: the privileged ground-truth BEV (one channel per class)
 
 
 class FusionTransformer(nn.Module):
@@ -56,7 +57,7 @@ class TransfuserBackbone(nn.Module):
         self.image = ResNet(rc)
         if cfg.image_weights:
             load_local_weights(self.image, cfg.image_weights)
-        self.lidar = ResNet(ResNetConfig(layers=cfg.layers, widths=cfg.widths, stem_width=cfg.widths[0], in_channels=1))
+        self.lidar = ResNet(ResNetConfig(layers=cfg.layers, widths=cfg.widths, stem_width=cfg.widths[0], in_channels=cfg.lidar_channels))
         if cfg.latent:
             self.lidar_latent = nn.Parameter(torch.zeros(1, 1, cfg.lidar_pixels, cfg.lidar_pixels))
             nn.init.normal_(self.lidar_latent, std=0.02)

@@ -5,6 +5,8 @@ with 1 trajectory query and N agent queries -> trajectory MLP (8 poses; heading 
 (x, y tanh-scaled to +-32 m, heading +-pi, length, width) + label logits; a BEV semantic head (7 classes) on the BEV
 tokens. Deviation: navsim decodes the BEV map from a top-down FPN over the LiDAR stages; we decode it from the BEV
 tokens with the same decoder as ProDrive's Env Module. ``latent=True`` is LTF (no LiDAR input).
+``privileged=True`` replaces the LiDAR histogram by the ground-truth BEV semantic map (:func:`privileged_raster`), a
+diagnostic of ours (not in navsim): the same model with perfect perception, which separates perception from planning.
 """
 
 from __future__ import annotations
@@ -39,13 +41,36 @@ class TransfuserConfig:
     dropout: float = 0.0
 
 
-def transfuser_config(preset: str = "paper", latent: bool = False, **overrides) -> TransfuserConfig:
-    """TransFuser / LTF at the sizes of ProDrive's Env Module in ``preset`` (so both read the same feature cache)."""
+PRIVILEGED_CHANNELS = 6  # BEV classes 1..6 (background implicit)
+
+
+def privileged_raster(bev: torch.Tensor, lidar_pixels: int) -> torch.Tensor:
+    """The ground-truth BEV semantic map laid out as TransFuser's LiDAR raster (the privileged input).
+
+    Args:
+        bev: (B, H, W) long class ids, [x_idx, y_idx] over x in [0, 32) m, y in [-32, 32) m (the BEV target).
+        lidar_pixels: P of the (P, P) LiDAR raster: rows x in [-32, 32) m, columns y in [-32, 32) m.
+
+    Returns:
+        (B, 6, P, P) float32 one-hot of classes 1..6; the rear half (x < 0, outside the target) is empty.
+    """
+    onehot = torch.stack([(bev == c) for c in range(1, PRIVILEGED_CHANNELS + 1)], 1).float()  # (B, 6, H, W)
+    front = torch.nn.functional.interpolate(onehot, size=(lidar_pixels // 2, lidar_pixels), mode="nearest")
+    out = torch.zeros(bev.shape[0], PRIVILEGED_CHANNELS, lidar_pixels, lidar_pixels, dtype=torch.float32, device=bev.device)
+    out[:, :, lidar_pixels // 2 :] = front
+    return out
+
+
+def transfuser_config(preset: str = "paper", latent: bool = False, privileged: bool = False, **overrides) -> TransfuserConfig:
+    """TransFuser / LTF at the sizes of ProDrive's Env Module in ``preset`` (so both read the same feature cache);
+    ``privileged``: the ground-truth BEV replaces the LiDAR input (:func:`privileged_raster`)."""
+    if privileged and latent:
+        raise ConfigError("a latent TransFuser (LTF) has no LiDAR input to replace with the privileged BEV")
     p: ProDriveConfig = prodrive_config(preset)
     bb = TransfuserBackboneConfig(image_hw=p.env_image_hw, lidar_pixels=p.lidar_pixels, layers=p.env_backbone_layers,
                                   widths=p.env_backbone_widths, image_anchors=p.fusion_image_anchors,
                                   lidar_anchors=p.fusion_lidar_anchors, fusion_layers=p.fusion_layers, fusion_heads=p.fusion_heads,
-                                  dropout=p.dropout, latent=latent)
+                                  dropout=p.dropout, latent=latent, lidar_channels=PRIVILEGED_CHANNELS if privileged else 1)
     cfg = TransfuserConfig(backbone=bb, d_model=p.d_model, num_heads=p.num_heads, ffn_dim=p.ffn_dim,
                            decoder_layers=3 if preset == "paper" else 2, num_poses=p.num_poses, num_boxes=p.num_detections,
                            bev_hw=p.bev_hw, bev_map_hw=p.bev_map_hw)
@@ -73,7 +98,8 @@ class TransfuserModel(nn.Module):
         self.bev_decoder = BEVSemanticDecoder(d, cfg.bev_hw, cfg.bev_classes, cfg.bev_map_hw)
 
     def forward(self, features: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """``env_image`` (B, 3, h, w), ``lidar`` (B, 1, P, P), ``env_status`` (B, 8) -> trajectory (B, T, 3) ego frame,
+        """``env_image`` (B, 3, h, w), ``lidar`` (B, 1, P, P) (privileged: (B, 6, P, P)), ``env_status`` (B, 8) ->
+        trajectory (B, T, 3) ego frame,
         agent_states (B, N, 5), agent_logits (B, N), bev (B, 7, H, W)."""
         fused, _ = self.backbone(features["env_image"], features.get("lidar"))
         bev = self.bev_proj(pool_to(fused, self.cfg.bev_hw)).flatten(2).transpose(1, 2)  # (B, hw, D)

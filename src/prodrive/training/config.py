@@ -89,6 +89,7 @@ class ModelConfig:
     agent: str = "ego_status_mlp"
     preset: str = "paper"  # prodrive / transfuser / ltf sizes: paper, small, ci
     hidden_dim: int = 512  # ego_status_mlp
+    transfuser_input: str = "lidar"  # transfuser: lidar, or privileged (the ground-truth BEV; a perception-free ceiling)
     prodrive: ProDriveConfig = field(default_factory=ProDriveConfig)
 
 
@@ -158,6 +159,10 @@ def apply_overrides(cfg: ExperimentConfig, overrides: list[str]) -> ExperimentCo
             cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, prodrive=prodrive_config(cfg.model.preset)))
     if pd_over:
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, prodrive=dataclasses.replace(cfg.model.prodrive, **pd_over)))
+    if cfg.model.transfuser_input not in ("lidar", "privileged"):
+        raise ConfigError(f"model.transfuser_input must be 'lidar' or 'privileged', got {cfg.model.transfuser_input!r}")
+    if cfg.model.transfuser_input == "privileged" and cfg.model.agent != "transfuser":
+        raise ConfigError(f"model.transfuser_input=privileged applies to model=transfuser only, not {cfg.model.agent!r}")
     if cfg.loss.sim_target not in ("online", "anchor"):
         raise ConfigError(f"loss.sim_target must be 'online' or 'anchor', got {cfg.loss.sim_target!r}")
     if cfg.loss.future_proposal not in ("random", "selected", "nearest_gt"):

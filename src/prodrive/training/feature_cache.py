@@ -30,7 +30,7 @@ from prodrive.data.loader import SceneLoader
 from prodrive.data.parallel import map_logs
 from prodrive.datatypes.sensors import SensorConfig
 from prodrive.errors import DataFormatError
-from prodrive.maps.raster import BEVRasterConfig
+from prodrive.maps.raster import BEVRasterConfig, bev_raster_config
 from prodrive.models.prodrive_config import ProDriveConfig
 from prodrive.training.targets import agent_targets, bev_semantic_target, future_bev_target, trajectory_target
 
@@ -63,8 +63,7 @@ class FeatureBuilderConfig:
 
     @property
     def raster(self) -> BEVRasterConfig:
-        h, w = self.bev_map_hw
-        return BEVRasterConfig(pixel_width=w, pixel_height=h, pixel_size=32.0 / h, centerline_thickness=max(1, round(h / 64)))
+        return bev_raster_config(self.bev_map_hw)
 
     @property
     def transfuser(self) -> TransfuserFeatureConfig:

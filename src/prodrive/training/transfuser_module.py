@@ -9,7 +9,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from prodrive.models.transfuser_model import TransfuserModel, transfuser_config
+from prodrive.models.transfuser_model import TransfuserModel, privileged_raster, transfuser_config
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
 from prodrive.training.lightning_base import TermLoggingModule
@@ -20,13 +20,17 @@ class TransfuserModule(TermLoggingModule):
         super().__init__()
         self.save_hyperparameters()
         self.cfg: ExperimentConfig = from_dict(config)
-        self.model = TransfuserModel(transfuser_config(self.cfg.model.preset, latent=self.cfg.model.agent == "ltf"))
+        self.privileged = self.cfg.model.transfuser_input == "privileged"
+        self.model = TransfuserModel(transfuser_config(self.cfg.model.preset, latent=self.cfg.model.agent == "ltf",
+                                                       privileged=self.privileged))
 
     def forward(self, features: dict) -> dict:
         return self.model(features)
 
     def _step(self, batch, stage: str) -> torch.Tensor:
         feats, targets, tokens = batch
+        if self.privileged:  # perfect perception: the ground-truth BEV of the current frame in place of the LiDAR
+            feats = {**feats, "lidar": privileged_raster(targets["bev"], self.model.cfg.backbone.lidar_pixels)}
         out = self(feats)
         lw = self.cfg.loss
         terms = {"traj": F.l1_loss(out["trajectory"], targets["trajectory"])}
