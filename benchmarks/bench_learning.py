@@ -112,7 +112,14 @@ def main() -> None:
                      for v, agent, run, _ in chunk]
             times[f"eval_{split}_" + "+".join(j[0] for j in chunk)] = parallel(
                 evals, [out / "eval" / split / f"{j[0]}.log" for j in chunk])
+        # per-class BEV IoU of the BEV heads on the headline split (perception, beside the planning score)
+        bev = {v: [exe, "eval-bev", "--agent", agent, "--checkpoint", str(run / "checkpoints" / "last.ckpt"), "--data", args.world,
+                   "--split", test_splits[0], "--out", str(out / "bev_iou" / f"{v}.json")]
+               for v, agent, run, _ in chunk if agent in ("transfuser", "ltf", "prodrive") and v != "wo_wm"}
+        if bev:
+            times["bev_iou_" + "+".join(bev)] = parallel(list(bev.values()), [out / "bev_iou" / f"{v}.log" for v in bev])
     results: dict[str, dict] = {split: {} for split in test_splits}
+    bev_iou = {p.stem: json.loads(p.read_text()) for p in sorted((out / "bev_iou").glob("*.json"))}
     for split in test_splits:
         for v, agent, run, _ in jobs:
             summary = json.loads((out / "eval" / split / v / f"{agent}.summary.json").read_text())
@@ -139,10 +146,19 @@ def main() -> None:
             pf = r["eval"]["per_family"]
             lines.append(f"| {v} | " + " | ".join(f"{100 * pf[f]['pdms']:.1f}" if f in pf else "-" for f in fams) + " |")
         md += lines + [""]
+    if bev_iou:
+        from prodrive.maps.raster import BEV_CLASSES
+
+        md += [f"### BEV IoU on {test_splits[0]} (argmax of the BEV head vs the 7-class target)", "",
+               "| agent | " + " | ".join(BEV_CLASSES[1:]) + " | mean |", "|---|" + "---|" * len(BEV_CLASSES)]
+        for v, r in bev_iou.items():
+            md.append(f"| {v} | " + " | ".join(f"{100 * r['per_class'][c]:.1f}" for c in BEV_CLASSES[1:]) + f" | {100 * r['mean_iou']:.1f} |")
+        md.append("")
     table = "\n".join(md)
     print(table)
     (out / "learning.md").write_text(table + "\n")
-    (out / "learning.json").write_text(json.dumps({"args": vars(args), "times_s": times, "results": results}, indent=1) + "\n")
+    (out / "learning.json").write_text(json.dumps({"args": vars(args), "times_s": times, "results": results, "bev_iou": bev_iou},
+                                                  indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -187,3 +187,18 @@ def test_a_killed_run_resumes_from_its_last_step_checkpoint(ci_world, ci_caches,
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads((tmp_path / "run" / "train_summary.json").read_text())["global_step"] == 16  # 4 epochs x 4 steps
     assert f"resuming from {last}" in r.stdout and f"step {step_at_kill})" in r.stdout, r.stdout[-500:]
+
+
+def test_bev_iou_of_a_trained_transfuser_is_reported_per_class(ci_world, tmp_path):
+    from prodrive.cli.main import main
+
+    cfg = apply_overrides(ExperimentConfig(), ["model=transfuser", "model.preset=ci", "train.max_epochs=1", "train.batch_size=8",
+                                               "train.progress=false", "data.limit_scenes=16"])
+    from prodrive.training.train import train
+
+    last = train(_loader(ci_world), cfg, tmp_path / "tf")
+    assert main(["eval-bev", "--agent", "transfuser", "--checkpoint", str(last), "--data", str(ci_world), "--split",
+                 "synthetic_navtest", "--max-scenes", "4", "--out", str(tmp_path / "iou.json")]) == 0
+    res = json.loads((tmp_path / "iou.json").read_text())
+    assert res["scenes"] == 4 and set(res["per_class"]) >= {"road", "walkway", "vehicle"}
+    assert 0.0 <= res["per_class"]["road"] <= 1.0

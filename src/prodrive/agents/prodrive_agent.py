@@ -98,7 +98,8 @@ class TransfuserAgent(AbstractAgent):
         return SensorConfig.build_all_sensors([3])
 
     @torch.no_grad()
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def outputs(self, agent_input: AgentInput, scene: Scene | None = None) -> dict[str, torch.Tensor]:
+        """Every model output for one input (batch of 1): trajectory, agent boxes and logits, BEV logits."""
         if self.model is None:
             self.initialize()
         bb = self.model.cfg.backbone
@@ -113,5 +114,8 @@ class TransfuserAgent(AbstractAgent):
             bev = bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names,
                                    bev_raster_config(self.model.cfg.bev_map_hw))
             t["lidar"] = privileged_raster(torch.from_numpy(bev).long()[None], bb.lidar_pixels)[0]
-        traj = self.model({k: v[None] for k, v in t.items()})["trajectory"][0]
+        return self.model({k: v[None] for k, v in t.items()})
+
+    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+        traj = self.outputs(agent_input, scene)["trajectory"][0]
         return Trajectory(traj.double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))

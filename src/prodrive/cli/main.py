@@ -217,6 +217,27 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_eval_bev(args: argparse.Namespace) -> int:
+    import json
+
+    import torch
+
+    from prodrive.agents import build_agent
+    from prodrive.data.atomic import atomic_write_text
+    from prodrive.evaluation.bev_iou import evaluate_bev_iou
+
+    torch.set_num_threads(args.threads)
+    agent = build_agent(args.agent, args.checkpoint)
+    agent.initialize()
+    res = evaluate_bev_iou(agent, scene_loader(args, agent.get_sensor_config()), max_scenes=args.max_scenes)
+    print(f"BEV IoU of {args.agent} over {res.scenes} scenes: "
+          + ", ".join(f"{k} {100 * v:.1f}" for k, v in res.per_class.items()) + f"; mean (classes 1-6) {100 * res.mean_iou:.1f}")
+    if args.out:
+        atomic_write_text(Path(args.out), json.dumps({"agent": args.agent, "checkpoint": args.checkpoint, "split": args.split,
+                                                      **res.to_dict()}, indent=1) + "\n")
+    return 0
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from prodrive.training.config import ExperimentConfig, apply_overrides
 
@@ -353,6 +374,15 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
     ev.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     ev.set_defaults(func=_cmd_eval)
+
+    eb = sub.add_parser("eval-bev", help="per-class IoU of a learned agent's BEV semantic head on a split")
+    add_data_args(eb)
+    eb.add_argument("--agent", required=True, choices=["transfuser", "ltf", "prodrive"])
+    eb.add_argument("--checkpoint", required=True)
+    eb.add_argument("--max-scenes", type=int, default=0, help="the first N scenes (0: all)")
+    eb.add_argument("--out", help="write the result as JSON here")
+    eb.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    eb.set_defaults(func=_cmd_eval_bev)
 
     tr = sub.add_parser("train", help="train an agent (key=value overrides: train.max_epochs=3 model.hidden_dim=128 ...)")
     add_data_args(tr, split_default="synthetic_train")
