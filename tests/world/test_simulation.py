@@ -47,3 +47,28 @@ def test_the_expert_stops_behind_a_stopped_car_without_touching_it_and_comfortab
     assert 1.0 < car_x - 2.25 - front < 8.0  # stopped a jam distance behind the rear bumper
     assert min(accels) >= ego.a_min - 1e-9
     assert np.abs(np.diff(accels) / DT).max() <= max(ego.jerk_down, 3.0) + 1e-6
+
+
+def test_every_family_event_is_registered_and_an_unknown_event_is_refused():
+    from prodrive.maps.api import MapAPI
+    from prodrive.world.scenario import EVENT_REGISTRY, FAMILY_EVENTS, build_log_world
+    from prodrive.world.tiles import build_tile
+
+    assert {e for evs in FAMILY_EVENTS.values() for e in evs} <= set(EVENT_REGISTRY)
+    tile = build_tile(np.random.default_rng(0), "straight", np.zeros(2), 10_000, 200.0, "EPSG:32611")
+    with pytest.raises(ValueError, match="unknown event"):
+        build_log_world(np.random.default_rng(0), tile, MapAPI.from_layers("us-ma-boston", tile.layers), 16, ["meteor"])
+
+
+def test_a_scripted_braking_leader_stops_and_drives_on_with_limited_jerk():
+    from prodrive.world.agents import TrackRecord
+    from prodrive.world.scenario import _script
+
+    steps = 150
+    rec = TrackRecord("t", "vehicle", 4.5, 1.9, 1.6, np.zeros((steps, 4)), np.zeros(steps, bool), np.zeros(steps),
+                      np.zeros(steps, np.int8))
+    _script(rec, STRAIGHT, 20.0, 10.0, 10.0, steps, accel_fn=lambda t, v: -4.0 if 2.0 <= t < 6.0 else None)
+    v = rec.xyhv[:, 3]
+    assert rec.valid.all() and v.min() == 0.0 and v[-1] > 3.0  # stopped, then drove on
+    assert np.abs(np.diff(rec.accel) / DT).max() <= 5.0 + 1e-9
+    assert (np.diff(rec.xyhv[:, 0]) >= -1e-12).all()  # never reverses

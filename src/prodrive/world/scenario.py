@@ -3,19 +3,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
 from prodrive.geometry.polyline import PolylinePath
 from prodrive.maps.api import MapAPI
 from prodrive.world.agents import IND_HAZARD, IND_LEFT, IND_RIGHT, LaneChange, PathFollower, TrackRecord
-from prodrive.world.network import LANE_WIDTH
-from prodrive.world.simulation import DT, EgoExpert, path_speed_caps, simulate
+from prodrive.world.network import LANE_WIDTH, Direction
+from prodrive.world.simulation import DT, EgoExpert, advance, path_speed_caps, simulate
 from prodrive.world.tiles import Tile
 
-EVENTS: tuple[str, ...] = (
-    "lead_brake", "cut_in", "pull_out", "stopped_vehicle", "crossing_traffic", "ped_crosswalk", "jaywalk", "static_objects",
-)
 #: Which events each family can host.
 FAMILY_EVENTS: dict[str, tuple[str, ...]] = {
     "straight": ("lead_brake", "cut_in", "stopped_vehicle", "jaywalk", "static_objects"),
@@ -89,28 +87,47 @@ def _vehicle_size(rng: np.random.Generator) -> tuple[float, float, float]:
     return float(rng.uniform(4.3, 5.1)), float(rng.uniform(1.8, 2.05)), float(rng.uniform(1.45, 1.85))
 
 
-def _script(record: TrackRecord, path: PolylinePath, s0: float, v0: float, v_des: float, steps: int,
-            accel_fn=None, lane_change: LaneChange | None = None, start_step: int = 0, end_s: float | None = None) -> TrackRecord:
-    """Fill ``record`` by driving ``path`` open-loop: accel_fn(t, v) -> a (None: cruise to v_des)."""
-    s, v, a = s0, v0, 0.0
-    pf = PathFollower(record, path, s, v, v_des, lane_change=lane_change)
-    for n in range(steps):
+def _drive(record: TrackRecord, pf: PathFollower, s: float, v: float, n_range: range, control, jerk_down: float,
+           jerk_up: float, record_if, end_of_path: str = "skip") -> None:
+    """The one integrator of scripted actors: from step ``n_range[0]``, at (s, v) along ``pf.path``.
+
+    Each step records the pose where ``record_if(n, s)`` holds, asks ``control(n, t, v)`` for the commanded
+    acceleration (None: hold still, acceleration 0), limits its rate to ``jerk_down`` / ``jerk_up`` [m/s^3] and advances
+    with :func:`~prodrive.world.simulation.advance` (the commanded value is kept at rest). ``end_of_path``: ``stop``
+    ends the record (invalid from there on) once the actor is within 1 m of the path's end; ``skip`` lets
+    ``record_if`` decide.
+    """
+    a = 0.0
+    for n in n_range:
         t = n * DT
         pf.s, pf.v = s, v
-        if n >= start_step and s < (end_s if end_s is not None else path.length - 1.0):
+        if end_of_path == "stop" and s >= pf.path.length - 1.0:
+            record.valid[n:] = False
+            return
+        if record_if(n, s):
             p = pf.pose(t)
             record.xyhv[n] = (p[0], p[1], p[2], v)
             record.valid[n] = True
             record.accel[n] = a
+        a_cmd = control(n, t, v)
+        a = 0.0 if a_cmd is None else float(np.clip(a_cmd, a - jerk_down * DT, a + jerk_up * DT))
+        s, v, a = advance(s, v, a, release_at_rest=False)
+
+
+def _script(record: TrackRecord, path: PolylinePath, s0: float, v0: float, v_des: float, steps: int,
+            accel_fn=None, lane_change: LaneChange | None = None, start_step: int = 0, end_s: float | None = None) -> TrackRecord:
+    """Fill ``record`` by driving ``path`` open-loop: accel_fn(t, v) -> a (None: cruise to v_des); still before
+    ``start_step``; recorded while short of ``end_s`` (default: 1 m before the path's end)."""
+    pf = PathFollower(record, path, s0, v0, v_des, lane_change=lane_change)
+    stop_s = end_s if end_s is not None else path.length - 1.0
+
+    def control(n, t, v):
         a_cmd = accel_fn(t, v) if accel_fn is not None else None
         if a_cmd is None:
             a_cmd = float(np.clip(0.8 * (v_des - v), -2.0, 1.2))
-        a = float(np.clip(a_cmd, a - 5.0 * DT, a + 3.0 * DT))
-        if n < start_step:
-            a = 0.0
-        v_new = max(v + a * DT, 0.0)
-        s += 0.5 * (v + v_new) * DT
-        v = v_new
+        return a_cmd if n >= start_step else None
+
+    _drive(record, pf, s0, v0, range(steps), control, 5.0, 3.0, lambda n, s: n >= start_step and s < stop_s)
     return record
 
 
@@ -139,10 +156,219 @@ def _walker(rng, steps: int, waypoints: np.ndarray, speed: float, t_start: float
     return r
 
 
+@dataclass
+class EventContext:
+    """What an event builder reads (the tile, the ego's route and start) and writes (scripted actors, info, whether
+    background traffic must keep the ego's lane ahead clear)."""
+
+    rng: np.random.Generator
+    tile: Tile
+    api: MapAPI
+    events: list[str]
+    steps: int
+    route_path: PolylinePath
+    ego_dir: Direction | None  # the ego's travel direction on straight families
+    ego_k: int  # the ego's lane index in it
+    adjacent: dict[int, PolylinePath]  # lane index -> lane baseline (straight families)
+    v_ego: float
+    ego_center_s: float  # ego box centre along route_path at t = 0
+    scripted: list[TrackRecord] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+    clear_ahead: bool = False
+
+    @property
+    def duration(self) -> float:
+        return self.steps * DT
+
+    @property
+    def junction(self) -> bool:
+        return self.tile.junction is not None
+
+    def ego_s_at(self, t: float) -> float:
+        """Rough forecast of the ego's progress, for placing actors."""
+        return self.ego_center_s + self.v_ego * t
+
+
+def _lead_brake(c: EventContext) -> None:
+    """A leader ahead in the ego's lane brakes hard (to a stop or a crawl), holds, then drives on."""
+    rng = c.rng
+    c.clear_ahead = True
+    t_b = float(rng.uniform(2.5, min(12.0, c.duration - 4.0)))
+    gap0 = c.v_ego * float(rng.uniform(1.8, 2.6)) + 6.0
+    decel = float(rng.uniform(3.0, 4.5))
+    v_end = float(rng.choice([0.0, 0.0, c.v_ego * 0.3]))
+    hold = float(rng.uniform(1.5, 4.0))
+    state = {"phase": 0, "t_stop": None}
+
+    def brake(t, v, t_b=t_b, decel=decel, v_end=v_end, hold=hold, st=state, vd=c.v_ego):
+        if t < t_b:
+            return None
+        if st["t_stop"] is None and v > v_end + 0.05:
+            return -decel
+        if st["t_stop"] is None:
+            st["t_stop"] = t
+        if t < st["t_stop"] + hold:
+            return float(np.clip(-2.0 * v + 0.0, -decel, 0.0)) if v_end == 0.0 else 0.0
+        return float(np.clip(0.6 * (vd - v), -1.0, 1.0))
+
+    rec = _new_record(rng, "vehicle", c.steps, _vehicle_size(rng), True)
+    c.scripted.append(_script(rec, c.route_path, c.ego_center_s + gap0, c.v_ego, c.v_ego, c.steps, brake))
+    c.info["lead_brake_time"] = t_b
+
+
+def _cut_in(c: EventContext) -> None:
+    """A car on a neighbouring lane indicates and cuts in ahead of the ego, then drives on slower."""
+    rng, ego_k = c.rng, c.ego_k
+    side = ego_k + (1 if ego_k == 0 else int(rng.choice([-1, 1]))) if ego_k < c.ego_dir.num_lanes - 1 else ego_k - 1
+    src = c.adjacent[side]
+    t_ci = float(rng.uniform(3.0, min(10.0, c.duration - 5.0)))
+    ahead = float(rng.uniform(8.0, 16.0)) + c.v_ego * 0.5
+    s_src = c.ego_s_at(t_ci) + ahead - c.v_ego * 0.9 * t_ci
+    rec = _new_record(rng, "vehicle", c.steps, _vehicle_size(rng), True)
+    # drive on the source lane, then switch to the ego lane with a smooth lateral transition
+    n_ci = int(t_ci / DT)
+    _script(rec, src, s_src, c.v_ego * 0.9, c.v_ego * 0.9, n_ci)
+    rec.indicator[max(0, n_ci - 20) : n_ci + 30] = IND_LEFT if side < ego_k else IND_RIGHT
+    dst = c.adjacent[ego_k]
+    p_ci = rec.xyhv[n_ci - 1]
+    s_dst = float(dst.project(p_ci[None, :2])[0][0])
+    lc = LaneChange(t0=t_ci, duration=3.0, offset0=LANE_WIDTH * (1 if side < ego_k else -1))
+    slow = c.v_ego * float(rng.uniform(0.55, 0.8))
+    # from t_ci the actor follows the ego lane, starting laterally on its source lane
+    pf = PathFollower(rec, dst, s_dst, c.v_ego * 0.9, slow, lane_change=lc)
+    _drive(rec, pf, s_dst, c.v_ego * 0.9, range(n_ci, c.steps), lambda n, t, v: float(np.clip(0.8 * (slow - v), -2.5, 1.0)),
+           4.0, 3.0, lambda n, s: True, end_of_path="stop")
+    c.scripted.append(rec)
+    c.info["cut_in_time"] = t_ci
+
+
+def _pull_out(c: EventContext) -> None:
+    """A car leaves a car-park spot ahead of the ego (indicating) and merges into the ego's lane."""
+    from prodrive.world.network import bezier
+
+    rng, tile, steps = c.rng, c.tile, c.steps
+    t_po = float(rng.uniform(3.0, min(9.0, c.duration - 5.0)))
+    lane = PolylinePath.from_points(c.api.lanes[str(tile.ego_lane_ids[0])].baseline)
+    target_s = c.ego_s_at(t_po) + float(rng.uniform(18.0, 28.0))
+    # pick the spot closest behind the merge point
+    spots = np.array(tile.parking_spots)
+    s_spots = lane.project(spots[:, :2])[0]
+    ok = np.nonzero(s_spots < target_s - 8.0)[0]
+    k = int(ok[np.argmax(s_spots[ok])]) if len(ok) else int(np.argmin(s_spots))
+    sp = spots[k]
+    merge = lane.interpolate(max(target_s, s_spots[k] + 10.0))
+    curve = bezier(sp[:2], float(sp[2]) + np.pi, merge[:2], float(merge[2]), num=20)
+    cont = lane.interpolate(np.linspace(lane.project(merge[None, :2])[0][0], lane.length, 60))[:, :2]
+    path = PolylinePath.from_points(np.concatenate([sp[:2][None] - 0.01 * np.array([np.cos(sp[2]), np.sin(sp[2])]), curve[1:], cont[1:]]))
+    rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng)[:2] + (1.6,), True)
+    n_po = int(t_po / DT)
+    _script(rec, path, 0.0, 0.0, c.v_ego * 0.6, steps, start_step=0, accel_fn=lambda t, v, t_po=t_po: (None if t >= t_po else 0.0))
+    rec.indicator[max(0, n_po - 25) : n_po + 30] = IND_LEFT
+    c.scripted.append(rec)
+    for j, spot in enumerate(tile.parking_spots):
+        if j != k and rng.random() < 0.6:
+            c.scripted.append(_static(rng, "vehicle", steps, _vehicle_size(rng)[:2] + (1.6,), spot))
+    c.info["pull_out_time"] = t_po
+
+
+def _stopped_vehicle(c: EventContext) -> None:
+    """A broken-down car with hazard lights in the ego's lane, 80-130 m ahead: the ego changes lane."""
+    c.clear_ahead = True
+    s_stop = c.ego_center_s + float(c.rng.uniform(80.0, 130.0))
+    p = c.route_path.interpolate(s_stop)
+    r = _static(c.rng, "vehicle", c.steps, _vehicle_size(c.rng), p)
+    r.indicator[:] = IND_HAZARD
+    c.scripted.append(r)
+
+
+def _static_objects(c: EventContext) -> None:
+    """Roadwork: six cones and a barrier, closing the ego's lane when it is the log's main event and another lane
+    exists; as a secondary event (next to a cut-in or a braking lead, which are non-reactive) on the kerb."""
+    rng, ego_dir = c.rng, c.ego_dir
+    s0 = c.ego_center_s + float(rng.uniform(80.0, 130.0))
+    blocking = ego_dir is not None and ego_dir.num_lanes > 1 and c.events.index("static_objects") == 0
+    base = c.route_path if blocking else PolylinePath.from_points(ego_dir.boundaries[-1]) if ego_dir is not None else c.route_path
+    lat = 0.0 if blocking else 0.6
+    for i in range(6):
+        p = base.interpolate(s0 + 3.0 * i)
+        q = p[:2] + lat * np.array([np.sin(p[2]), -np.cos(p[2])])
+        c.scripted.append(_static(rng, "traffic_cone", c.steps, (0.4, 0.4, 0.7), (q[0], q[1], p[2])))
+    pb = base.interpolate(s0 - 2.0)
+    c.scripted.append(_static(rng, "barrier", c.steps, (0.5, 2.2, 1.0), (pb[0], pb[1], pb[2]), color=(230, 40, 40)))
+    c.clear_ahead = c.clear_ahead or blocking
+
+
+def _jaywalk(c: EventContext) -> None:
+    """A walker crosses the whole road (both directions) from kerb to kerb ahead of the ego."""
+    rng, tile = c.rng, c.tile
+    t_j = float(rng.uniform(2.0, min(10.0, c.duration - 6.0)))
+    s_cross = c.ego_s_at(t_j) + c.v_ego * float(rng.uniform(2.2, 3.5)) + 10.0
+    p = c.route_path.interpolate(s_cross)
+    normal = np.array([-np.sin(p[2]), np.cos(p[2])])
+    right = rng.random() < 0.5  # start from the right kerb (ego side) or the far one
+    road_w = sum(d.num_lanes for d in (tile.roads[0].forward, tile.roads[0].backward) if d is not None) * LANE_WIDTH
+    fwd_w = (tile.roads[0].forward.num_lanes if tile.roads[0].forward is not None else 0) * LANE_WIDTH
+    kerb_r = p[:2] - normal * (fwd_w - LANE_WIDTH * (c.ego_k + 0.5) + 0.8)
+    kerb_l = kerb_r + normal * (road_w + 1.6)
+    a_pt, b_pt = (kerb_r, kerb_l) if right else (kerb_l, kerb_r)
+    heading = float(np.arctan2(*(b_pt - a_pt)[::-1]))
+    c.scripted.append(_walker(rng, c.steps, np.stack([a_pt, b_pt]), float(rng.uniform(1.2, 1.6)), t_j, wait_heading=heading))
+    c.info["jaywalk_time"] = t_j
+
+
+def _ped_crosswalk(c: EventContext) -> None:
+    """Two to five walkers use the junction's crosswalks at random times."""
+    rng = c.rng
+    for _ in range(int(rng.integers(2, 6))):
+        a_pt, b_pt = c.tile.junction.crosswalk_axes[int(rng.integers(len(c.tile.junction.crosswalk_axes)))]
+        if rng.random() < 0.5:
+            a_pt, b_pt = b_pt, a_pt
+        a_out = a_pt + (a_pt - b_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
+        b_out = b_pt + (b_pt - a_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
+        heading = float(np.arctan2(*(b_out - a_out)[::-1]))
+        c.scripted.append(_walker(rng, c.steps, np.stack([a_out, b_out]), float(rng.uniform(1.1, 1.6)),
+                                  float(rng.uniform(0.5, c.duration - 6.0)), wait_heading=heading))
+
+
+def _crossing_traffic(c: EventContext) -> None:
+    """Nothing scripted: the junction's signalised background traffic crosses the ego's path."""
+
+
+@dataclass(frozen=True)
+class Event:
+    """One scripted event: when a log's tile can host it, and the builder that adds its actors."""
+
+    applies: Callable[[EventContext], bool]
+    build: Callable[[EventContext], None]
+
+
+def _multi_lane(c: EventContext) -> bool:
+    return c.ego_dir is not None and c.ego_dir.num_lanes > 1
+
+
+#: Every event by name (the planner's families pick from :data:`FAMILY_EVENTS`); an event whose ``applies`` fails
+#: on a tile adds nothing (e.g. a cut-in on a one-lane road).
+EVENT_REGISTRY: dict[str, Event] = {
+    "lead_brake": Event(lambda c: True, _lead_brake),
+    "cut_in": Event(lambda c: _multi_lane(c) and not c.junction, _cut_in),
+    "pull_out": Event(lambda c: bool(c.tile.parking_spots), _pull_out),
+    "stopped_vehicle": Event(_multi_lane, _stopped_vehicle),
+    "crossing_traffic": Event(lambda c: True, _crossing_traffic),
+    "ped_crosswalk": Event(lambda c: c.tile.junction is not None and bool(c.tile.junction.crosswalk_axes), _ped_crosswalk),
+    "jaywalk": Event(lambda c: bool(c.tile.kerbs), _jaywalk),
+    "static_objects": Event(lambda c: True, _static_objects),
+}
+
+
+EVENTS: tuple[str, ...] = tuple(EVENT_REGISTRY)
+
+
 def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frames: int, events: list[str]) -> LogWorld:
-    """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events."""
+    """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events (:data:`EVENT_REGISTRY`)."""
+    unknown = [e for e in events if e not in EVENT_REGISTRY]
+    if unknown:
+        raise ValueError(f"unknown event(s) {unknown}; known: {sorted(EVENT_REGISTRY)}")
     steps = num_frames * 5
-    duration = steps * DT
     route_path, spans = lane_sequence_path(api, tile.ego_lane_ids)
     lane_caps, ego_stop_lines = speed_limits_and_stop_lines(api, tile, spans)
     first = api.lane_or_connector(str(tile.ego_lane_ids[0]))
@@ -168,131 +394,11 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
         path=route_path, s=s_ego, v=v_ego, v0=v_limit, adjacent_paths=adjacent if not junction else {}, lane_index=ego_k,
         stop_lines=ego_stop_lines, speed_caps=path_speed_caps(route_path, lane_caps),
     )
-    scripted: list[TrackRecord] = []
-    followers: list[PathFollower] = []
-    clear_ahead = False  # no background traffic ahead of the ego in its lane
-    info: dict = {}
-    ego_center_s = s_ego + 1.461
-
-    def ego_s_at(t: float) -> float:  # rough ego progress forecast for placing actors
-        return ego_center_s + v_ego * t
-
+    ctx = EventContext(rng, tile, api, list(events), steps, route_path, ego_dir, ego_k, adjacent, v_ego, s_ego + 1.461)
     for ev in events:
-        if ev == "lead_brake":
-            clear_ahead = True
-            t_b = float(rng.uniform(2.5, min(12.0, duration - 4.0)))
-            gap0 = v_ego * float(rng.uniform(1.8, 2.6)) + 6.0
-            decel = float(rng.uniform(3.0, 4.5))
-            v_end = float(rng.choice([0.0, 0.0, v_ego * 0.3]))
-            hold = float(rng.uniform(1.5, 4.0))
-            state = {"phase": 0, "t_stop": None}
-
-            def brake(t, v, t_b=t_b, decel=decel, v_end=v_end, hold=hold, st=state, vd=v_ego):
-                if t < t_b:
-                    return None
-                if st["t_stop"] is None and v > v_end + 0.05:
-                    return -decel
-                if st["t_stop"] is None:
-                    st["t_stop"] = t
-                if t < st["t_stop"] + hold:
-                    return float(np.clip(-2.0 * v + 0.0, -decel, 0.0)) if v_end == 0.0 else 0.0
-                return float(np.clip(0.6 * (vd - v), -1.0, 1.0))
-
-            rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), True)
-            scripted.append(_script(rec, route_path, ego_center_s + gap0, v_ego, v_ego, steps, brake))
-            info["lead_brake_time"] = t_b
-        elif ev == "cut_in" and ego_dir is not None and ego_dir.num_lanes > 1 and not junction:
-            side = ego_k + (1 if ego_k == 0 else int(rng.choice([-1, 1]))) if ego_k < ego_dir.num_lanes - 1 else ego_k - 1
-            src = adjacent[side]
-            t_ci = float(rng.uniform(3.0, min(10.0, duration - 5.0)))
-            ahead = float(rng.uniform(8.0, 16.0)) + v_ego * 0.5
-            s_src = ego_s_at(t_ci) + ahead - v_ego * 0.9 * t_ci
-            rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), True)
-            # drive on the source lane, then switch to the ego lane with a smooth lateral transition
-            n_ci = int(t_ci / DT)
-            _script(rec, src, s_src, v_ego * 0.9, v_ego * 0.9, n_ci)
-            rec.indicator[max(0, n_ci - 20) : n_ci + 30] = IND_LEFT if side < ego_k else IND_RIGHT
-            dst = adjacent[ego_k]
-            p_ci = rec.xyhv[n_ci - 1]
-            s_dst = float(dst.project(p_ci[None, :2])[0][0])
-            lc = LaneChange(t0=t_ci, duration=3.0, offset0=LANE_WIDTH * (1 if side < ego_k else -1))
-            slow = v_ego * float(rng.uniform(0.55, 0.8))
-            # from t_ci the actor follows the ego lane, starting laterally on its source lane
-            _retime_tail(rec, dst, s_dst, v_ego * 0.9, slow, n_ci, steps, lc)
-            scripted.append(rec)
-            info["cut_in_time"] = t_ci
-        elif ev == "pull_out" and tile.parking_spots:
-            t_po = float(rng.uniform(3.0, min(9.0, duration - 5.0)))
-            lane = PolylinePath.from_points(api.lanes[str(tile.ego_lane_ids[0])].baseline)
-            target_s = ego_s_at(t_po) + float(rng.uniform(18.0, 28.0))
-            # pick the spot closest behind the merge point
-            spots = np.array(tile.parking_spots)
-            s_spots = lane.project(spots[:, :2])[0]
-            ok = np.nonzero(s_spots < target_s - 8.0)[0]
-            k = int(ok[np.argmax(s_spots[ok])]) if len(ok) else int(np.argmin(s_spots))
-            sp = spots[k]
-            merge = lane.interpolate(max(target_s, s_spots[k] + 10.0))
-            from prodrive.world.network import bezier
-
-            curve = bezier(sp[:2], float(sp[2]) + np.pi, merge[:2], float(merge[2]), num=20)
-            cont = lane.interpolate(np.linspace(lane.project(merge[None, :2])[0][0], lane.length, 60))[:, :2]
-            path = PolylinePath.from_points(np.concatenate([sp[:2][None] - 0.01 * np.array([np.cos(sp[2]), np.sin(sp[2])]), curve[1:], cont[1:]]))
-            rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng)[:2] + (1.6,), True)
-            n_po = int(t_po / DT)
-            _script(rec, path, 0.0, 0.0, v_ego * 0.6, steps, start_step=0,
-                    accel_fn=lambda t, v, t_po=t_po: (None if t >= t_po else 0.0))
-            rec.indicator[max(0, n_po - 25) : n_po + 30] = IND_LEFT
-            scripted.append(rec)
-            for j, spot in enumerate(tile.parking_spots):
-                if j != k and rng.random() < 0.6:
-                    scripted.append(_static(rng, "vehicle", steps, _vehicle_size(rng)[:2] + (1.6,), spot))
-            info["pull_out_time"] = t_po
-        elif ev == "stopped_vehicle" and ego_dir is not None and ego_dir.num_lanes > 1:
-            clear_ahead = True
-            s_stop = ego_center_s + float(rng.uniform(80.0, 130.0))
-            p = route_path.interpolate(s_stop)
-            r = _static(rng, "vehicle", steps, _vehicle_size(rng), p)
-            r.indicator[:] = IND_HAZARD
-            scripted.append(r)
-        elif ev == "static_objects":
-            s0 = ego_center_s + float(rng.uniform(80.0, 130.0))
-            # roadwork closes the ego lane when it is the log's main event and another lane exists; as a secondary
-            # event (next to a cut-in or a braking lead, which are non-reactive) the cones stand on the kerb
-            blocking = ego_dir is not None and ego_dir.num_lanes > 1 and events.index(ev) == 0
-            base = route_path if blocking else PolylinePath.from_points(ego_dir.boundaries[-1]) if ego_dir is not None else route_path
-            lat = 0.0 if blocking else 0.6
-            for i in range(6):
-                p = base.interpolate(s0 + 3.0 * i)
-                q = p[:2] + lat * np.array([np.sin(p[2]), -np.cos(p[2])])
-                scripted.append(_static(rng, "traffic_cone", steps, (0.4, 0.4, 0.7), (q[0], q[1], p[2])))
-            pb = base.interpolate(s0 - 2.0)
-            scripted.append(_static(rng, "barrier", steps, (0.5, 2.2, 1.0), (pb[0], pb[1], pb[2]), color=(230, 40, 40)))
-            clear_ahead = clear_ahead or blocking
-        elif ev == "jaywalk" and tile.kerbs:
-            t_j = float(rng.uniform(2.0, min(10.0, duration - 6.0)))
-            s_cross = ego_s_at(t_j) + v_ego * float(rng.uniform(2.2, 3.5)) + 10.0
-            p = route_path.interpolate(s_cross)
-            normal = np.array([-np.sin(p[2]), np.cos(p[2])])
-            right = rng.random() < 0.5  # start from the right kerb (ego side) or the far one
-            # cross the whole road (both directions) from kerb to kerb
-            road_w = sum(d.num_lanes for d in (tile.roads[0].forward, tile.roads[0].backward) if d is not None) * LANE_WIDTH
-            fwd_w = (tile.roads[0].forward.num_lanes if tile.roads[0].forward is not None else 0) * LANE_WIDTH
-            kerb_r = p[:2] - normal * (fwd_w - LANE_WIDTH * (ego_k + 0.5) + 0.8)
-            kerb_l = kerb_r + normal * (road_w + 1.6)
-            a_pt, b_pt = (kerb_r, kerb_l) if right else (kerb_l, kerb_r)
-            heading = float(np.arctan2(*(b_pt - a_pt)[::-1]))
-            scripted.append(_walker(rng, steps, np.stack([a_pt, b_pt]), float(rng.uniform(1.2, 1.6)), t_j, wait_heading=heading))
-            info["jaywalk_time"] = t_j
-        elif ev == "ped_crosswalk" and tile.junction is not None and tile.junction.crosswalk_axes:
-            for _ in range(int(rng.integers(2, 6))):
-                a_pt, b_pt = tile.junction.crosswalk_axes[int(rng.integers(len(tile.junction.crosswalk_axes)))]
-                if rng.random() < 0.5:
-                    a_pt, b_pt = b_pt, a_pt
-                a_out = a_pt + (a_pt - b_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
-                b_out = b_pt + (b_pt - a_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
-                heading = float(np.arctan2(*(b_out - a_out)[::-1]))
-                scripted.append(_walker(rng, steps, np.stack([a_out, b_out]), float(rng.uniform(1.1, 1.6)),
-                                        float(rng.uniform(0.5, duration - 6.0)), wait_heading=heading))
+        if EVENT_REGISTRY[ev].applies(ctx):
+            EVENT_REGISTRY[ev].build(ctx)
+    scripted = ctx.scripted
     # Pedestrians strolling on walkways.
     for kerb in tile.kerbs:
         path = PolylinePath.from_points(kerb)
@@ -306,10 +412,11 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
                 scripted.append(_walker(rng, steps, pts, float(rng.uniform(1.0, 1.5)), 0.0))
     scripted += _parked_cars(rng, tile, steps, scripted)
     # Background traffic: every lane of every road, plus entries over time.
-    followers = _background_traffic(rng, tile, api, steps, ego, clear_ahead, scripted)
+    followers = _background_traffic(rng, tile, api, steps, ego, ctx.clear_ahead, scripted)
     simulate(tile, ego, followers, scripted, steps)
     tracks = scripted + [f.record for f in followers]
     ego_states = np.asarray(ego.states)
+    info = ctx.info
     info["focus_time"] = _focus_time(events, info, ego_states, tile, scripted)
     return LogWorld(tile, list(events), ego_states, tracks, route_path, steps, info)
 
@@ -353,26 +460,6 @@ def _focus_time(events, info, ego_states, tile, scripted) -> float:
         d = np.min([np.hypot(*(xy - r.xyhv[0, :2]).T) for r in statics], axis=0)
         return float(np.argmax(d < 35.0) * DT) if (d < 35.0).any() else 0.0
     return 0.5 * len(ego_states) * DT
-
-
-def _retime_tail(rec, dst, s_dst, v_start, v_slow, n_ci, steps, lc) -> None:
-    s, v, a = s_dst, v_start, 0.0
-    pf = PathFollower(rec, dst, s, v, v_slow, lane_change=lc)
-    for n in range(n_ci, steps):
-        t = n * DT
-        pf.s, pf.v = s, v
-        if s >= dst.length - 1.0:
-            rec.valid[n:] = False
-            break
-        p = pf.pose(t)
-        rec.xyhv[n] = (p[0], p[1], p[2], v)
-        rec.valid[n] = True
-        rec.accel[n] = a
-        a_cmd = float(np.clip(0.8 * (v_slow - v), -2.5, 1.0))
-        a = float(np.clip(a_cmd, a - 4.0 * DT, a + 3.0 * DT))
-        v_new = max(v + a * DT, 0.0)
-        s += 0.5 * (v + v_new) * DT
-        v = v_new
 
 
 def _background_traffic(rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert, clear_ahead: bool,

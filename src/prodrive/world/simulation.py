@@ -20,9 +20,13 @@ PED_LATERAL_MARGIN = 1.5  # [m] extra lateral clearance
 PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
 
 
-def advance(s: float, v: float, a: float) -> tuple[float, float, float]:
-    """One DT step along a path: (arc length [m], speed [m/s], applied acceleration [m/s^2]); never reverses."""
-    if v <= 0.0 and a < 0.0:
+def advance(s: float, v: float, a: float, release_at_rest: bool = True) -> tuple[float, float, float]:
+    """One DT step along a path: (arc length [m], speed [m/s], applied acceleration [m/s^2]); never reverses.
+
+    ``release_at_rest``: a vehicle at rest that is still commanded to brake reports zero acceleration (the reactive
+    controllers); scripted actors keep the commanded value, so their brake release stays jerk-limited.
+    """
+    if release_at_rest and v <= 0.0 and a < 0.0:
         a = 0.0
     v_new = max(v + a * DT, 0.0)
     return s + 0.5 * (v + v_new) * DT, v_new, a
