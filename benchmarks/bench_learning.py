@@ -7,6 +7,8 @@ with per-family PDMS, and writes JSON + markdown. The world's own metric caches 
 written by ``prodrive world``) are used when present.
     python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--variants prodrive,wo_wm,wo_et,wo_pg,transfuser]
         [--test-splits synthetic_navtest,synthetic_test]
+A variant ``NAME@N`` trains on the first N training scenes (``data.limit_scenes``): ``--variants
+transfuser@1000,transfuser@2000,transfuser`` is a learning curve at one budget.
 """
 
 from __future__ import annotations
@@ -95,13 +97,19 @@ def main() -> None:
     variants = args.variants.split(",")
     jobs = []
     for v in variants:
-        over = VARIANTS[v] + ["model.preset=small", f"data.metric_cache={caches['synthetic_train']}", f"data.feature_cache={out / 'feature_cache'}",
-                              f"train.lr={args.lr}", f"train.lr_env={args.lr}", "train.batch_size=8", "train.max_epochs=100",
-                              f"train.max_time_minutes={args.minutes}", "train.progress=false"]
-        if v == "ego_status_mlp":
-            over = VARIANTS[v] + ["train.lr=1e-3", "train.progress=false"]
+        # "NAME@N": the variant trained on the first N training scenes only (a learning curve at a fixed budget)
+        base, _, limit = v.partition("@")
+        if base not in VARIANTS:
+            raise SystemExit(f"unknown variant {base!r}; known: {sorted(VARIANTS)}")
+        sizes = [f"data.limit_scenes={int(limit)}"] if limit else []
+        over = VARIANTS[base] + sizes + [
+            "model.preset=small", f"data.metric_cache={caches['synthetic_train']}", f"data.feature_cache={out / 'feature_cache'}",
+            f"train.lr={args.lr}", f"train.lr_env={args.lr}", "train.batch_size=8", "train.max_epochs=100",
+            f"train.max_time_minutes={args.minutes}", "train.progress=false"]
+        if base == "ego_status_mlp":
+            over = VARIANTS[base] + sizes + ["train.lr=1e-3", "train.progress=false"]
         run = out / "runs" / v
-        agent = VARIANTS[v][0].split("=")[1]
+        agent = VARIANTS[base][0].split("=")[1]
         jobs.append((v, agent, run, [exe, "train", "--data", args.world, "--out", str(run), "--workers", "1", *over]))
     for i in range(0, len(jobs), args.parallel):
         chunk = jobs[i:i + args.parallel]
@@ -115,7 +123,7 @@ def main() -> None:
         # per-class BEV IoU of the BEV heads on the headline split (perception, beside the planning score)
         bev = {v: [exe, "eval-bev", "--agent", agent, "--checkpoint", str(run / "checkpoints" / "last.ckpt"), "--data", args.world,
                    "--split", test_splits[0], "--out", str(out / "bev_iou" / f"{v}.json")]
-               for v, agent, run, _ in chunk if agent in ("transfuser", "ltf", "prodrive") and v != "wo_wm"}
+               for v, agent, run, _ in chunk if agent in ("transfuser", "ltf", "prodrive") and not v.startswith("wo_wm")}
         if bev:
             times["bev_iou_" + "+".join(bev)] = parallel(list(bev.values()), [out / "bev_iou" / f"{v}.log" for v in bev])
     results: dict[str, dict] = {split: {} for split in test_splits}
