@@ -18,7 +18,7 @@ def test_roadside_never_stands_on_the_drivable_area(family):
     counts = rs.counts()
     assert counts.get("kerb", 0) > 50 and counts.get("trunk", 0) + counts.get("pole", 0) > 5
     assert sum(counts.get(k, 0) for k in ("building", "wall", "fence", "hedge")) > 5
-    feet = shapely.buffer(shapely.polygons(rs.corners()), -0.05)
+    feet = shapely.buffer(shapely.polygons(rs.footprints), -0.05)
     assert not shapely.intersects(feet, drivable_union(tile)).any()
     assert (rs.z[:, 1] > rs.z[:, 0]).all() and (rs.z[:, 0] >= 0).all()
 

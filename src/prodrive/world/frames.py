@@ -149,7 +149,7 @@ def roadside_in_view(world: LogWorld, ego: np.ndarray, radius: float) -> tuple[S
     idx = rs.near(ego[:2], radius)
     if not len(idx):
         return StaticStructure(np.zeros((0, 4, 2)), np.zeros((0, 2)), np.zeros(0)), []
-    corners = transform_points_to_frame(ego, rs.corners()[idx].reshape(-1, 2)).reshape(-1, 4, 2)
+    corners = transform_points_to_frame(ego, rs.footprints[idx].reshape(-1, 2)).reshape(-1, 4, 2)
     local = absolute_to_relative_poses(ego, rs.pose[idx])
     boxes = [
         RenderBox(np.array([p[0], p[1], 0.5 * (z[0] + z[1])]), float(p[2]), (float(sz[0]), float(sz[1]), float(z[1] - z[0])), str(k),

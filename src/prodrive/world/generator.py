@@ -120,6 +120,10 @@ def generate_log(args: tuple) -> dict:
     tile = build_spec_tile(spec, cfg)
     api = MapAPI.from_layers(spec.location, tile.layers)
     rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
+    def make_frames(world):
+        return build_frames(np.random.default_rng([spec.seed, 3]), world, spec.log_name, spec.location, spec.start_us, rig,
+                            vehicle_name=f"veh-{spec.index % 50:02d}")
+
     best = None  # (rank, attempt, world, frames, collisions, verdict)
     repairs: list[dict] = []
     tried = 0
@@ -134,8 +138,7 @@ def generate_log(args: tuple) -> dict:
             if best is None or rank < best[0]:
                 best = (rank, attempt, world, None, collisions, None)
             continue
-        frames = build_frames(np.random.default_rng([spec.seed, 3]), world, spec.log_name, spec.location, spec.start_us, rig,
-                              vehicle_name=f"veh-{spec.index % 50:02d}")
+        frames = make_frames(world)
         verdict = judge(frames, api) if judge is not None else {"ok": True, "score": 0}
         rank = (0, verdict["score"])
         if best is None or rank < best[0]:
@@ -145,9 +148,8 @@ def generate_log(args: tuple) -> dict:
         repairs.append({"attempt": attempt, "reason": f"scorer faults the human on {verdict['score']} scenes",
                         "faults": dict(list(verdict.get("faults", {}).items())[:5])})
     _, attempt, world, frames, collisions, verdict = best
-    if frames is None:
-        frames = build_frames(np.random.default_rng([spec.seed, 3]), world, spec.log_name, spec.location, spec.start_us, rig,
-                              vehicle_name=f"veh-{spec.index % 50:02d}")
+    if frames is None:  # every attempt collided: the least-colliding one is written (and reported)
+        frames = make_frames(world)
     data_split = SYNTHETIC_SPLITS[spec.split]
     root = Path(out)
     render_sensors(np.random.default_rng([spec.seed, 4]), world, frames, root / "sensor_blobs" / data_split, rig, cfg.lidar)

@@ -21,6 +21,7 @@ as boxes (:mod:`prodrive.world.camera_render`). Sizes and rates: docs/world.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -65,12 +66,14 @@ class RoadsideStructure:
     def __len__(self) -> int:
         return len(self.pose)
 
-    @property
+    @cached_property
     def intensity(self) -> np.ndarray:
+        """(N,) LiDAR intensity per box (computed once; the sensors read it every frame)."""
         return np.array([KINDS[k][0] for k in self.kind], dtype=np.float32)
 
-    def corners(self) -> np.ndarray:
-        """(N, 4, 2) footprint corners (FL, RL, RR, FR), global."""
+    @cached_property
+    def footprints(self) -> np.ndarray:
+        """(N, 4, 2) footprint corners (FL, RL, RR, FR), global (computed once)."""
         p = self.pose
         return box_corners(p[:, 0], p[:, 1], p[:, 2], self.size[:, 0], self.size[:, 1])
 

@@ -75,7 +75,7 @@ def _kerb_surfaces(tile: Tile) -> list[Surface]:
     sel = np.nonzero(rs.kind == "kerb")[0]
     if not len(sel):
         return []
-    merged = shapely.unary_union(shapely.polygons(rs.corners()[sel]))
+    merged = shapely.unary_union(shapely.polygons(rs.footprints[sel]))
     parts = getattr(merged, "geoms", [merged])
     return [Surface("kerb", shapely.Polygon(p.exterior), KERB, 45.0) for p in parts if p.geom_type == "Polygon" and p.area > 0.05]
 
