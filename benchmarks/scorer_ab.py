@@ -1,7 +1,8 @@
 """Check that two scorer versions give the same results: dump every output field for fixed random proposals, compare.
 
-Three batches of the golden scenes (16 x 64, 3 x 200, 1 x 5 proposals, rescaled and jittered golden trajectories),
-both modes. Usage (the old version from a git worktree):
+Three batches of the golden scenes (16 x 64, 3 x 200, 1 x 5 proposals, rescaled and jittered golden trajectories)
+and two of the dense scenes of ``dense_scenes.py`` (10 x 100, 1 x 1024: rescaled PDM-Closed references and arcs,
+jittered), both modes. Usage (the old version from a git worktree):
     git worktree add /tmp/old <rev>
     PYTHONPATH=/tmp/old/src python benchmarks/scorer_ab.py --out /tmp/old.npz
     python benchmarks/scorer_ab.py --out /tmp/new.npz --compare /tmp/old.npz
@@ -15,22 +16,24 @@ import numpy as np
 import torch
 
 from bench_scoring import inputs
+from dense_scenes import dense_inputs
 from prodrive.scoring import PDMScorerConfig, ScoringMode, score_proposals
 
 FIELDS = ("no_at_fault_collisions", "drivable_area_compliance", "driving_direction_compliance",
           "time_to_collision_within_bound", "ego_progress", "comfort", "score", "progress_raw", "multiplicative",
           "collision_time_idx", "collision_agent_idx", "ttc_time_idx", "ttc_agent_idx", "ego_areas", "simulated_states")
 BATCHES = ((16, 64, 0), (3, 200, 1), (1, 5, 2))
+DENSE_BATCHES = ((10, 100, 3), (1, 1024, 4))
 
 
 def dump() -> dict[str, np.ndarray]:
     out = {}
     for mode in (ScoringMode.NAVSIM, ScoringMode.STABLE):
-        for b, k, seed in BATCHES:
-            props, batch = inputs("cpu", b, k, seed)
+        for b, k, seed in BATCHES + DENSE_BATCHES:
+            props, batch = (inputs if (b, k, seed) in BATCHES else dense_inputs)("cpu", b, k, seed)
             props = props + torch.tensor(np.random.default_rng(seed).normal(0, 0.5, props.shape))
             r = score_proposals(props, batch, PDMScorerConfig(mode=mode), keep_states=True)
-            tag = f"{mode.value}_{b}x{k}"
+            tag = f"{mode.value}_{b}x{k}" + ("" if (b, k, seed) in BATCHES else "_dense")
             out.update({f"{tag}/{f}": getattr(r, f).numpy() for f in FIELDS})
             out.update({f"{tag}/term_{n}": v.numpy() for n, v in r.comfort_terms.items()})
             out.update({f"{tag}/pdm_{n}": v.numpy() for n, v in r.pdm_closed.items() if v is not None})
@@ -45,7 +48,7 @@ def main() -> None:
     torch.set_num_threads(1)
     mine = dump()
     np.savez(args.out, **mine)
-    proposals = sum(b * k for b, k, _ in BATCHES)
+    proposals = sum(b * k for b, k, _ in BATCHES + DENSE_BATCHES)
     print(f"wrote {args.out}: {len(mine)} arrays, {proposals} proposals per mode")
     if args.compare:
         ref = dict(np.load(args.compare))

@@ -4,7 +4,8 @@ import numpy as np
 import shapely
 import torch
 
-from prodrive.scoring.geometry import convex_intersects, project_on_linestring, quad_centroid
+from prodrive.scoring.geometry import (convex_intersects, convex_intersects_dense, corner_box, first_contacts, project_on_linestring,
+                                       quad_centroid, sat_intersects)
 from prodrive.scoring.polygon_index import PolygonIndex
 
 
@@ -25,6 +26,66 @@ def test_polygon_index_matches_shapely_contains_including_boundaries_and_holes()
     got = idx.contains(torch.tensor(pts)).numpy()
     ref = np.stack([shapely.contains_xy(p, pts[:, 0], pts[:, 1]) for p in polys], 1)
     assert (got == ref).all()
+
+
+def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_edges_and_vertices():
+    rng = np.random.default_rng(1)
+    polys = [shapely.box(-10, -5.25, 30, 5.25), shapely.Polygon([(0, 0), (10, 0), (10, 10), (5, 3), (0, 10)]),
+             shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5)),
+             shapely.Point(3.3, -2.1).buffer(7.7, 16), shapely.box(100, 100, 140, 103)]  # the last one outside the window
+    edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
+    verts = np.concatenate([e[:, 0] for e in edges])
+    on_edges = np.concatenate([e[:, 0] + rng.uniform(0, 1, (len(e), 1)) * (e[:, 1] - e[:, 0]) for e in edges])
+    cells = np.round(rng.uniform(-35, 35, (3000, 2)) * 2) / 2  # grid-line coordinates (cell side 0.5 m)
+    pts = np.concatenate([rng.uniform(-35, 35, (20000, 2)), verts, on_edges, cells, rng.uniform(95, 145, (500, 2)),
+                          verts + rng.normal(0, 1e-7, verts.shape)])
+    slab = PolygonIndex.build(edges)
+    grid = PolygonIndex.build(edges)
+    mask = torch.tensor(rng.random((3, len(polys))) < 0.8)
+    pts_t = torch.tensor(pts[: len(pts) // 3 * 3])
+    a = slab.contains(pts_t, group_mask=mask, use_grid=False)
+    b = grid.contains(pts_t, group_mask=mask, use_grid=True, grid_center=(0.0, 0.0))
+    assert (a == b).all() and grid.__dict__.get("_grid") is not None
+    # away from the edges (points within float round-off of an edge are the slab test's own business) both are shapely's
+    far = slice(0, 20000)
+    ref = np.stack([shapely.contains_xy(p, pts[far, 0], pts[far, 1]) for p in polys], 1)
+    assert (b[far].numpy() == (ref & mask.numpy()[np.arange(20000) % 3])).all()
+
+
+def _random_boxes(rng, n, spread):
+    c = rng.uniform(-spread, spread, (n, 2))
+    h = rng.uniform(-np.pi, np.pi, n)
+    half = rng.uniform(0.3, 3.0, (n, 2))
+    u = np.stack([np.cos(h), np.sin(h)], -1)
+    v = np.stack([-np.sin(h), np.cos(h)], -1)
+    signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])  # FL, RL, RR, FR
+    return c[:, None] + signs[None, :, :1] * half[:, None, :1] * u[:, None] + signs[None, :, 1:] * half[:, None, 1:] * v[:, None]
+
+
+def test_staged_separating_axis_test_equals_the_dense_one():
+    rng = np.random.default_rng(2)
+    a, b = (torch.tensor(_random_boxes(rng, 20000, 6.0)) for _ in range(2))
+    b[:50] = a[:50] + torch.tensor([[1.0, 0.0]]) * (a[:50, :, :1].amax(1, keepdim=True) - a[:50, :, :1].amin(1, keepdim=True))
+    assert (sat_intersects(a, b) == convex_intersects_dense(a, b)).all()
+
+
+def test_first_contacts_equal_the_brute_force_first_intersection_step():
+    rng = np.random.default_rng(3)
+    bsz, k, t, f, n_obj = 2, 7, 21, 21, 9
+    ego = torch.tensor(_random_boxes(rng, bsz * k * t, 15.0)).reshape(bsz, k, t, 4, 2)
+    obj = torch.tensor(_random_boxes(rng, bsz * f * n_obj, 15.0)).reshape(bsz, f, n_obj, 4, 2)
+    valid = torch.tensor(rng.random((bsz, f, n_obj)) < 0.8)
+    mask = torch.tensor(rng.random((bsz, k, t)) < 0.7)
+    dense = convex_intersects_dense(ego[:, :, :, None], obj[:, None]) & valid[:, None] & mask[..., None]  # (B, K, T, A)
+    has, first = first_contacts(ego, obj, valid, step_mask=mask, chunk=4)
+    assert dense.any() and (has == dense.any(2)).all()
+    t_idx = torch.where(dense, torch.arange(t)[None, None, :, None], torch.full_like(dense, t, dtype=torch.long)).amin(2)
+    assert (first[has] == t_idx[has]).all() and (first[~has] == 0).all()
+    frames = torch.arange(t).flip(0)  # step i meets object frame t - 1 - i
+    dense_f = convex_intersects_dense(ego[:, :, :, None], obj[:, frames][:, None]) & valid[:, frames][:, None]
+    has_f, first_f = first_contacts(ego, obj, valid, frames, ego_box=corner_box(ego), chunk=8)
+    t_f = torch.where(dense_f, torch.arange(t)[None, None, :, None], torch.full_like(dense_f, t, dtype=torch.long)).amin(2)
+    assert (has_f == dense_f.any(2)).all() and (first_f[has_f] == t_f[has_f]).all()
 
 
 def test_convex_intersects_matches_shapely_touching_included():

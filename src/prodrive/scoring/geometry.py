@@ -219,9 +219,63 @@ def corner_box(poly: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3])))
 
 
-def box_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Tensor | None = None,
-                 ego_box: tuple | None = None, obj_box: tuple | None = None) -> tuple[torch.Tensor, ...]:
-    """Which ego polygons intersect which objects, per scene and time step, as a sparse list of contacts.
+def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """:func:`convex_intersects_dense` of P pairs in two passes: the normals of the first two edges of each polygon
+    (the two directions of a box), then, for the pairs none of those separates, the remaining normals.
+
+    Each axis is projected with the same arithmetic as the dense test (``x * nx + y * ny``, exact min / max) and a
+    pair is separated iff some axis of the full set separates it, so every answer is the dense test's bit for bit.
+
+    Args:
+        a: (P, Va, 2), b: (P, Vb, 2) convex polygons (vertices in order).
+
+    Returns:
+        (P,) bool, touching counts as intersecting.
+    """
+    out = torch.zeros(a.shape[0], dtype=torch.bool, device=a.device)
+    if a.shape[0] == 0:
+        return out
+    ax_a, ax_b = _axes(a), _axes(b)  # (P, Va, 2), (P, Vb, 2) edge normals
+
+    def separated(axes: torch.Tensor, pa: torch.Tensor, pb: torch.Tensor) -> torch.Tensor:
+        amin, amax = _project(pa, axes)
+        bmin, bmax = _project(pb, axes)
+        return (((amax < bmin) | (bmax < amin)) & ~(axes == 0).all(-1)).any(-1)
+
+    first = torch.cat([ax_a[:, :2], ax_b[:, :2]], dim=1)
+    alive = torch.nonzero(~separated(first, a, b), as_tuple=True)[0]
+    if len(alive) == 0:
+        return out
+    rest = torch.cat([ax_a[alive, 2:], ax_b[alive, 2:]], dim=1)
+    out[alive[~separated(rest, a[alive], b[alive])]] = True
+    return out
+
+
+def _chunk_bounds(lo: torch.Tensor, hi: torch.Tensor, dim: int, chunk: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Union boxes of consecutive ``chunk`` steps along ``dim`` of (..., T, ..., 2) bounds (last chunk padded empty)."""
+    t = lo.shape[dim]
+    pad = (-t) % chunk
+    if pad:
+        shape = list(lo.shape)
+        shape[dim] = pad
+        lo = torch.cat([lo, torch.full(shape, torch.inf, dtype=lo.dtype, device=lo.device)], dim)
+        hi = torch.cat([hi, torch.full(shape, -torch.inf, dtype=hi.dtype, device=hi.device)], dim)
+    shape = lo.shape[:dim] + (lo.shape[dim] // chunk, chunk) + lo.shape[dim + 1:]
+    return lo.reshape(shape).amin(dim + 1), hi.reshape(shape).amax(dim + 1)
+
+
+def first_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Tensor | None = None,
+                   ego_box: tuple | None = None, obj_box: tuple | None = None, step_mask: torch.Tensor | None = None,
+                   chunk: int = 8) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per (scene, proposal, object): whether the ego polygon ever intersects the object, and the first step it does.
+
+    navsim's NC and TTC put an object on a permanent ignore list at its first contact, so only the first contact of
+    each (proposal, object) pair matters. Candidates come from a two-level broad phase, without a (B, K, T, A) tensor:
+    the boxes swept by every proposal and every object over ``chunk`` consecutive steps ((B, K, T / chunk, A)), then
+    the per-step boxes of the surviving triples. The exact separating-axis test (:func:`sat_intersects`) then runs in
+    rounds over each triple's candidate steps in time order (windows of 1, 2, 4, ... steps), and a triple leaves at the
+    first window with a hit, its earliest hit there being its first contact. The box levels only drop pairs whose
+    per-step axis-aligned boxes are disjoint, so the result is that of testing every pair at every step.
 
     Args:
         ego: (B, K, T, 4, 2) ego polygons of K proposals in each of B scenes, or a function (scene, proposal, step)
@@ -229,49 +283,80 @@ def box_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Tens
             required). obj: (B, F, A, 4, 2) object polygons per frame; valid: (B, F, A). frames: (T,) the object
             frame each ego step meets (default: step t, frame t).
         ego_box / obj_box: their :func:`corner_box` bounds, (B, K, T, 2) / (B, F, A, 2) each, if the caller has them.
+        step_mask: (B, K, T) bool, steps that may count (default all).
+        chunk: steps per swept box of the first level (a speed knob; the result does not depend on it).
 
     Returns:
-        (scene, proposal, step, object) index tensors (P,) of the intersecting pairs; exact (the prefilters only drop
-        pairs that cannot intersect). Contacts are few, so no (B, K, T, A) tensor is ever formed.
+        has (B, K, A) bool, first (B, K, A) long step index (0 where none).
     """
     emin, emax = corner_box(ego) if ego_box is None else ego_box  # (B, K, T, 2)
-    k, t = emin.shape[1], emin.shape[2]
-    empty = torch.zeros(0, dtype=torch.long, device=emin.device)
-    if obj.shape[2] == 0 or k == 0:
-        return empty, empty, empty, empty
-    umin, umax = emin.amin(1), emax.amax(1)  # (B, T, 2) union over a scene's proposals
+    b, k, t = emin.shape[:3]
+    a_n = obj.shape[2]
+    first = torch.zeros((b, k, a_n), dtype=torch.long, device=emin.device)
+    has = torch.zeros((b, k, a_n), dtype=torch.bool, device=emin.device)
+    if a_n == 0 or k == 0:
+        return has, first
     omin, omax = corner_box(obj) if obj_box is None else obj_box  # (B, F, A, 2)
     if frames is None:
         omin, omax, valid = omin[:, :t], omax[:, :t], valid[:, :t]
     else:  # only the bounds are gathered per step; the polygons of the few candidate pairs below
-        omin, omax, valid = omin[:, frames], omax[:, frames], valid[:, frames]
-    near = ((umax[:, :, None] >= omin) & (omax >= umin[:, :, None])).all(-1) & valid  # (B, T, A)
-    bi, ti, ai = torch.nonzero(near, as_tuple=True)
+        omin, omax, valid = omin[:, frames], omax[:, frames], valid[:, frames]  # (B, T, A, 2)
+    # an absent object (and a masked ego step) has an empty box, so no box test below can pass for it
+    omin = torch.where(valid[..., None], omin, torch.full_like(omin, torch.inf))
+    omax = torch.where(valid[..., None], omax, torch.full_like(omax, -torch.inf))
+    if step_mask is not None:
+        emin = torch.where(step_mask[..., None], emin, torch.full_like(emin, torch.inf))
+        emax = torch.where(step_mask[..., None], emax, torch.full_like(emax, -torch.inf))
+    ecmin, ecmax = _chunk_bounds(emin, emax, 2, chunk)  # (B, K, C, 2) swept per chunk
+    ocmin, ocmax = _chunk_bounds(omin, omax, 1, chunk)  # (B, C, A, 2)
+    swept = ((ecmax[:, :, :, None] >= ocmin[:, None]) & (ocmax[:, None] >= ecmin[:, :, :, None])).all(-1)  # (B, K, C, A)
+    bi, ki, ci, ai = torch.nonzero(swept, as_tuple=True)  # time-ordered per (b, k, a): chunks ascend within a triple
     if len(bi) == 0:
-        return empty, empty, empty, empty
-    lo, hi = omin[bi, ti, ai][:, None], omax[bi, ti, ai][:, None]  # (C, 1, 2)
-    box = ((emax[bi, :, ti] >= lo) & (hi >= emin[bi, :, ti])).all(-1)  # (C, K)
-    ci, ki = torch.nonzero(box, as_tuple=True)
-    bc, tc, ac = bi[ci], ti[ci], ai[ci]
-    polys = ego(bc, ki, tc) if callable(ego) else ego[bc, ki, tc]  # (P, 4, 2)
-    hit = convex_intersects_dense(polys, obj[bc, tc if frames is None else frames[tc], ac])  # (P,) pairs
-    return bc[hit], ki[hit], tc[hit], ac[hit]
-
-
-def first_contact(contacts: tuple[torch.Tensor, ...], shape: tuple[int, int, int]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per (scene, proposal, object): whether it has a contact and the earliest contact step (0 where none).
-
-    Args:
-        contacts: (scene, proposal, step, object) index tensors, as :func:`box_contacts` returns. shape: (B, K, A).
-
-    Returns:
-        has (B, K, A) bool, first (B, K, A) long.
-    """
-    b, k, a = shape
-    bi, ki, ti, ai = contacts
-    none = torch.iinfo(torch.long).max
-    first = torch.full((b * k * a,), none, dtype=torch.long, device=bi.device)
-    first.scatter_reduce_(0, (bi * k + ki) * a + ai, ti, reduce="amin")
-    first = first.reshape(b, k, a)
-    has = first != none
-    return has, torch.where(has, first, torch.zeros_like(first))
+        return has, first
+    ti = ci[:, None] * chunk + torch.arange(chunk, device=ci.device)  # (P1, chunk) steps of each triple's chunk
+    tc = ti.clamp(max=t - 1)
+    # per-step boxes of those steps, gathered from flat (x, y) columns (faster than 3-index advanced indexing)
+    ie = ((bi * k + ki)[:, None] * t + tc).reshape(-1)
+    io = ((bi[:, None] * t + tc) * a_n + ai[:, None]).reshape(-1)
+    overlap = ti.reshape(-1) < t
+    for d in range(2):
+        ex_lo, ex_hi = emin[..., d].reshape(-1), emax[..., d].reshape(-1)
+        ob_lo, ob_hi = omin[..., d].reshape(-1), omax[..., d].reshape(-1)
+        overlap &= (ex_hi.index_select(0, ie) >= ob_lo.index_select(0, io)) & (ob_hi.index_select(0, io) >= ex_lo.index_select(0, ie))
+    pi, si = torch.nonzero(overlap.view(-1, chunk), as_tuple=True)
+    bc, kc, tc, ac = bi[pi], ki[pi], ti[pi, si], ai[pi]  # candidate pairs (P,)
+    if len(bc) == 0:
+        return has, first
+    # candidates in (triple, step) order, and each one's rank among its triple's candidates
+    triple = (bc * k + kc) * a_n + ac
+    order = torch.argsort(triple * t + tc)
+    bc, kc, tc, ac, triple = bc[order], kc[order], tc[order], ac[order], triple[order]
+    _, counts = torch.unique_consecutive(triple, return_counts=True)
+    starts = torch.repeat_interleave(torch.cumsum(counts, 0) - counts, counts)
+    rank = torch.arange(len(triple), device=triple.device) - starts
+    by_rank = torch.argsort(rank, stable=True)  # candidates grouped by rank: each window below is one slice
+    rank_end = torch.searchsorted(rank[by_rank], torch.arange(1, int(rank.max()) + 2, device=rank.device))  # (R,)
+    done = torch.zeros(b * k * a_n, dtype=torch.bool, device=emin.device)
+    flat_first = first.view(-1)
+    n_frames = obj.shape[1]
+    obj_flat = obj.reshape(-1, 8)  # (B * F * A, 8) object corners
+    big = torch.iinfo(torch.long).max
+    lo, width, num_ranks = 0, 1, len(rank_end)
+    while lo < num_ranks:
+        start = 0 if lo == 0 else int(rank_end[lo - 1])
+        sel = by_rank[start:int(rank_end[min(lo + width, num_ranks) - 1])]
+        sel = sel[~done[triple[sel]]]
+        if len(sel):
+            polys = ego(bc[sel], kc[sel], tc[sel]) if callable(ego) else ego[bc[sel], kc[sel], tc[sel]]  # (P, 4, 2)
+            fr = tc[sel] if frames is None else frames[tc[sel]]
+            hit = sat_intersects(polys, obj_flat.index_select(0, (bc[sel] * n_frames + fr) * a_n + ac[sel]).view(-1, 4, 2))
+            hs = sel[hit]
+            if len(hs):
+                win = torch.full((b * k * a_n,), big, dtype=torch.long, device=emin.device)
+                win.scatter_reduce_(0, triple[hs], tc[hs], reduce="amin")
+                new = win != big
+                flat_first[new] = win[new]
+                done |= new
+        lo, width = lo + width, width * 2
+    has = done.view(b, k, a_n)
+    return has, first

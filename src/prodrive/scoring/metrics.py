@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 
 from prodrive.scoring.config import BBCoordsIndex, EgoAreaIndex, MapType, PDMScorerConfig, StateIndex
-from prodrive.scoring.geometry import (box_contacts, convex_intersects, corner_box, first_contact, is_agent_ahead, is_agent_behind,
+from prodrive.scoring.geometry import (convex_intersects, corner_box, first_contacts, is_agent_ahead, is_agent_behind,
                                        project_on_linestring)
 from prodrive.scoring.scene import SceneBatch
 
@@ -47,25 +47,33 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     lanes, drivable = _isin(types, LANE_TYPES), _isin(types, DRIVABLE_TYPES)
     is_inter, on_route = types == int(MapType.INTERSECTION), batch.map_on_route
     m = types.shape[1]
-    inside = torch.zeros((b, n, t, 6, m), dtype=torch.bool, device=coords.device)
-    # one polygon pass per scene: corners against lanes and drivable areas, the centre against on-route lanes,
-    # the rear axle against intersections
+    # one polygon pass per scene, as a sparse list of (point, polygon) hits: corners against lanes and drivable
+    # areas, the centre against on-route lanes, the rear axle against intersections
     groups = torch.stack([lanes | drivable] * 4 + [on_route, is_inter], dim=1)  # (B, 6, M)
+    s_all = n * t  # ego states of a scene
+    corner_lanes = torch.zeros((b, s_all, m), dtype=torch.uint8, device=coords.device)  # bit c: corner c in the lane
+    corner_drivable = torch.zeros((b, s_all, 4), dtype=torch.bool, device=coords.device)
+    center_route = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
+    rear_inter = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
     for i, idx in enumerate(batch.polygon_indices):
         mi = idx.num_polygons
-        mask = groups[i, :, :mi][None, None].expand(n, t, -1, -1).reshape(-1, mi)
-        inside[i, ..., :mi] = idx.contains(pts[i].reshape(-1, 2), mask).reshape(n, t, 6, mi)
-    c = [inside[..., i, :] for i in range(4)]  # (B, N, T, M) per corner; elementwise, no reductions over the corners
-    center, rear_in = inside[..., 4, :], inside[..., 5, :]
-    lanes_b, drivable_b = lanes[:, None, None], drivable[:, None, None]  # (B, 1, 1, M)
-    some_corner = (c[0] | c[1] | c[2] | c[3]) & lanes_b  # lanes holding at least one corner
-    all_corners = (c[0] & c[1] & c[2] & c[3]) & lanes_b  # lanes holding the whole footprint
-    multiple = (some_corner.sum(-1) > 1) & ~all_corners.any(-1)
-    non_drivable = ~((c[0] & drivable_b).any(-1) & (c[1] & drivable_b).any(-1) & (c[2] & drivable_b).any(-1)
-                     & (c[3] & drivable_b).any(-1))
-    oncoming = ~(center & on_route[:, None, None]).any(-1)
-    in_intersection = (rear_in & is_inter[:, None, None]).any(-1)
-    return torch.stack([multiple, non_drivable, oncoming], dim=-1), in_intersection
+        centre = (float(states[i, 0, 0, StateIndex.X]), float(states[i, 0, 0, StateIndex.Y]))  # the grid's window: ego start
+        qi, pi = idx.contains_pairs(pts[i].reshape(-1, 2), group_mask=groups[i, :, :mi], grid_center=centre)
+        si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6
+        corner = slot < 4
+        lane_hit = corner & lanes[i, pi]
+        # each (state, corner, lane) hit is listed once, so summing distinct bits is an OR
+        corner_lanes[i].view(-1).index_put_((si[lane_hit] * m + pi[lane_hit],), (1 << slot[lane_hit]).to(torch.uint8), accumulate=True)
+        drv = corner & drivable[i, pi]
+        corner_drivable[i, si[drv], slot[drv]] = True
+        center_route[i, si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
+        rear_inter[i, si[slot == 5]] = True
+    some_corner = (corner_lanes > 0).sum(-1)  # (B, S) lanes holding at least one corner
+    all_corners = (corner_lanes == 15).any(-1)  # a lane holds the whole footprint
+    multiple = (some_corner > 1) & ~all_corners
+    non_drivable = ~corner_drivable.all(-1)
+    areas = torch.stack([multiple, non_drivable, ~center_route], dim=-1).reshape(b, n, t, 3)
+    return areas, rear_inter.reshape(b, n, t)
 
 
 def _object_validity(batch: SceneBatch) -> torch.Tensor:
@@ -84,9 +92,8 @@ def no_at_fault_collisions(coords, states, areas, batch: SceneBatch) -> tuple[to
     """
     b, n, t = coords.shape[:3]
     obj = batch.obs_corners  # (B, 51, A, 4, 2)
-    contacts = box_contacts(coords[..., :4, :], obj, _object_validity(batch),
-                            obj_box=(batch.obs_box_min, batch.obs_box_max))
-    has, first = first_contact(contacts, (b, n, obj.shape[2]))  # (B, N, A) the first contact decides (ignore lists are permanent)
+    # (B, N, A) the first contact decides (ignore lists are permanent)
+    has, first = first_contacts(coords[..., :4, :], obj, _object_validity(batch), obj_box=(batch.obs_box_min, batch.obs_box_max))
     # classify only the (scene, proposal, object) triples that touch: (P,) each
     bi, ni, ai = torch.nonzero(has, as_tuple=True)
     fi = first[bi, ni, ai]
@@ -169,20 +176,22 @@ def time_to_collision(coords, states, areas, in_intersection, batch: SceneBatch,
     dts = torch.as_tensor([float(o) * interval for o in TTC_OFFSETS], dtype=coords.dtype, device=coords.device)
     # all (t, offset) pairs in one batch, time-major as navsim loops: index t * 4 + offset; the projected boxes
     # ego + dxy * dt are built only for the candidate pairs, (P, 4, 2)
+    ego_flat, dxy_flat = ego.reshape(-1, 4, 2), dxy.reshape(-1, 2)  # (B * N * T, ...) rows of (scene, proposal, step)
+
     def projected(bi: torch.Tensor, ki: torch.Tensor, ti: torch.Tensor) -> torch.Tensor:
-        step = torch.div(ti, n_off, rounding_mode="floor")
-        return ego[bi, ki, step] + dxy[bi, ki, step][:, None, :] * dts[ti % n_off][:, None, None]
+        row = (bi * n + ki) * t + torch.div(ti, n_off, rounding_mode="floor")
+        return ego_flat.index_select(0, row) + dxy_flat.index_select(0, row)[:, None, :] * dts[ti % n_off][:, None, None]
 
     frames = (torch.arange(t, device=coords.device)[:, None] + offs[None]).reshape(-1)  # (T*4,)
     # bounds of the projected boxes = the ego bounds shifted (rounding is monotone, so this is exact)
     emin, emax = corner_box(ego)  # (B, N, T, 2)
     shift = dxy[..., None, :] * dts[:, None]  # (B, N, T, 4 offsets, 2)
     pmin, pmax = (e[..., None, :] + shift for e in (emin, emax))
-    bi, ki, ti, ai = box_contacts(projected, batch.obs_corners, _object_validity(batch), frames,
-                                  ego_box=(pmin.reshape(b, n, t * n_off, 2), pmax.reshape(b, n, t * n_off, 2)),
-                                  obj_box=(batch.obs_box_min, batch.obs_box_max))  # contacts at step index t * 4 + offset
-    moving = speed[bi, ki, torch.div(ti, n_off, rounding_mode="floor")] >= config.stopped_speed_threshold
-    has, first = first_contact((bi[moving], ki[moving], ti[moving], ai[moving]), (b, n, batch.obs_corners.shape[2]))  # (B, N, A)
+    # only steps where the ego moves can violate; (B, N, A) first contact at step index t * 4 + offset
+    moving = (speed >= config.stopped_speed_threshold)[..., None].expand(b, n, t, n_off).reshape(b, n, t * n_off)
+    has, first = first_contacts(projected, batch.obs_corners, _object_validity(batch), frames,
+                                ego_box=(pmin.reshape(b, n, t * n_off, 2), pmax.reshape(b, n, t * n_off, 2)),
+                                obj_box=(batch.obs_box_min, batch.obs_box_max), step_mask=moving)
     step = torch.div(first, n_off, rounding_mode="floor")  # (B, N, A)
     bi, ni, ai = torch.nonzero(has, as_tuple=True)  # triples with a contact while moving: (P,) each
     fi, si = first[bi, ni, ai], step[bi, ni, ai]

@@ -5,14 +5,60 @@ y-values into slabs, the set of straddling edges is constant inside a slab, so a
 and a handful of edges instead of all of them. Points outside a polygon's bounding box are rejected first.
 Boundary points are outside (shapely ``contains``): edges of the slabs above and below and horizontal edges at the
 query's y are tested for incidence.
+
+For many queries (a batch of proposals) a :class:`CellGrid` answers most of them without the slab test: a uniform
+grid over the polygons is classified once per scene, per (cell, polygon), as inside, outside or boundary (an edge
+passes within ``GRID_MARGIN`` of the cell). Every point of an inside / outside cell is at least that far from every
+edge, where the float crossing-number test is provably right, so it gets its cell's answer; only points in boundary
+cells go through the slab test. Both paths give the same bits.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
+
+GRID_MARGIN = 1e-6  # [m] a cell is "pure" only if every edge stays this far from it (float error is ~1e-9 m at UTM scale)
+GRID_CELL = 0.5  # [m] cell side
+GRID_RADIUS = 64.0  # [m] half-side of the grid's window around the ego (points outside it take the slab test)
+GRID_BUILD_QUERIES = 60_000  # queries a polygon index must have answered (all calls) before its grid is built (~25 ms)
+
+
+@dataclass
+class CellGrid:
+    """A uniform grid of (cell, polygon) classes over a square window of the map.
+
+    Attributes:
+        origin: (2,) lower-left corner [m]. cell: side [m]. nx, ny: cells along x and y (cell id ix * ny + iy).
+        start: (nx * ny + 1,) int32 offsets into ``polys`` / ``state`` (compressed rows: cells list only the polygons
+            they are inside of or on the boundary of). polys: (E,) int16 polygon ids. state: (E,) int8, 1 = the cell is
+            inside the polygon, 2 = boundary (the exact test decides).
+    """
+
+    origin: torch.Tensor
+    cell: float
+    nx: int
+    ny: int
+    start: torch.Tensor
+    polys: torch.Tensor
+    state: torch.Tensor
+
+    def lookup(self, px: torch.Tensor, py: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(Q,) points -> whether each lies in the window (Q,), and the entries of their cells as a sparse list:
+        point index, polygon id and state (1 inside, 2 boundary), (E,) each."""
+        ix = torch.floor((px - self.origin[0]) / self.cell).long()
+        iy = torch.floor((py - self.origin[1]) / self.cell).long()
+        ok = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
+        cell = ix.clamp(0, self.nx - 1) * self.ny + iy.clamp(0, self.ny - 1)
+        lo = self.start[cell].long()
+        n = (self.start[cell + 1].long() - lo) * ok  # (Q,) entries of each point's cell, none outside the window
+        qi = torch.repeat_interleave(torch.arange(len(px), device=px.device), n)
+        first = torch.cumsum(n, 0) - n
+        j = lo[qi] + torch.arange(len(qi), device=px.device) - first[qi]
+        return ok, qi, self.polys[j].long(), self.state[j]
 
 
 @dataclass
@@ -28,6 +74,7 @@ class PolygonIndex:
             polygon m that contains global slab u (``global_y[u] <= y < global_y[u + 1]``), -1 below the polygon.
             One ``searchsorted`` of a query in ``global_y`` then finds its slab in every polygon at once, exactly
             (the local vertex y are a subset of the global ones).
+        edge_owner: (G,) the polygon of each edge.
     """
 
     bbox: torch.Tensor
@@ -40,6 +87,7 @@ class PolygonIndex:
     slab_width: list[int]
     global_y: torch.Tensor
     global_slab: torch.Tensor
+    edge_owner: torch.Tensor
 
     @property
     def num_polygons(self) -> int:
@@ -102,31 +150,145 @@ class PolygonIndex:
         return cls(bbox=t(np.asarray(bboxes).reshape(m, 4)), slab_y=t(slab_y), slab_edges=torch.as_tensor(slab_e, device=device),
                    horiz_edges=torch.as_tensor(horiz_e, device=device), horiz_y=t(horiz_y), edges=t(edges),
                    num_slabs=[len(sl) for sl in slabs], slab_width=[max(1, max((len(x) for x in sets), default=1)) for sets in slab_sets],
-                   global_y=t(gy if len(gy) else np.array([np.inf])), global_slab=torch.as_tensor(gslab, device=device))
+                   global_y=t(gy if len(gy) else np.array([np.inf])), global_slab=torch.as_tensor(gslab, device=device),
+                   edge_owner=torch.as_tensor(np.repeat(np.arange(m), [len(np.asarray(e).reshape(-1, 2, 2)) for e in polygon_edges]),
+                                              dtype=torch.long, device=device))
 
-    def contains(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None) -> torch.Tensor:
-        """(Q, 2) points -> (Q, M) bool, strict interior (boundary points are outside).
+    def grid(self, center: tuple[float, float]) -> CellGrid:
+        """The (cached) :class:`CellGrid` of the window of half-side ``GRID_RADIUS`` around ``center`` (first call)."""
+        grid = self.__dict__.get("_grid")
+        if grid is None:
+            grid = self.__dict__["_grid"] = self._build_grid(np.asarray(center, dtype=np.float64))
+        return grid
 
-        ``polygon_mask`` (M,) or (Q, M) restricts the test to some (point, polygon) pairs (the others come back False).
+    def _build_grid(self, center: np.ndarray) -> CellGrid:
+        dev, dtype = self.bbox.device, self.bbox.dtype
+        m = self.num_polygons
+        bbox = self.bbox.cpu().numpy()
+        finite = np.isfinite(bbox).all(1)
+        side = GRID_CELL
+        lo = np.maximum(bbox[finite, :2].min(0), center - GRID_RADIUS) if finite.any() else center
+        hi = np.minimum(bbox[finite, 2:].max(0), center + GRID_RADIUS) if finite.any() else center
+        hi = np.maximum(hi, lo)
+        origin = lo - side
+        nx, ny = (int(v) for v in np.floor((hi - origin) / side).astype(int) + 2)
+        # boundary (cell, polygon) pairs: every edge cut into pieces no longer than a cell, each piece's box (grown by
+        # the margin) marks the cells it touches
+        e, own = self.edges.cpu().numpy()[: len(self.edge_owner)], self.edge_owner.cpu().numpy()
+        length = np.hypot(*(e[:, 1] - e[:, 0]).T)
+        pieces = np.maximum(1, np.ceil(length / side)).astype(np.int64)
+        pe = np.repeat(np.arange(len(e)), pieces)
+        step = np.arange(len(pe)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+        s0, s1 = step / pieces[pe], (step + 1) / pieces[pe]
+        a, d = e[pe, 0], e[pe, 1] - e[pe, 0]
+        p0, p1 = a + d * s0[:, None], a + d * s1[:, None]
+        c0 = np.floor((np.minimum(p0, p1) - GRID_MARGIN - origin) / side).astype(np.int64)
+        c1 = np.floor((np.maximum(p0, p1) + GRID_MARGIN - origin) / side).astype(np.int64)
+        span = int((c1 - c0).max()) + 1 if len(pe) else 1
+        off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="ij"), -1).reshape(-1, 2)
+        cx, cy = c0[:, None, 0] + off[None, :, 0], c0[:, None, 1] + off[None, :, 1]  # (pieces, span^2)
+        ok = (cx <= c1[:, None, 0]) & (cy <= c1[:, None, 1]) & (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
+        boundary = np.unique((cx * ny + cy)[ok] * m + np.broadcast_to(own[pe][:, None], cx.shape)[ok])
+        # every other cell inside a polygon's box: runs of such cells along a column hold no edge, so one centre test
+        # (exact slab test) classifies a whole run
+        cand = []
+        for j in np.nonzero(finite)[0]:
+            i0 = np.clip(np.floor((bbox[j, :2] - origin) / side).astype(int), 0, [nx - 1, ny - 1])
+            i1 = np.clip(np.floor((bbox[j, 2:] - origin) / side).astype(int), 0, [nx - 1, ny - 1])
+            if (i1 < i0).any():
+                continue
+            gx, gy = np.meshgrid(np.arange(i0[0], i1[0] + 1), np.arange(i0[1], i1[1] + 1), indexing="ij")
+            cand.append(((gx * ny + gy).ravel() * m + j))
+        cand = np.concatenate(cand) if cand else np.zeros(0, dtype=np.int64)
+        cand = cand[~np.isin(cand, boundary)]  # (cell, polygon) keys
+        cell, poly = cand // m, cand % m
+        order = np.lexsort((cell, poly))  # by polygon, then cell: a polygon's column is consecutive cell ids
+        cell, poly = cell[order], poly[order]
+        run_start = np.ones(len(cell), dtype=bool)
+        run_start[1:] = (cell[1:] != cell[:-1] + 1) | (poly[1:] != poly[:-1]) | (cell[1:] % ny == 0)
+        run = np.cumsum(run_start) - 1
+        heads = np.nonzero(run_start)[0]
+        centre = origin + (np.stack([cell[heads] // ny, cell[heads] % ny], 1) + 0.5) * side
+        t = lambda v: torch.as_tensor(v, dtype=dtype, device=dev)  # noqa: E731
+        head_in = self._exact_pairs(t(centre[:, 0]), t(centre[:, 1]), torch.as_tensor(poly[heads], device=dev)).cpu().numpy()
+        inside = head_in[run]
+        cells = np.concatenate([boundary // m, cell[inside]])
+        polys = np.concatenate([boundary % m, poly[inside]])
+        state = np.concatenate([np.full(len(boundary), 2, dtype=np.int8), np.ones(int(inside.sum()), dtype=np.int8)])
+        order = np.argsort(cells, kind="stable")
+        count = np.bincount(cells, minlength=nx * ny)
+        start = np.zeros(nx * ny + 1, dtype=np.int32)
+        start[1:] = np.cumsum(count)
+        return CellGrid(origin=t(origin), cell=side, nx=nx, ny=ny, start=torch.as_tensor(start, device=dev),
+                        polys=torch.as_tensor(polys[order].astype(np.int16), device=dev),
+                        state=torch.as_tensor(state[order], device=dev))
+
+    def contains(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None, group_mask: torch.Tensor | None = None,
+                 use_grid: bool | None = None, grid_center: tuple[float, float] | None = None) -> torch.Tensor:
+        """(Q, 2) points -> (Q, M) bool, strict interior (boundary points are outside); :meth:`contains_pairs` densified."""
+        out = torch.zeros((points.shape[0], self.num_polygons), dtype=torch.bool, device=points.device)
+        qi, mi = self.contains_pairs(points, polygon_mask, group_mask, use_grid, grid_center)
+        out[qi, mi] = True
+        return out
+
+    def contains_pairs(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None, group_mask: torch.Tensor | None = None,
+                       use_grid: bool | None = None, grid_center: tuple[float, float] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The (point, polygon) pairs with the point strictly inside (boundary points are outside), as (P,) indices.
+
+        ``polygon_mask`` (M,) or (Q, M) restricts the test to some (point, polygon) pairs (the others are never hits);
+        ``group_mask`` (G, M) does so for points that come in groups of G (point q uses row q % G). With ``grid_center``
+        (where the queries concentrate, e.g. the ego), the :class:`CellGrid` of that window answers once the index has
+        been asked ``GRID_BUILD_QUERIES`` points in all (``use_grid`` forces it on or off); the answer is the same.
         """
         q, m = points.shape[0], self.num_polygons
-        out = torch.zeros((q, m), dtype=torch.bool, device=points.device)
+        none = torch.zeros(0, dtype=torch.long, device=points.device)
         if q == 0 or m == 0:
-            return out
+            return none, none
         px, py = points[:, 0], points[:, 1]
-        bb = self.bbox
-        inb = (px[:, None] >= bb[:, 0]) & (px[:, None] <= bb[:, 2]) & (py[:, None] >= bb[:, 1]) & (py[:, None] <= bb[:, 3])
+        self.__dict__["_queries"] = self.__dict__.get("_queries", 0) + q
+        if use_grid is None:  # the grid pays for its build once a scene has been asked enough (one big call or several)
+            use_grid = "_grid" in self.__dict__ or self.__dict__["_queries"] >= GRID_BUILD_QUERIES
+        if grid_center is None or not use_grid:
+            bb = self.bbox
+            inb = (px[:, None] >= bb[:, 0]) & (px[:, None] <= bb[:, 2]) & (py[:, None] >= bb[:, 1]) & (py[:, None] <= bb[:, 3])
+            if polygon_mask is not None:
+                inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
+            if group_mask is not None:
+                inb &= group_mask[:, :m].repeat(q // group_mask.shape[0], 1)
+            qi, mi = torch.nonzero(inb, as_tuple=True)  # candidate pairs
+            hit = self._exact_pairs(px[qi], py[qi], mi)
+            return qi[hit], mi[hit]
+        ok, qi, mi, state = self.grid(grid_center).lookup(px, py)  # (Q,), then (E,) entries of the points' cells
+        take = torch.ones_like(qi, dtype=torch.bool)
         if polygon_mask is not None:
-            inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
-        qi, mi = torch.nonzero(inb, as_tuple=True)  # candidate pairs
-        if len(qi) == 0:
-            return out
-        x, y = px[qi], py[qi]
-        # the slab of every candidate pair: one search in the global y table, one gather of the local slab
-        u = torch.searchsorted(self.global_y, py.contiguous(), right=True) - 1  # (Q,) global slab, -1 below all vertices
-        uq = u[qi]
+            take &= polygon_mask[qi, mi] if polygon_mask.ndim == 2 else polygon_mask[mi]
+        if group_mask is not None:
+            take &= group_mask[qi % group_mask.shape[0], mi]
+        qi, mi, state = qi[take], mi[take], state[take]
+        edge = state == 2  # boundary cells: the exact test
+        hit = ~edge
+        hit[edge] = self._exact_pairs(px[qi[edge]], py[qi[edge]], mi[edge])
+        qi, mi = qi[hit], mi[hit]
+        rest = torch.nonzero(~ok, as_tuple=True)[0]  # outside the window: the slab test
+        if len(rest):
+            pm = None if group_mask is None else group_mask[:, :m][rest % group_mask.shape[0]]
+            if polygon_mask is not None:
+                pr = polygon_mask[rest, :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m].expand(len(rest), -1)
+                pm = pr if pm is None else pm & pr
+            rq, rm = self.contains_pairs(points[rest], pm, use_grid=False)
+            qi, mi = torch.cat([qi, rest[rq]]), torch.cat([mi, rm])
+        return qi, mi
+
+    def _exact_pairs(self, x: torch.Tensor, y: torch.Tensor, mi: torch.Tensor) -> torch.Tensor:
+        """Strict interior of point (x[p], y[p]) in polygon mi[p], for P (point, polygon) pairs: (P,) bool."""
+        if len(mi) == 0:
+            return torch.zeros(0, dtype=torch.bool, device=x.device)
+        bb = self.bbox[mi]
+        inb = (x >= bb[:, 0]) & (x <= bb[:, 2]) & (y >= bb[:, 1]) & (y <= bb[:, 3])
+        # the slab of every pair: one search in the global y table, one gather of the local slab
+        uq = torch.searchsorted(self.global_y, y.contiguous(), right=True) - 1  # (P,) global slab, -1 below all vertices
         sj = torch.where(uq >= 0, self.global_slab[mi, uq.clamp(min=0)].long(), torch.full_like(uq, -1))  # (P,)
-        valid = sj >= 0
+        valid = (sj >= 0) & inb
         sc = sj.clamp(min=0)
         cur = self.slab_edges[mi, sc]  # (P, S) edge ids, -1 padded
         cur = torch.where(valid[:, None], cur, torch.full_like(cur, -1))
@@ -140,8 +302,7 @@ class PolygonIndex:
             below = torch.where((sj[pv] >= 1)[:, None], below, torch.full_like(below, -1))
             extra = self._on_edges(below, x[pv], y[pv]) | self._on_edges(self.horiz_edges[mi[pv]], x[pv], y[pv])
             on[pv] = on[pv] | extra
-        out[qi, mi] = inside & ~on
-        return out
+        return inside & ~on & inb
 
     def _endpoints(self) -> tuple[torch.Tensor, ...]:
         """Edge endpoint coordinates as four contiguous (G + 1,) columns; the last row is a dummy for id -1."""
@@ -163,8 +324,20 @@ class PolygonIndex:
         """Per point: the number of ray crossings to +x among ``ids`` (P, S) and whether it lies on one of them.
 
         Works on the (S, P) transpose: with the long axis innermost the elementwise kernels vectorise (an inner axis
-        of a few edges made them ~4x slower).
+        of a few edges made them ~4x slower). Ids are left-packed, so pairs whose slab holds at most two edges (most
+        of them: a lane's slab has its left and right edge) are done on the first two columns only.
         """
+        if ids.shape[1] > 2 and len(ids):
+            narrow = ids[:, 2] < 0
+            n_narrow = int(narrow.sum())
+            if 0 < n_narrow < len(ids):
+                crossings = torch.empty(len(ids), dtype=torch.long, device=ids.device)
+                on = torch.empty(len(ids), dtype=torch.bool, device=ids.device)
+                for sel, cols in ((torch.nonzero(narrow, as_tuple=True)[0], 2), (torch.nonzero(~narrow, as_tuple=True)[0], ids.shape[1])):
+                    crossings[sel], on[sel] = self._crossings_and_on(ids[sel, :cols], x[sel], y[sel])
+                return crossings, on
+            if n_narrow == len(ids):
+                ids = ids[:, :2]
         ax, ay, bx, by, valid = self._gather(ids.t().contiguous())
         xx, yy = x[None], y[None]
         dx, dy = bx - ax, by - ay

@@ -78,6 +78,17 @@ class ScoringScene:
             self.__dict__["_polygon_index"] = cached
         return cached
 
+    def prepare(self, grid: bool = True) -> "ScoringScene":
+        """Build the scene's polygon index now (and its cell grid around the ego), not on the first scoring call.
+
+        Scoring builds both on demand (the grid once the scene has been asked enough points to repay it); a benchmark
+        or a long-lived cache of scenes can pay for them up front. Scores do not depend on it.
+        """
+        idx = self.polygon_index()
+        if grid:
+            idx.grid((float(self.ego_state[0]), float(self.ego_state[1])))
+        return self
+
     def to(self, device: torch.device | str) -> "ScoringScene":
         kw = {f.name: (getattr(self, f.name).to(device) if isinstance(getattr(self, f.name), torch.Tensor) else getattr(self, f.name))
               for f in fields(self)}
