@@ -30,10 +30,10 @@ class GoldenStore:
     """Metric caches of the golden scenes, cycled over the batch (stands in for a training split's cache)."""
 
     def __init__(self) -> None:
-        root = Path(os.environ.get("PRODRIVE_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "golden" / "pdm" / "full"
+        root = Path(__file__).resolve().parents[1] / "tests" / "data" / "golden_pdm" / "full"
         self.scenes = [load_interchange(p) for p in sorted(root.glob("*.result.json"))]
         if not self.scenes:
-            raise FileNotFoundError(f"no golden metric caches under {root} (set PRODRIVE_SHARED)")
+            raise FileNotFoundError(f"no golden metric caches under {root}")
 
     def get(self, token: str):
         return self.scenes[int(token) % len(self.scenes)]

@@ -38,7 +38,8 @@ NAVSIM_REFERENCE_MS = {"pdm_score_call": (27.0, 46.0), "batched_per_candidate": 
 
 
 def _golden() -> Path:
-    return Path(os.environ.get("PRODRIVE_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "golden" / "pdm"
+    """navsim v1.1's golden scenes and results, kept as test data."""
+    return Path(__file__).resolve().parents[1] / "tests" / "data" / "golden_pdm"
 
 
 def _proposals(names, k, rng):

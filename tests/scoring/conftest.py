@@ -2,38 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-
-import os
-import subprocess
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-
-
-def _find_golden() -> Path:
-    """``$PRODRIVE_SHARED/golden/pdm``; else ``shared/`` beside the repository, or beside the local repository this one
-    was cloned from (a fresh clone in a temporary folder); the first candidate is reported when none exists."""
-    if "PRODRIVE_SHARED" in os.environ:
-        return Path(os.environ["PRODRIVE_SHARED"]) / "golden" / "pdm"
-    candidates = [REPO.parent / "shared"]
-    try:
-        origin = subprocess.run(["git", "-C", str(REPO), "config", "--get", "remote.origin.url"],
-                                capture_output=True, text=True, check=False).stdout.strip()
-    except OSError:
-        origin = ""
-    if origin and Path(origin).is_dir():
-        candidates.append(Path(origin).resolve().parent / "shared")
-    for c in candidates:
-        if (c / "golden" / "pdm" / "full").is_dir():
-            return c / "golden" / "pdm"
-    return candidates[0] / "golden" / "pdm"
-
-
-GOLDEN = _find_golden()
+#: navsim v1.1's golden results (tests/data/golden_pdm/README.md)
+GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden_pdm"
 
 
 def golden_scenes() -> list[str]:
@@ -44,10 +19,7 @@ def golden_scenes() -> list[str]:
 
 @pytest.fixture(scope="session")
 def golden_dir() -> Path:
-    if not (GOLDEN / "full").is_dir():
-        if os.environ.get("PRODRIVE_ALLOW_NO_GOLDEN") == "1":
-            pytest.skip(f"golden files not found at {GOLDEN}")
-        pytest.fail(f"golden files not found at {GOLDEN} (set PRODRIVE_SHARED, or PRODRIVE_ALLOW_NO_GOLDEN=1 to skip)")
+    assert (GOLDEN / "full").is_dir(), f"golden files missing from {GOLDEN}"
     return GOLDEN
 
 

@@ -1,4 +1,7 @@
-"""Parity with navsim v1.1: every golden trajectory, all seven PDMResults fields, to 1e-9."""
+"""Parity with navsim v1.1: every golden trajectory, all seven PDMResults fields to 1e-12, states and progress to 1e-10.
+
+``python benchmarks/parity.py`` prints the largest differences (~1e-14 on the fields, ~1e-12 m on states).
+"""
 
 import json
 
@@ -12,7 +15,8 @@ from prodrive.scoring.score import RESULT_FIELDS
 
 from .conftest import golden_scenes
 
-TOL = 1e-9
+TOL = 1e-12  # PDMResults fields
+TOL_M = 1e-10  # simulated states and raw progress [m, rad, m/s, ...]
 
 
 def _load(golden_dir, name):
@@ -42,14 +46,14 @@ def test_every_golden_trajectory_matches_in_one_batched_call(golden_dir, solver)
             for f in RESULT_FIELDS:
                 assert mine[f] == pytest.approx(ref[f], abs=TOL), (golden_scenes()[b], j, f)
             ex = ref["extra"]
-            assert float(res.progress_raw[b, j]) == pytest.approx(ex["progress_raw_m"][1], abs=1e-7)
-            assert float(res.pdm_closed["progress_raw"][b]) == pytest.approx(ex["progress_raw_m"][0], abs=1e-7)
+            assert float(res.progress_raw[b, j]) == pytest.approx(ex["progress_raw_m"][1], abs=TOL_M)
+            assert float(res.pdm_closed["progress_raw"][b]) == pytest.approx(ex["progress_raw_m"][0], abs=TOL_M)
             for term, ok in ex["comfort_terms"].items():
                 assert bool(res.comfort_terms[term][b, j]) == ok, term
             assert int(res.collision_time_idx[b, j]) == (-1 if ex["collision_time_idx"] is None else ex["collision_time_idx"])
             assert int(res.ttc_time_idx[b, j]) == (-1 if ex["ttc_time_idx"] is None else ex["ttc_time_idx"])
             np.testing.assert_array_equal(res.ego_areas[b, j].numpy(), np.array(ref["debug"]["ego_areas_candidate"], dtype=bool))
-            np.testing.assert_allclose(res.simulated_states[b, j].numpy(), ref["debug"]["simulated_states_candidate"], atol=1e-9)
+            np.testing.assert_allclose(res.simulated_states[b, j].numpy(), ref["debug"]["simulated_states_candidate"], atol=TOL_M)
             checked += 1
     assert checked == sum(len(r) for r in expected) == 39
 
