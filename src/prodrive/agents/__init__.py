@@ -4,5 +4,5 @@ from prodrive.agents.base import AbstractAgent as AbstractAgent
 from prodrive.agents.baselines import ConstantVelocityAgent as ConstantVelocityAgent
 from prodrive.agents.baselines import HumanAgent as HumanAgent
 from prodrive.agents.baselines import PDMClosedAgent as PDMClosedAgent
-from prodrive.agents.registry import build_agent as build_agent
 from prodrive.agents.registry import AGENTS as AGENTS
+from prodrive.agents.registry import build_agent as build_agent

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from prodrive.agents.base import AbstractAgent
+from prodrive.agents.checkpoint import read_checkpoint
 from prodrive.datatypes.scene import AgentInput, Scene
 from prodrive.datatypes.sensors import SensorConfig
 from prodrive.datatypes.trajectory import Trajectory, TrajectorySampling
@@ -79,13 +80,12 @@ class EgoStatusMLPAgent(AbstractAgent):
         return SensorConfig.build_no_sensors()
 
     def initialize(self) -> None:
-        import torch
 
         from prodrive.models.ego_mlp import EgoMLPConfig, EgoStatusMLP
 
         if self.checkpoint is None:
             raise ValueError("the ego_status_mlp agent needs --checkpoint (train one with prodrive train)")
-        ckpt = torch.load(self.checkpoint, map_location="cpu", weights_only=True)
+        ckpt = read_checkpoint(self.checkpoint, self.name())
         hidden = int(ckpt.get("hyper_parameters", {}).get("hidden_dim", self.hidden_dim))
         self.model = EgoStatusMLP(EgoMLPConfig(hidden_dim=hidden))
         self.model.load_state_dict({k.removeprefix("model."): v for k, v in ckpt["state_dict"].items()})

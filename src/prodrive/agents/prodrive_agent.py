@@ -7,22 +7,20 @@ from pathlib import Path
 import torch
 
 from prodrive.agents.base import AbstractAgent
+from prodrive.agents.checkpoint import read_checkpoint
 from prodrive.agents.features import TransfuserFeatureConfig, env_inputs, inputs_to_tensors, model_inputs
 from prodrive.datatypes.scene import AgentInput, Scene
 from prodrive.datatypes.sensors import SensorConfig
 from prodrive.datatypes.trajectory import Trajectory, TrajectorySampling
 from prodrive.maps.raster import bev_raster_config, bev_semantic_map
 from prodrive.models.prodrive import ProDrive
-from prodrive.models.transfuser_model import privileged_raster
 from prodrive.models.prodrive_config import config_from_dict
+from prodrive.models.transfuser_model import privileged_raster
 
 
 def load_prodrive_checkpoint(path: str | Path) -> tuple[ProDrive, dict]:
     """Model and resolved experiment config (as a dict) from a Lightning checkpoint, loaded with ``weights_only``."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint not found: {path}")
-    ck = torch.load(path, map_location="cpu", weights_only=True)
+    ck = read_checkpoint(path, "prodrive")
     config = ck["hyper_parameters"]["config"]
     model = ProDrive(config_from_dict(config["model"]["prodrive"]))
     sd = {k[len("model."):]: v for k, v in ck["state_dict"].items() if k.startswith("model.")}
@@ -82,10 +80,8 @@ class TransfuserAgent(AbstractAgent):
     def initialize(self) -> None:
         from prodrive.models.transfuser_model import TransfuserModel, transfuser_config
 
-        ck = torch.load(self.checkpoint, map_location="cpu", weights_only=True)
+        ck = read_checkpoint(self.checkpoint, self.name())
         config = ck["hyper_parameters"]["config"]
-        if config["model"]["agent"] != self.name():
-            raise ValueError(f"{self.checkpoint} is a {config['model']['agent']} checkpoint, not {self.name()}")
         self.privileged = config["model"].get("transfuser_input", "lidar") == "privileged"
         # the privileged model reads the ground-truth BEV of the scene's current frame (map + annotations)
         self.requires_scene = self.requires_map = self.privileged

@@ -292,6 +292,7 @@ def _cmd_anchor_scores(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="prodrive", description=__doc__)
     p.add_argument("--version", action="version", version=f"prodrive {__version__}")
+    p.add_argument("--debug", action="store_true", help="show the Python traceback of an error instead of one line")
     sub = p.add_subparsers(dest="command", required=True)
 
     w = sub.add_parser("world", help="generate a synthetic NAVSIM-format world")
@@ -417,13 +418,34 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: errors caused by the input (a file, a field, an option): one line, exit status 2
+INPUT_ERRORS = (ProdriveError, FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError, ValueError, KeyError)
+
+
+def _one_line(e: BaseException) -> str:
+    text = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
+    return " ".join(text.split()) or type(e).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run a command. Bad input ends in one line on stderr and exit status 2; any other failure in one line and
+    exit status 1; ``--debug`` shows the traceback instead."""
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ProdriveError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
+    except INPUT_ERRORS as e:
+        if args.debug:
+            raise
+        print(f"error: {_one_line(e)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a bug, not bad input: still one line unless asked
+        if args.debug:
+            raise
+        print(f"internal error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

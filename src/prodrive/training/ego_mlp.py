@@ -9,6 +9,7 @@ import lightning as L
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from prodrive.agents.checkpoint import checkpoint_meta
 from prodrive.agents.features import status_feature
 from prodrive.data.loader import SceneLoader
 from prodrive.models.ego_mlp import EgoMLPConfig, EgoStatusMLP
@@ -40,6 +41,10 @@ class EgoMLPModule(L.LightningModule):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.model(x)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        preset = ((self.hparams.get("config") or {}).get("model") or {}).get("preset")
+        checkpoint["prodrive"] = checkpoint_meta("ego_status_mlp", preset)
 
     def _step(self, batch, stage: str) -> torch.Tensor:
         x, y = batch

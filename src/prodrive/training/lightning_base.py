@@ -5,6 +5,8 @@ from __future__ import annotations
 import lightning as L
 import torch
 
+from prodrive.agents.checkpoint import checkpoint_meta
+
 
 class TermLoggingModule(L.LightningModule):
     """Subclasses implement ``_step(batch, stage) -> loss`` and report with :meth:`log_terms`."""
@@ -22,6 +24,10 @@ class TermLoggingModule(L.LightningModule):
         for k, v in (metrics or {}).items():
             self.log(f"{stage}/{k}", v, prog_bar=k == "pdms_selected", **kw)
         self.log(f"{stage}/loss", total.detach(), prog_bar=True, **kw)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        """Record what the checkpoint is (agent, preset, format), checked by ``agents.checkpoint.read_checkpoint``."""
+        checkpoint["prodrive"] = checkpoint_meta(self.cfg.model.agent, self.cfg.model.preset)
 
     def training_step(self, batch, _):
         return self._step(batch, "train")

@@ -10,7 +10,6 @@ import torch.nn.functional as F
 from scipy.optimize import linear_sum_assignment
 
 
-
 def pose_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Per-waypoint L1 norm over (x, y, heading), averaged over T: (..., T, 3) x (..., T, 3) -> (...)."""
     return (a - b).abs().sum(-1).mean(-1)
