@@ -104,3 +104,54 @@ def test_ray_backend_writes_the_same_cache_as_the_process_pool(test_cache, tmp_p
     paths, sf, _, manifest = test_cache
     ray_manifest = cache_metrics(CacheJob(paths, sf, tmp_path / "ray"), backend="ray", progress=False)
     assert ray_manifest["counts"]["ok"] == manifest["expected"] and ray_manifest["hash"] == manifest["hash"]
+
+
+def _alter_one_number(path):
+    import gzip
+
+    block = json.loads(gzip.decompress(path.read_bytes()))
+    block["ego_state_array"][3] += 0.5  # still valid gzip JSON, one number changed
+    path.write_bytes(gzip.compress(json.dumps(block).encode()))
+
+
+def test_a_changed_or_foreign_cache_file_is_refused_by_name(test_cache, tmp_path):
+    from prodrive.errors import DataFormatError
+    from prodrive.training.pdm_targets import MetricCacheStore
+
+    paths, sf, out, manifest = test_cache
+    assert len(manifest["files"]) == manifest["expected"]
+    cache = tmp_path / "cache"
+    shutil.copytree(out, cache)
+    victim = next(cache.rglob("*.json.gz"))
+    _alter_one_number(victim)
+    with pytest.raises(DataFormatError, match=f"{victim.name}: changed since"):
+        evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e"), progress=False)
+    token = victim.name.replace(".json.gz", "")
+    with pytest.raises(DataFormatError, match="changed since"):
+        MetricCacheStore(cache).get(token)
+    assert MetricCacheStore(cache, verify=False).get(token).ego_state[3] != MetricCacheStore(out).get(token).ego_state[3]
+    s = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e2", verify_cache=False), progress=False)
+    assert s["complete"] and s["metric_cache_verified"] is False
+    m = json.loads((cache / "manifest.json").read_text())
+    del m["files"][token]  # the file is now foreign to its manifest
+    (cache / "manifest.json").write_text(json.dumps(m))
+    shutil.copy(cache_file(out, victim.parent.name, token), victim)
+    with pytest.raises(DataFormatError, match="not listed in the cache's manifest"):
+        evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e3"), progress=False)
+
+
+def test_eval_cli_refuses_an_altered_cache_in_one_line(test_cache, tmp_path, capsys):
+    from prodrive.cli.main import main
+
+    paths, sf, out, manifest = test_cache
+    cache = tmp_path / "cache"
+    shutil.copytree(out, cache)
+    victim = next(cache.rglob("*.json.gz"))
+    _alter_one_number(victim)
+    argv = ["eval", "--data", str(paths.data_root), "--split", "synthetic_test", "--agent", "constant_velocity",
+            "--metric-cache", str(cache), "--out", str(tmp_path / "e")]
+    assert main(argv) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]  # (the progress bar aside)
+    assert len(err) == 1 and victim.name in err[0] and "Traceback" not in err[0]
+    assert main(argv[:-2] + ["--out", str(tmp_path / "e2"), "--no-verify"]) == 0
+    assert json.loads((tmp_path / "e2" / "constant_velocity.summary.json").read_text())["metric_cache_verified"] is False

@@ -203,13 +203,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
     import torch
 
-    torch.set_num_threads(args.threads)  # 2-thread torch on a shared 2-core machine slows 5-35x (cpu_feasibility.md §4)
+    torch.set_num_threads(args.threads)  # 2-thread torch on a shared 2-core machine slows 5-35x (docs/benchmarks.md)
     args.out = str(_out_dir(args, f"eval/{args.agent}"))
     if not args.metric_cache:
         args.metric_cache = str(_out_dir(argparse.Namespace(out=None, exp_root=args.exp_root), "metric_cache"))
     paths, scene_filter = resolve_data(args)
     agent = build_agent(args.agent, args.checkpoint)
-    job = EvalJob(paths, scene_filter, Path(args.metric_cache), Path(args.out), allow_partial=args.allow_partial)
+    job = EvalJob(paths, scene_filter, Path(args.metric_cache), Path(args.out), allow_partial=args.allow_partial,
+                  verify_cache=not args.no_verify)
     summary = evaluate_agent(agent, job, PDMScorerConfig(mode=ScoringMode(args.mode)))
     print(format_table([summary]))
     for fam, v in summary["per_family"].items():
@@ -372,6 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", help="output folder (default: $NAVSIM_EXP_ROOT/eval/<agent>)")
     ev.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     ev.add_argument("--allow-partial", action="store_true", help="report instead of failing when scenes are missing/failed")
+    ev.add_argument("--no-verify", action="store_true",
+                    help="do not check the cache files against the manifest's SHA-256 (recorded in the summary)")
     ev.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
     ev.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     ev.set_defaults(func=_cmd_eval)

@@ -23,7 +23,7 @@ from tqdm import tqdm
 from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.anchor_table import METRICS, load_anchor_table  # noqa: F401 (re-exported)
-from prodrive.scoring.cache_io import load_manifest, read_cache
+from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring.interchange import scene_from_interchange
 
 
@@ -32,14 +32,15 @@ def _load_manifest(cache_dir: Path) -> dict:
 
 
 def score_log(cache_dir: Path, log: str, tokens: list[str], anchors: torch.Tensor, config: PDMScorerConfig,
-              batch_scenes: int = 4) -> dict[str, np.ndarray]:
+              batch_scenes: int = 4, manifest: dict | None = None) -> dict[str, np.ndarray]:
     """Score all anchors (N, 8, 3) in every scene of one log; returns the arrays of its ``.npz``."""
     n = anchors.shape[0]
+    manifest = _load_manifest(cache_dir) if manifest is None else manifest
     metrics = np.empty((len(tokens), len(METRICS), n), dtype=np.float32)
     score = np.empty((len(tokens), n), dtype=np.float32)
     for i in range(0, len(tokens), batch_scenes):
         chunk = tokens[i:i + batch_scenes]
-        scenes = [scene_from_interchange(read_cache(cache_dir / log / f"{t}.json.gz")) for t in chunk]
+        scenes = [scene_from_interchange(read_verified(cache_dir, manifest, log, t)) for t in chunk]
         props = anchors.to(torch.float64)[None].expand(len(chunk), -1, -1, -1)  # (b, N, 8, 3) ego frame
         res = score_proposals(props, SceneBatch.collate(scenes), config)
         for j, name in enumerate(METRICS):

@@ -64,14 +64,18 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
     return rows
 
 
-def _hash_files(out: Path, rows: list[dict]) -> str:
+def _hash_files(out: Path, rows: list[dict]) -> tuple[str, dict[str, str]]:
+    """The hash over all files (token order) and every file's own SHA-256."""
     h = hashlib.sha256()
+    files = {}
     for r in sorted(rows, key=lambda r: r["token"]):
         p = cache_file(out, r["log_name"], r["token"])
         if p.is_file():
+            digest = hashlib.sha256(p.read_bytes()).digest()
             h.update(r["token"].encode())
-            h.update(hashlib.sha256(p.read_bytes()).digest())
-    return h.hexdigest()
+            h.update(digest)
+            files[r["token"]] = digest.hex()
+    return h.hexdigest(), files
 
 
 def cache_metrics(job: CacheJob, workers: int | None = None, backend: str = "process", progress: bool = True) -> dict:
@@ -107,6 +111,7 @@ def cache_metrics(job: CacheJob, workers: int | None = None, backend: str = "pro
     from prodrive.scoring.config import PDMScorerConfig
 
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "cached", "failed")}
+    total_hash, files = _hash_files(out, rows)
     manifest = {
         "format": CACHE_FORMAT, "prodrive_version": __version__, "data_root": str(job.paths.data_root),
         "data_split": job.paths.data_split, "scene_filter": job.scene_filter.to_yaml_dict(),
@@ -114,7 +119,7 @@ def cache_metrics(job: CacheJob, workers: int | None = None, backend: str = "pro
         "expected": len(index), "counts": counts, "seconds": time.perf_counter() - t0,
         "failed": [{k: r[k] for k in ("token", "log_name", "error")} for r in rows if r["status"] == "failed"],
         "tokens": {r["token"]: r["log_name"] for r in rows if r["status"] != "failed"},
-        "hash": _hash_files(out, rows),
+        "hash": total_hash, "files": files,
     }
     atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     return manifest

@@ -27,7 +27,8 @@ from prodrive.data.loader import SceneLoader
 from prodrive.data.paths import DataPaths
 from prodrive.data.scene_filter import SceneFilter
 from prodrive.errors import ProdriveError
-from prodrive.evaluation.cache import cache_file, read_cache
+from prodrive.evaluation.cache import cache_file
+from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.interchange import scene_from_interchange
 from prodrive.scoring.score import RESULT_FIELDS
@@ -48,6 +49,7 @@ class EvalJob:
     out_dir: Path
     allow_partial: bool = False
     batch_size: int = 32
+    verify_cache: bool = True  # check every cache file against the manifest's SHA-256 (--no-verify turns it off)
 
 
 def _check(traj) -> np.ndarray:
@@ -85,41 +87,43 @@ def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig =
                          maps_root=job.paths.maps_root if agent.requires_map else None)
     tokens = loader.tokens
     per_log = {tok: log for log, toks in loader.get_tokens_list_per_log().items() for tok in toks}
-    cache_manifest = Path(job.cache_dir) / "manifest.json"
-    cache_hash = json.loads(cache_manifest.read_text()).get("hash") if cache_manifest.is_file() else None
+    manifest = load_manifest(job.cache_dir, require_complete=False)
+    cache_hash = manifest.get("hash")
     todo = [t for t in tokens if t not in done]
     bar = tqdm(total=len(tokens), initial=len(tokens) - len(todo), desc=f"eval {name}", unit="scene", disable=not progress)
     t0 = time.perf_counter()
-    with open(log_path, "a") as logf:
-        for start in range(0, len(todo), job.batch_size):
-            chunk = todo[start : start + job.batch_size]
-            ready, rows = [], []
-            for tok in chunk:
-                log = per_log[tok]
-                path = cache_file(job.cache_dir, log, tok)
-                if not path.is_file():
-                    rows.append({"token": tok, "log_name": log, "status": "missing", "error": f"no metric cache {path}"})
-                    continue
-                try:
-                    block = read_cache(path)
-                    scene = loader.get_scene_from_token(tok) if agent.requires_scene else None
-                    traj = agent.compute_trajectory(loader.get_agent_input_from_token(tok), scene,
-                                                    block if agent.requires_metric_cache else None)
-                    ready.append((tok, log, _check(traj), scene_from_interchange(block, str(path))))
-                except Exception as e:
-                    rows.append({"token": tok, "log_name": log, "status": "failed", "error": f"{type(e).__name__}: {e}",
-                                 "traceback": traceback.format_exc(limit=2)})
-            if ready:
-                props = torch.tensor(np.stack([r[2] for r in ready]))[:, None]  # (B, 1, 8, 3)
-                res = score_proposals(props, SceneBatch.collate([r[3] for r in ready]), config)
-                for b, (tok, log, poses, _) in enumerate(ready):
-                    rows.append({"token": tok, "log_name": log, "status": "ok", **res.result(b, 0), "trajectory": poses.tolist()})
-            for r in rows:
-                logf.write(json.dumps(r) + "\n")
-                done[r["token"]] = r
-            logf.flush()
-            bar.update(len(chunk))
-    bar.close()
+    try:
+        with open(log_path, "a") as logf:
+            for start in range(0, len(todo), job.batch_size):
+                chunk = todo[start : start + job.batch_size]
+                ready, rows = [], []
+                for tok in chunk:
+                    log = per_log[tok]
+                    path = cache_file(job.cache_dir, log, tok)
+                    if not path.is_file():
+                        rows.append({"token": tok, "log_name": log, "status": "missing", "error": f"no metric cache {path}"})
+                        continue
+                    block = read_verified(job.cache_dir, manifest, log, tok, job.verify_cache)  # a changed file stops the run
+                    try:
+                        scene = loader.get_scene_from_token(tok) if agent.requires_scene else None
+                        traj = agent.compute_trajectory(loader.get_agent_input_from_token(tok), scene,
+                                                        block if agent.requires_metric_cache else None)
+                        ready.append((tok, log, _check(traj), scene_from_interchange(block, str(path))))
+                    except Exception as e:
+                        rows.append({"token": tok, "log_name": log, "status": "failed", "error": f"{type(e).__name__}: {e}",
+                                     "traceback": traceback.format_exc(limit=2)})
+                if ready:
+                    props = torch.tensor(np.stack([r[2] for r in ready]))[:, None]  # (B, 1, 8, 3)
+                    res = score_proposals(props, SceneBatch.collate([r[3] for r in ready]), config)
+                    for b, (tok, log, poses, _) in enumerate(ready):
+                        rows.append({"token": tok, "log_name": log, "status": "ok", **res.result(b, 0), "trajectory": poses.tolist()})
+                for r in rows:
+                    logf.write(json.dumps(r) + "\n")
+                    done[r["token"]] = r
+                logf.flush()
+                bar.update(len(chunk))
+    finally:
+        bar.close()
     rows = [done[t] for t in tokens if t in done]
     return _write_outputs(name, job, rows, tokens, config, cache_hash, time.perf_counter() - t0)
 
@@ -164,7 +168,7 @@ def _write_outputs(name: str, job: EvalJob, rows: list[dict], tokens: list[str],
     summary = {
         "agent": name, "prodrive_version": __version__, "mode": config.mode.value, "lstsq_solver": config.lstsq_solver,
         "data_root": str(job.paths.data_root), "data_split": job.paths.data_split, "metric_cache": str(job.cache_dir),
-        "metric_cache_hash": cache_hash, "expected": len(tokens), "scored": len(ok), "failed": len(failed),
+        "metric_cache_hash": cache_hash, "metric_cache_verified": job.verify_cache, "expected": len(tokens), "scored": len(ok), "failed": len(failed),
         "missing": len(missing), "complete": not failed and not missing and len(ok) == len(tokens),
         "allow_partial": job.allow_partial, "seconds": seconds,
         "metrics": means, "pdms": means["score"],

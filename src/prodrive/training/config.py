@@ -27,6 +27,7 @@ class DataConfig:
     anchors: str = ""  # (N, 8, 3) .npy of ``prodrive anchors`` (sim_target=anchor)
     anchor_table: str = ""  # folder of ``prodrive anchor-scores`` (sim_target=anchor)
     limit_scenes: int = 0  # use only the first N training scenes (0 = all)
+    verify_metric_cache: bool = True  # check every metric-cache file read against the manifest's SHA-256
 
 
 @dataclass(frozen=True)

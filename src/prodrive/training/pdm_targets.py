@@ -15,7 +15,7 @@ import torch
 
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.anchor_table import load_anchor_table
-from prodrive.scoring.cache_io import load_manifest, read_cache
+from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring.config import EgoAreaIndex
 from prodrive.scoring.interchange import scene_from_interchange
 from prodrive.scoring.scene import ScoringScene
@@ -26,10 +26,12 @@ SUBSCORES = ("no_at_fault_collisions", "drivable_area_compliance", "ego_progress
 class MetricCacheStore:
     """Loads the :class:`ScoringScene` of a token from a complete metric cache, keeping the last ``capacity`` in memory."""
 
-    def __init__(self, cache_dir: str | Path, capacity: int = 1024) -> None:
+    def __init__(self, cache_dir: str | Path, capacity: int = 1024, verify: bool = True) -> None:
         self.dir = Path(cache_dir)
-        self.index = load_manifest(self.dir, require_complete=True)["tokens"]
+        self.manifest = load_manifest(self.dir, require_complete=True)
+        self.index = self.manifest["tokens"]
         self.capacity = capacity
+        self.verify = verify  # every file read is checked against the manifest's SHA-256
         self._lru: OrderedDict[str, ScoringScene] = OrderedDict()
 
     def __contains__(self, token: str) -> bool:
@@ -42,7 +44,7 @@ class MetricCacheStore:
         if token not in self.index:
             raise KeyError(f"token {token} is not in the metric cache {self.dir}")
         path = self.dir / self.index[token] / f"{token}.json.gz"
-        scene = scene_from_interchange(read_cache(path), source=str(path))
+        scene = scene_from_interchange(read_verified(self.dir, self.manifest, self.index[token], token, self.verify), source=str(path))
         self._lru[token] = scene
         if len(self._lru) > self.capacity:
             self._lru.popitem(last=False)

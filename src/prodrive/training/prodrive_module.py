@@ -34,7 +34,7 @@ class ProDriveModule(TermLoggingModule):
         if self._store is None:
             if not self.cfg.data.metric_cache:
                 raise ValueError("ProDrive training needs data.metric_cache (the training split's metric cache)")
-            self._store = MetricCacheStore(self.cfg.data.metric_cache)
+            self._store = MetricCacheStore(self.cfg.data.metric_cache, verify=self.cfg.data.verify_metric_cache)
         return self._store
 
     @property

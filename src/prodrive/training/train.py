@@ -57,7 +57,7 @@ def prodrive_datasets(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path,
     if cfg.model.agent == "prodrive":
         if not cfg.data.metric_cache:
             raise ConfigError("ProDrive training needs data.metric_cache=<metric cache of the training split> (prodrive cache-metrics)")
-        store = MetricCacheStore(cfg.data.metric_cache)
+        store = MetricCacheStore(cfg.data.metric_cache, verify=cfg.data.verify_metric_cache)
         missing = [t for t in train_tok + val_tok if t not in store]
         if missing:
             raise DataFormatError(f"{len(missing)} training scene(s) are not in the metric cache {cfg.data.metric_cache}, "
