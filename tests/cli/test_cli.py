@@ -14,6 +14,23 @@ def test_doctor_exit_codes(ci_world, tmp_path, capsys):
     assert main(["doctor", "--data", str(root), "--split", "no_such_split"]) == 2
 
 
+def test_doctor_says_what_it_checked_and_finds_a_file_outside_every_scene(ci_world, tmp_path, capsys):
+    import pickle
+
+    root = tmp_path / "w"
+    shutil.copytree(ci_world, root)
+    log = next((root / "navsim_logs" / "test").glob("*.pkl"))
+    last = pickle.loads(log.read_bytes())[-1]  # the last frame is in no scene's history
+    (root / "sensor_blobs" / "test" / last["cams"]["CAM_F0"]["data_path"]).unlink()
+    assert main(["doctor", "--data", str(root), "--split", "test"]) == 0
+    out = capsys.readouterr().out
+    assert "checked: sensor files exist for the agent's history frames of each scene" in out
+    assert "OK: nothing missing or broken in what was checked" in out and "the split is complete" not in out
+    assert main(["doctor", "--data", str(root), "--split", "test", "--all-frames"]) == 1
+    out = capsys.readouterr().out
+    assert "every frame of every log" in out and last["cams"]["CAM_F0"]["data_path"] in out
+
+
 def test_viz_scene_and_families_write_pictures(ci_world, tmp_path):
     out = tmp_path / "s.png"
     assert main(["viz", "scene", "--data", str(ci_world), "--split", "synthetic_test", "--out", str(out)]) == 0

@@ -129,7 +129,8 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
     from prodrive.data.doctor import run_doctor
 
     paths, scene_filter = resolve_data(args)
-    print(f"checking {paths.navsim_logs} (sensors: {args.sensors}, maps: {paths.maps_root})")
+    print(f"checking {paths.navsim_logs} with scene filter {args.scene_filter or args.split} (sensors: {args.sensors}, "
+          f"maps: {paths.maps_root})")
     report = run_doctor(paths, scene_filter, sensors=args.sensors, deep=args.deep)
     print(report.format())
     return 0 if report.ok else 1
@@ -414,8 +415,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)
-    d.add_argument("--sensors", choices=["none", "current", "history", "all"], default="history",
-                   help="which frames' sensor files must exist (default: the agent's history frames)")
+    d.add_argument("--sensors", choices=["none", "current", "history", "all", "logs"], default="history",
+                   help="which frames' sensor files must exist: none, the current frame, the agent's history frames "
+                        "(default), all frames of each scene, or every frame of every log")
+    d.add_argument("--all-frames", dest="sensors", action="store_const", const="logs",
+                   help="the same as --sensors logs: every frame the logs reference, whatever the scene filter")
     d.add_argument("--deep", action="store_true", help="also decode every checked image and point cloud")
     d.set_defaults(func=_cmd_doctor)
     return p

@@ -22,7 +22,10 @@ from prodrive.datatypes.enums import CAMERA_NAMES, MAP_LOCATIONS, MAP_VERSION
 from prodrive.errors import ProdriveError
 from prodrive.maps.schema import SemanticMapLayer
 
-SENSOR_SCOPES = ("none", "current", "history", "all")
+SENSOR_SCOPES = ("none", "current", "history", "all", "logs")
+_SCOPE_TEXT = {"none": "no sensor files", "current": "the current frame of each scene",
+               "history": "the agent's history frames of each scene", "all": "every frame of each scene (history and future)",
+               "logs": "every frame of every log in the folder (whatever the scene filter selects)"}
 
 
 @dataclass
@@ -32,13 +35,14 @@ class DoctorReport:
     problems: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
+    checked: list[str] = field(default_factory=list)  # what was checked, in words
 
     @property
     def ok(self) -> bool:
         return not self.problems
 
     def format(self, limit: int = 50) -> str:
-        lines = [f"{k}: {v}" for k, v in self.counts.items()]
+        lines = [f"{k}: {v}" for k, v in self.counts.items()] + [f"checked: {c}" for c in self.checked]
         if self.warnings:
             lines.append(f"{len(self.warnings)} warning(s):")
             lines += [f"  ! {w}" for w in self.warnings[:limit]]
@@ -48,7 +52,7 @@ class DoctorReport:
             if len(self.problems) > limit:
                 lines.append(f"  ... and {len(self.problems) - limit} more")
         else:
-            lines.append("OK: the split is complete")
+            lines.append("OK: nothing missing or broken in what was checked (above)")
         return "\n".join(lines)
 
 
@@ -87,7 +91,8 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
 
     Args:
         paths: dataset folders. scene_filter: the split's scenes. sensors: which frames' blobs must exist:
-            none, current (frame index num_history - 1), history (the agent's frames), all (every frame of a scene).
+            none, current (frame index num_history - 1), history (the agent's frames), all (every frame of a scene),
+            logs (every frame of every log file, selected by the filter or not).
         deep: also decode every checked JPEG and PCD.
     """
     if sensors not in SENSOR_SCOPES:
@@ -134,15 +139,21 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
     if scene_filter.max_scenes is not None:
         scenes = dict(list(scenes.items())[: scene_filter.max_scenes])
     report.counts["scenes"] = len(scenes)
+    what = "all windows" if scene_filter.tokens is None else f"{len(scene_filter.tokens)} listed tokens"
+    report.checked.append(f"{len(logs)} log pickles of {paths.navsim_logs} (every frame's keys, types and shapes)")
+    report.checked.append(f"{len(scenes)} scenes: {what} of {scene_filter.num_history_frames} + {scene_filter.num_future_frames} "
+                          f"frames, every {scene_filter.frame_interval} frame(s)"
+                          + (f", {len(scene_filter.log_names)} named logs" if scene_filter.log_names is not None else ""))
     if not scenes:
         report.problems.append(f"the scene filter selects no scene in {paths.navsim_logs}")
     # sensor blobs
     hist = scene_filter.num_history_frames
-    idx = {"none": [], "current": [hist - 1], "history": list(range(hist)), "all": list(range(scene_filter.num_frames))}[sensors]
+    idx = {"none": [], "current": [hist - 1], "history": list(range(hist)), "all": list(range(scene_filter.num_frames)),
+           "logs": []}[sensors]
     needed: dict[str, None] = {}
-    for window in scenes.values():
-        for i in idx:
-            fr = window[i]
+    chosen = [[w[i] for i in idx] for w in scenes.values()] if sensors != "logs" else list(logs.values())
+    for frames in chosen:
+        for fr in frames:
             for cam in CAMERA_NAMES:
                 needed[fr["cams"][cam]["data_path"]] = None
             needed[fr["lidar_path"]] = None
@@ -150,6 +161,8 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
     report.counts["sensor_files_checked"] = len(needed)
     report.counts["sensor_files_missing"] = len(missing)
     report.problems += [f"sensor file missing: {paths.sensor_blobs / rel}" for rel in missing]
+    report.checked.append(f"sensor files exist for {_SCOPE_TEXT[sensors]}: {len(needed)} files"
+                          + (", each decoded" if deep else " (not decoded; --deep decodes them)"))
     if deep:
         for rel in needed:
             path = paths.sensor_blobs / rel
@@ -161,6 +174,7 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
                 report.problems.append(str(e))
     # maps and route ids
     apis = _check_maps(paths, locations, report)
+    report.checked.append(f"maps of {sorted(locations)} under {paths.maps_root}; every scene's route ids and ego position on them")
     for token, window in scenes.items():
         cur = window[hist - 1]
         api = apis.get(cur["map_location"])
