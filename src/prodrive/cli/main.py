@@ -197,6 +197,26 @@ def _cmd_cache_metrics(args: argparse.Namespace) -> int:
     return 1 if c["failed"] else 0
 
 
+def _cmd_submission(args: argparse.Namespace) -> int:
+    import torch
+
+    from prodrive.agents import build_agent
+    from prodrive.evaluation.submission import create_submission
+
+    torch.set_num_threads(args.threads)
+    agent = build_agent(args.agent, args.checkpoint)
+    loader = scene_loader(args, agent.get_sensor_config())
+    if agent.requires_map:
+        paths, scene_filter = resolve_data(args)
+        from prodrive.data.loader import SceneLoader
+
+        loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, scene_filter, agent.get_sensor_config(), maps_root=paths.maps_root)
+    authors = [a.strip() for a in args.authors.split(",") if a.strip()]
+    res = create_submission(agent, loader, args.out, args.team, authors, args.email, args.institution, args.country)
+    print(f"wrote {res['out']}: {res['scenes']} scenes of {args.split} driven by {agent.name()}")
+    return 0
+
+
 def _cmd_eval(args: argparse.Namespace) -> int:
     from prodrive.agents import build_agent
     from prodrive.evaluation.evaluate import EvalJob, evaluate_agent, format_table
@@ -412,6 +432,19 @@ def build_parser() -> argparse.ArgumentParser:
     asc.add_argument("--out", required=True, help="output folder (one .npz per log; resumable)")
     asc.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
     asc.set_defaults(func=_cmd_anchor_scores)
+
+    sb = sub.add_parser("submission", help="the navtest leaderboard pickle (navsim's run_create_submission_pickle)")
+    add_data_args(sb, split_default="navtest")
+    sb.add_argument("--agent", required=True)
+    sb.add_argument("--checkpoint", default=None)
+    sb.add_argument("--out", required=True, help="output .pkl")
+    sb.add_argument("--team", default="prodrive", help="team_name")
+    sb.add_argument("--authors", default="", help="comma-separated author names")
+    sb.add_argument("--email", default="")
+    sb.add_argument("--institution", default="")
+    sb.add_argument("--country", default="", help="country / region")
+    sb.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    sb.set_defaults(func=_cmd_submission)
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)
