@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/bench_metric_cache.py --data DIR [--split synthetic_test] [--scenes 100] [--json FILE]
 navsim v1.1's MetricCacheProcessor takes 0.22-0.30 s per scene on this machine kind (0.7-0.9 s with 80 objects),
-pdm_score_v1.md §10; navsim is not installed here, so that is a recorded reference, not a same-run baseline.
+docs/scoring.md; navsim is not installed here, so that is a recorded reference, not a same-run baseline.
 """
 
 from __future__ import annotations

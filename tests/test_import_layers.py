@@ -1,4 +1,4 @@
-"""The package's dependency direction (style_anchors.md §8.2): lower layers never import higher ones."""
+"""The package's dependency direction (README, "Layout"): lower layers never import higher ones."""
 
 import ast
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""The generated files follow navsim_v1_data.md §1 and §8, checked with readers independent of ours."""
+"""The generated files follow docs/data.md, checked with readers independent of ours."""
 
 import json
 import pickle

@@ -1,4 +1,4 @@
-"""The anchor table (design §4.6): per-anchor PDM sub-scores of every cached scene, resumable, never partial."""
+"""The anchor table (docs/model.md): per-anchor PDM sub-scores of every cached scene, resumable, never partial."""
 
 from __future__ import annotations
 

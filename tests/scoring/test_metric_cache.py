@@ -42,7 +42,7 @@ def test_cache_built_from_the_golden_scene_matches_navsim(golden_dir, name):
 
 
 def test_single_frame_tracks_persist_and_tracks_exist_between_sightings():
-    """§9 trap 7."""
+    """docs/scoring.md, quirk 7."""
     frames = [[] for _ in range(11)]
     frames[4].append(TrackedBox("once", "traffic_cone", 10.0, 0.0, 0.0, 0.5, 0.5, 0.7))
     for f in (2, 3, 6):  # seen at 1.0, 1.5 and 3.0 s; the gap 2.0-2.5 s is bridged

@@ -1,4 +1,4 @@
-"""Hand-built micro-scenes with known answers, one per rule of pdm_score_v1.md §6 and trap of §9."""
+"""Hand-built micro-scenes with known answers, one per rule and quirk of docs/scoring.md."""
 
 import math
 
@@ -37,7 +37,7 @@ def test_hitting_a_static_object_halves_nc_and_gates_progress():
 
 
 def test_rear_end_by_a_faster_vehicle_is_not_at_fault_but_fails_ttc():
-    """§9 trap 2: the future centroid of a car closing from behind is 'ahead' of the current rear axle."""
+    """docs/scoring.md, quirk 2: the future centroid of a car closing from behind is 'ahead' of the current rear axle."""
     scene = micro_scene([("fast", "vehicle", True, [14.0, 0.0], _moving(-12.0, 14.0))])
     r = pdm_score(straight(8.0), scene)
     assert r["no_at_fault_collisions"] == 1.0
@@ -62,14 +62,14 @@ def test_stopped_ego_is_never_at_fault():
 
 
 def test_collisions_at_t0_are_not_exempt():
-    """§9 trap 4: a static object already overlapping the ego at t = 0 counts."""
+    """docs/scoring.md, quirk 4: a static object already overlapping the ego at t = 0 counts."""
     scene = micro_scene([("barrier", "barrier", False, None, lambda t: box(3.5, 0.0, length=0.6, width=3.0) if t == 0 else None)])
     res = score_proposals(torch.tensor(straight(8.0))[None, None], SceneBatch.collate([scene]))
     assert float(res.no_at_fault_collisions[0, 0]) == 0.5 and int(res.collision_time_idx[0, 0]) == 0
 
 
 def test_red_light_tokens_are_ignored_by_nc_and_ttc():
-    """§9 trap 16: a substring match on 'red_light'."""
+    """docs/scoring.md, quirk 16: a substring match on 'red_light'."""
     scene = micro_scene([("red_light_123", "generic_object", False, None, lambda t: box(15.0, 0.0, length=1.0, width=3.5))])
     r = pdm_score(straight(8.0), scene)
     assert r["no_at_fault_collisions"] == 1.0 and r["time_to_collision_within_bound"] == 1.0
@@ -78,7 +78,7 @@ def test_red_light_tokens_are_ignored_by_nc_and_ttc():
 def test_leaving_the_road_fails_dac_and_a_corner_on_the_boundary_is_outside():
     r = pdm_score(straight(8.0, lateral=-6.0), micro_scene())
     assert r["drivable_area_compliance"] == 0.0 and r["score"] == 0.0
-    # ego at y such that its right corners lie exactly on the road's right edge (y = -1.75): outside (§9 trap 8)
+    # ego at y such that its right corners lie exactly on the road's right edge (y = -1.75): outside (docs/scoring.md, quirk 8)
     scene = micro_scene(speed=0.0, pdm_speed=0.0)
     scene.ego_state[1] = -1.75 + 1.1485
     res = score_proposals(torch.zeros(1, 1, 8, 3, dtype=torch.float64), SceneBatch.collate([scene]), keep_states=True)
@@ -103,14 +103,14 @@ def test_ep_is_normalised_pairwise_by_pdm_closed_with_the_5m_rule():
 
 
 def test_the_tracked_trajectory_is_scored_not_the_requested_one():
-    """§9 trap 1: a request to stop instantly from 8 m/s still travels ~8.8 m and fails comfort."""
+    """docs/scoring.md, quirk 1: a request to stop instantly from 8 m/s still travels ~8.8 m and fails comfort."""
     res = score_proposals(torch.zeros(1, 1, 8, 3, dtype=torch.float64), SceneBatch.collate([micro_scene()]))
     assert float(res.progress_raw[0, 0]) == pytest.approx(8.76, abs=0.05)
     assert float(res.comfort[0, 0]) == 0.0 and not bool(res.comfort_terms["lon_accel"][0, 0])
 
 
 def test_ignore_lists_are_permanent_per_proposal():
-    """§9 trap 5: after a not-at-fault (rear) contact, a later front contact with the same object is ignored."""
+    """docs/scoring.md, quirk 5: after a not-at-fault (rear) contact, a later front contact with the same object is ignored."""
     def fn(t):  # rear-ends the ego at t = 0..5, then sits in front of the ego's path
         return box(-4.0 + 1.2 * t, 0.0) if t < 6 else box(30.0, 0.0)
     scene = micro_scene([("bumper", "vehicle", True, [12.0, 0.0], fn)])
@@ -119,21 +119,21 @@ def test_ignore_lists_are_permanent_per_proposal():
 
 
 def test_stopped_track_classification_uses_the_first_seen_speed():
-    """§9 trap 6: a car seen stopped first is a stopped track for the whole horizon, even when it moves later."""
+    """docs/scoring.md, quirk 6: a car seen stopped first is a stopped track for the whole horizon, even when it moves later."""
     scene = micro_scene([("car", "vehicle", True, [0.0, 0.0], lambda t: box(25.0 if t < 20 else 25.0 - 0.3 * (t - 20), 0.0))])
     r = pdm_score(straight(8.0), scene)
     assert r["no_at_fault_collisions"] == 0.0
 
 
 def test_ttc_skip_below_stopped_speed_does_not_ignore_the_token():
-    """§9 trap 3: 5e-3 m/s '<' for TTC, 0.05 m/s '<=' for collisions."""
+    """docs/scoring.md, quirk 3: 5e-3 m/s '<' for TTC, 0.05 m/s '<=' for collisions."""
     scene = micro_scene([("wall", "vehicle", True, [0.0, 0.0], lambda t: box(4.0, 0.0))], speed=0.004, pdm_speed=0.0)
     r = pdm_score(np.zeros((8, 3)), scene)
     assert r["time_to_collision_within_bound"] == 1.0  # ego below 5e-3 m/s: TTC hits are skipped
 
 
 def test_unclamped_arccos_gives_nan_and_neither_ahead_nor_behind():
-    """§9 trap 15: no clamping; a dot product of 1 + eps gives NaN, and NaN compares false."""
+    """docs/scoring.md, quirk 15: no clamping; a dot product of 1 + eps gives NaN, and NaN compares false."""
     ego = torch.tensor([0.0, 0.0, 0.7], dtype=torch.float64)
     # find a point on the heading line where the rounded dot product exceeds 1
     found = None

@@ -1,4 +1,4 @@
-"""Trajectory anchors: k-means vocabulary of GT futures and the nearest-anchor lookup (design §4.6)."""
+"""Trajectory anchors: k-means vocabulary of GT futures and the nearest-anchor lookup (docs/model.md)."""
 
 from __future__ import annotations
 

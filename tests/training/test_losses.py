@@ -1,4 +1,4 @@
-"""Each ProDrive loss term on hand-made inputs (design doc §6)."""
+"""Each ProDrive loss term on hand-made inputs (docs/model.md)."""
 
 import math
 

@@ -14,7 +14,7 @@ class AbstractAgent(ABC):
 
     Privileged agents set ``requires_scene`` (they also get the :class:`Scene`) or ``requires_metric_cache``
     (they also get the scene's metric cache block). Learned agents additionally implement feature/target builders
-    and ``forward`` (issue 4).
+    and ``forward``.
     """
 
     requires_scene: bool = False

@@ -1,4 +1,4 @@
-"""Feature builders with navsim's TransFuser / EgoStatusMLP conventions (navsim_v1_data.md §4.3-4.4).
+"""Feature builders with navsim's TransFuser / EgoStatusMLP conventions (docs/data.md).
 
 Camera crops are expressed as fractions of the image so they mean the same at the real 1920x1080 and at the synthetic
 resolution: 28/1080 of the height top and bottom, and 416/1920 of the width on each side of the L0 / R0 images.
@@ -77,7 +77,7 @@ def status_feature(agent_input: AgentInput, order: str = "transfuser") -> torch.
 
 
 def ego_camera_features(agent_input: AgentInput, cameras: tuple[str, ...], image_hw: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
-    """The Ego Module's multi-view input (design §1: iPad's b0, f0, l0, r0 of the current frame).
+    """The Ego Module's multi-view input (docs/model.md: iPad's b0, f0, l0, r0 of the current frame).
 
     Each image is resized to ``image_hw`` (H, W); ``lidar2img`` = scaled intrinsics x (ego -> camera), so projections
     are normalised by the resized size and work at 1920x1080 and at the synthetic resolution alike.

@@ -362,7 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
     vp.set_defaults(func=_cmd_viz_proposals)
 
     sc = sub.add_parser("score", help="score named trajectories against one metric cache (interchange JSON)")
-    sc.add_argument("--metric-cache", required=True, help="metric cache in the interchange format (pdm_score_v1.md §10)")
+    sc.add_argument("--metric-cache", required=True, help="metric cache in the interchange format (docs/scoring.md)")
     sc.add_argument("--trajectories", required=True, help="JSON {name: 8 x [x, y, heading]} in the ego rear-axle frame")
     sc.add_argument("--out", required=True)
     sc.add_argument("--mode", choices=["navsim", "stable"], default="navsim")

@@ -1,4 +1,4 @@
-"""The keys, types and shapes of one OpenScene log frame (navsim_v1_data.md §1.2, §9): checked on read and write."""
+"""The keys, types and shapes of one OpenScene log frame (docs/data.md): checked on read and write."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def _shape(value: Any, shape: tuple, where: str) -> np.ndarray:
 def validate_frame(frame: dict, source: str, strict: bool = True, need_anns: bool = True) -> None:
     """Raise :class:`DataFormatError` naming ``source`` and the field if ``frame`` breaks the format.
 
-    ``strict`` adds the checks navsim itself does not make but that a consumer relies on (§9: 16-hex tokens,
+    ``strict`` adds the checks navsim itself does not make but that a consumer relies on (docs/data.md: 16-hex tokens,
     integer timestamps, (0, 7)-shaped empty annotations, upper-case camera keys, int one-hot commands).
     """
     if not isinstance(frame, dict):

@@ -6,7 +6,7 @@ functions a log contains, and raises :class:`~prodrive.errors.UnsafePickleError`
 
 navsim v1.1 pins numpy 1.x, which cannot resolve the ``numpy._core`` globals numpy 2 writes. The writer
 therefore reduces every array to ``numpy.ndarray(shape, dtype_str, bytearray)`` and every numpy scalar to a
-Python scalar, which both numpy generations read (navsim_v1_data.md §9).
+Python scalar, which both numpy generations read (docs/data.md).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from prodrive.errors import ConfigError
 NAVSIM_FILTER_TARGET = "navsim.common.dataloader.SceneFilter"
 _HYDRA_KEYS = {"_target_", "_convert_"}
 
-#: navsim's train_test_split -> data split (navsim_v1_data.md §1.1); synthetic worlds add theirs in world.json.
+#: navsim's train_test_split -> data split (docs/data.md); synthetic worlds add theirs in world.json.
 NAVSIM_DATA_SPLITS: dict[str, str] = {
     "mini": "mini", "navmini": "mini", "warmup_test_e2e": "mini", "trainval": "trainval", "navtrain": "trainval",
     "test": "test", "navtest": "test", "private_test_e2e": "private_test_e2e",

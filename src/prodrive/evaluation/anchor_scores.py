@@ -1,6 +1,6 @@
 """Per-anchor PDM sub-scores of every cached scene: the world model's simulation-reward table.
 
-Implements ``prodrive_design.md`` §4.6 "Anchor metrics" (WoTE ``scripts/miscs/gen_multi_trajs_pdm_score.py``) with
+Implements the anchor table of docs/model.md (WoTE ``scripts/miscs/gen_multi_trajs_pdm_score.py``) with
 the proposal fixes adopted there: the standard 4 s / 40 x 0.1 s simulation and ego progress normalised against
 PDM-Closed per anchor, exactly as one navsim ``pdm_score`` call per anchor would (``score_proposals``).
 

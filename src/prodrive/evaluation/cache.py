@@ -1,4 +1,4 @@
-"""``prodrive cache-metrics``: one metric cache per scene (§10 interchange JSON, gzip), resumable and parallel.
+"""``prodrive cache-metrics``: one metric cache per scene (gzip interchange JSON, docs/scoring.md), resumable and parallel.
 
 Layout: ``<out>/<log_name>/<token>.json.gz`` plus ``<out>/manifest.json`` (counts, versions, config and a hash of
 every cache file). Files are written atomically; finished scenes are skipped on a rerun; failures are recorded

@@ -1,6 +1,6 @@
 """The map API: nuPlan map objects over :class:`MapLayers`, spatial queries and route helpers.
 
-Semantics follow nuplan-devkit ``NuPlanMap`` as navsim v1.1 uses it (navsim_v1_data.md §1.4): ids are strings of
+Semantics follow nuplan-devkit ``NuPlanMap`` as navsim v1.1 uses it (docs/data.md): ids are strings of
 GPKG fids; a lane's incoming edges are connectors with ``entry_lane_fid == lane``, its outgoing edges connectors
 with ``exit_lane_fid == lane``; roadblocks are lane groups; roadblock connectors are lane-group connectors.
 """

@@ -1,6 +1,6 @@
 """Write and read nuPlan-style GeoPackage map files with pyogrio (no geopandas needed).
 
-Writing follows navsim_v1_data.md §9: integer ``fid`` columns become the GPKG feature ids, no NULLs in integer
+Writing follows docs/data.md: integer ``fid`` columns become the GPKG feature ids, no NULLs in integer
 foreign keys, every layer carries the CRS, a ``meta`` table holds ``projectedCoordSystem``. Files are
 byte-deterministic (GDAL's ``OGR_CURRENT_DATE`` fixes the timestamps GPKG would otherwise embed).
 """
@@ -139,7 +139,7 @@ def write_maps_root(maps_root: str | Path, maps: dict[str, MapLayers], version: 
     """Write ``nuplan-maps-v1.0.json`` and one GPKG per location; all four nuPlan locations get a file.
 
     A location without content still gets ``meta`` and empty layers, because nuPlan's maps DB opens the
-    ``lane_connectors`` layer of every location at construction (navsim_v1_data.md §9).
+    ``lane_connectors`` layer of every location at construction (docs/data.md).
     """
     maps_root = Path(maps_root)
     unknown = sorted(set(maps) - set(MAP_LOCATIONS))

@@ -1,4 +1,4 @@
-"""TransFuser's BEV semantic target: 7 classes on a (128, 256) grid, 0.25 m/px, front half (navsim_v1_data.md §4.4)."""
+"""TransFuser's BEV semantic target: 7 classes on a (128, 256) grid, 0.25 m/px, front half (docs/data.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The nuPlan GPKG map schema that navsim v1.1 reads (navsim_v1_data.md §1.4 and §9), as layer specifications.
+"""The nuPlan GPKG map schema that navsim v1.1 reads (docs/data.md), as layer specifications.
 
 A map in memory is a :class:`MapLayers`: for each GPKG layer a list of row dicts holding ``fid`` (int),
 ``geometry`` (shapely, global frame, metres) and the layer's columns. The same structure is written by
@@ -61,7 +61,7 @@ LAYER_SCHEMAS: dict[str, LayerSchema] = {
     "carpark_areas": LayerSchema("Polygon", ()),
 }
 META_LAYER = "meta"
-#: Layers navsim needs for caching/scoring, besides ``meta`` (navsim_v1_data.md §9 table).
+#: Layers navsim needs for caching/scoring, besides ``meta`` (docs/data.md table).
 REQUIRED_LAYERS: tuple[str, ...] = (
     "lane_connectors",
     "lanes_polygons",

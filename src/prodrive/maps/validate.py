@@ -1,4 +1,4 @@
-"""Strict map checks: referential integrity and geometry types (navsim_v1_data.md §9, stricter than navsim)."""
+"""Strict map checks: referential integrity and geometry types (docs/data.md, stricter than navsim)."""
 
 from __future__ import annotations
 

@@ -1,1 +1,1 @@
-"""Neural network modules (pure PyTorch): backbones, deformable attention, and (issue 4) the ProDrive model."""
+"""Neural network modules (pure PyTorch): backbones, deformable attention, and the ProDrive model."""

@@ -1,4 +1,4 @@
-"""BEV semantic decoders and the query heads that read token sets (design §3.6, §4.5; WoTE ``_process_map``)."""
+"""BEV semantic decoders and the query heads that read token sets (docs/model.md; WoTE ``_process_map``)."""
 
 from __future__ import annotations
 

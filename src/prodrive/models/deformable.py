@@ -1,6 +1,6 @@
 """Multi-scale deformable attention (Deformable DETR, Zhu et al. 2021) in pure PyTorch via ``grid_sample``.
 
-Used by the Ego Module's spatial cross-attention (ProDrive §3.2; design doc: iPad-style deformable attention into
+Used by the Ego Module's spatial cross-attention (ProDrive paper Sec. 3.2; docs/model.md: iPad-style deformable attention into
 multi-view features). :func:`ms_deform_attn` is the vectorised kernel; :func:`ms_deform_attn_reference` a naive
 per-point bilinear version used to test it. No custom CUDA op.
 """

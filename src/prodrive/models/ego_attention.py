@@ -1,4 +1,4 @@
-"""The Ego Module's two attentions (ProDrive §3.2; design §3.4-3.5, after iPad's BEVFormer layers).
+"""The Ego Module's two attentions (ProDrive paper Sec. 3.2; docs/model.md, after iPad's BEVFormer layers).
 
 * :class:`TokenGridSelfAttention`: deformable self-attention among the K x T ego tokens laid out as a (K, T) grid
   (iPad's TemporalSelfAttention reuse, with its quirk: the waypoint's forward x indexes the T axis and lateral y the

@@ -1,4 +1,4 @@
-"""ProDrive's Ego Module: the query-centric planner (paper §3.2; design §3.1-3.6, after iPad ``pad_model.py``).
+"""ProDrive's Ego Module: the query-centric planner (paper Sec. 3.2; docs/model.md, after iPad ``pad_model.py``).
 
 K*T learnable ego tokens plus an ego-status embedding are refined over L stages by one shared refiner
 (self-attention among ego tokens -> LN -> spatial cross-attention into the multi-view image features -> LN -> FFN ->

@@ -1,6 +1,6 @@
 """GridMask image augmentation (Chen et al., 2020) as BEVFormer / iPad apply it to the camera images in training.
 
-Follows the behaviour of ``grid_mask.py`` in those repositories (design §3.1: p = 0.7, ratio 0.5, mode 1, horizontal
+Follows the behaviour of ``grid_mask.py`` in those repositories (docs/model.md: p = 0.7, ratio 0.5, mode 1, horizontal
 and vertical stripes, one mask for all images of a batch, rotation drawn from ``randint(1)`` i.e. none), with the mask
 built by tensor arithmetic instead of Python loops and drawn from torch's RNG, so ``train.seed`` makes it repeatable.
 """

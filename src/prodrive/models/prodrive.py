@@ -1,6 +1,6 @@
-"""ProDrive: the Ego Module coupled with the Environment Module (paper §3; design §5).
+"""ProDrive: the Ego Module coupled with the Environment Module (paper Sec. 3; docs/model.md).
 
-Coupling (paper §3.4): the planner's proposals tau^k become action tokens, its tokens Q_plan[k, t_i] are injected into
+Coupling (paper Sec. 3.4): the planner's proposals tau^k become action tokens, its tokens Q_plan[k, t_i] are injected into
 the world model (ego-token injection), and the world model's losses flow back into the planner (the proactive
 gradient) unless ``proactive_gradient=False`` ("w/o PG" detaches both). ``world_model=False`` is "w/o WM" (an MLP
 reward predictor on the action token), ``ego_token_injection=False`` is "w/o ET" (WoTE's 1 + h*w sequence).

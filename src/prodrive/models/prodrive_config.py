@@ -1,7 +1,7 @@
 """ProDrive model configuration and its presets (``paper``, ``small``, ``ci``).
 
-Every size, switch and ablation of ``prodrive_design.md`` is a field here; the training CLI overrides them as
-``model.<field>=value`` (unknown keys are errors). Presets follow ``cpu_feasibility.md`` §3.
+Every size, switch and ablation of docs/model.md is a field here; the training CLI overrides them as
+``model.<field>=value`` (unknown keys are errors). Presets: docs/model.md.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from prodrive.errors import ConfigError
 class ProDriveConfig:
     """Sizes, switches and ablations of the ProDrive model (defaults = the paper / design doc)."""
 
-    # --- ego queries (paper §3.2)
+    # --- ego queries (paper Sec. 3.2)
     num_proposals: int = 64  # K
     num_poses: int = 8  # T (0.5 s each)
     d_model: int = 256
@@ -45,7 +45,7 @@ class ProDriveConfig:
     num_detections: int = 30
     bev_classes: int = 7  # TransFuser's BEV semantic classes
     bev_map_hw: tuple[int, int] = (128, 256)
-    # --- environment module (TransFuser + world model, paper §3.3)
+    # --- environment module (TransFuser + world model, paper Sec. 3.3)
     world_model: bool = True  # False = "w/o WM": an MLP reward predictor on the action token
     env_image_hw: tuple[int, int] = (256, 1024)
     lidar_pixels: int = 256
@@ -62,7 +62,7 @@ class ProDriveConfig:
     dropout: float = 0.1
     ego_token_injection: bool = True  # False = "w/o ET"
     proactive_gradient: bool = True  # False = "w/o PG" (detach planner outputs entering the Env Module)
-    action_splat: bool = True  # WoTE's splat of the action token into the BEV (design §4.3)
+    action_splat: bool = True  # WoTE's splat of the action token into the BEV (docs/model.md)
     reward_uses_state_tokens: bool = True  # reward feature includes the enriched state tokens
     reward_weights: tuple[float, float, float, float] = (0.1, 0.5, 0.5, 1.0)  # log r_im, log NC, log DAC, log(5TTC+2C+5EP)
     wo_wm_hidden: int = 1024  # the 256 x 1024 x 1024 x 6 MLP of "w/o WM"

@@ -1,4 +1,4 @@
-"""navsim's TransFuser and Latent TransFuser (LTF) baselines (navsim ``transfuser_model.py``@v1.1, spec §4.4).
+"""navsim's TransFuser and Latent TransFuser (LTF) baselines (navsim ``transfuser_model.py``@v1.1).
 
 Fused camera + LiDAR BEV (:class:`TransfuserBackbone`) -> h*w BEV tokens + one status token -> a transformer decoder
 with 1 trajectory query and N agent queries -> trajectory MLP (8 poses; heading tanh-scaled to +-pi), agent boxes

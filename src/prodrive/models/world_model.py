@@ -1,8 +1,8 @@
-"""ProDrive's Environment Module: BEV world model and reward heads (paper §3.3; design §4.2-4.5, after WoTE).
+"""ProDrive's Environment Module: BEV world model and reward heads (paper Sec. 3.3; docs/model.md, after WoTE).
 
 The TransFuser BEV (h*w tokens) is copied per candidate; the action token a^k (trajectory geometry + ego status) is
 splatted into it at the ego origin; then a transformer runs N times over ``[a_i; s_i; B_i] + P_scene`` where s_i is
-the injected ego token of the planner (ProDrive §3.4). The reward feature aggregates all BEV states, action and state
+the injected ego token of the planner (ProDrive paper Sec. 3.4). The reward feature aggregates all BEV states, action and state
 tokens; an imitation head and five simulation heads [NC, DAC, EP, TTC, C] give the final score R^k.
 """
 

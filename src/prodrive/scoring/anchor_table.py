@@ -1,4 +1,4 @@
-"""Reading the per-scene anchor metric table written by ``prodrive anchor-scores`` (design §4.6, WoTE's sim targets).
+"""Reading the per-scene anchor metric table written by ``prodrive anchor-scores`` (docs/model.md, WoTE's sim targets).
 
 One ``<log>.npz`` per log (tokens, (S, 5, N) metrics in ``METRICS`` order, (S, N) PDMS) and ``anchor_scores.json``.
 """

@@ -1,4 +1,4 @@
-"""The metric-cache interchange format of pdm_score_v1.md §10 (JSON): read, write, and score named trajectories.
+"""The metric-cache interchange format of docs/scoring.md (JSON): read, write, and score named trajectories.
 
 A file is either a bare ``metric_cache`` block or a golden result file that contains one under ``"metric_cache"``.
 """
@@ -20,7 +20,7 @@ REQUIRED = ("ego_state_array", "pdm_closed_states_10hz", "centerline", "route_la
 
 
 def scene_from_interchange(block: dict[str, Any], source: str = "<dict>", device: str | torch.device = "cpu") -> ScoringScene:
-    """Build a :class:`ScoringScene` from a §10 ``metric_cache`` block.
+    """Build a :class:`ScoringScene` from a ``metric_cache`` block (docs/scoring.md).
 
     Raises:
         DataFormatError: a key is missing or an array has the wrong shape (the message names it).
@@ -68,7 +68,7 @@ def load_interchange(path: str | Path, device: str | torch.device = "cpu") -> Sc
 
 
 def interchange_from_scene(scene: ScoringScene, pdm_closed_states: np.ndarray | None = None) -> dict[str, Any]:
-    """The §10 ``metric_cache`` block of a scene (inverse of :func:`scene_from_interchange`)."""
+    """The ``metric_cache`` block (docs/scoring.md) of a scene (inverse of :func:`scene_from_interchange`)."""
     pdm = np.zeros((41, 11))
     pdm[:, :3] = scene.pdm_closed_reference.cpu().numpy()
     if pdm_closed_states is not None:

@@ -1,7 +1,7 @@
 """Build a scene's metric cache (navsim ``MetricCacheProcessor.compute_metric_cache``) as a :class:`ScoringScene`.
 
 Inputs are plain: the ego state, the annotated objects of the current and 10 future frames (global box centres),
-the road graph, the route roadblock ids and the traffic lights. Output: the scene for the scorer plus its §10
+the road graph, the route roadblock ids and the traffic lights. Output: the scene for the scorer plus its
 interchange block (which is what ``prodrive cache-metrics`` stores).
 """
 
@@ -79,7 +79,7 @@ def build_metric_cache(ego: EgoInput, frames: list[list[TrackedBox]], graph: Roa
         traffic_lights: (lane connector id, is_red) of the current frame.
 
     Returns:
-        (scene for the scorer, §10 interchange block).
+        (scene for the scorer, interchange block (docs/scoring.md)).
     """
     if len(frames) != 11:
         raise ValueError(f"metric caching needs the current and 10 future frames, got {len(frames)}")

@@ -110,7 +110,7 @@ class RoadGraph:
 
     @classmethod
     def from_golden_map(cls, m: dict) -> "RoadGraph":
-        """From the ``map`` block of a golden ``scenes/<name>.json`` (pdm_score_v1.md §10)."""
+        """From the ``map`` block of a golden ``scenes/<name>.json`` (docs/scoring.md)."""
         lanes, blocks = {}, {}
         for rb in m["roadblocks"]:
             conn = rb["type"] == "roadblock_connector"

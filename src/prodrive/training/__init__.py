@@ -1,1 +1,1 @@
-"""Training: target builders, losses, Lightning modules and the training entry point (issue 4)."""
+"""Training: target builders, losses, Lightning modules and the training entry point."""

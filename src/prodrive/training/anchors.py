@@ -1,6 +1,6 @@
 """Trajectory anchors: a k-means vocabulary of GT futures, and the nearest anchor of each proposal.
 
-Implements ``prodrive_design.md`` §4.6 "Anchors" (WoTE ``scripts/miscs/k_means_trajs.py``): every future of a split,
+Implements docs/model.md "Anchors" (WoTE ``scripts/miscs/k_means_trajs.py``): every future of a split,
 (8, 3) x, y [m], heading [rad] in the current rear-axle frame, flattened to 24 values, clustered with
 ``MiniBatchKMeans(n_clusters=256, random_state=0, batch_size=1000)``; the centres (read from ``cluster_centers_``,
 the attribute WoTE's script misses) are saved as ``(N, 8, 3)`` float32. The world model's simulation reward uses

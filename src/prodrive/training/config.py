@@ -55,7 +55,7 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class LossConfig:
-    """Weights of design doc §6 (ProDrive; TransFuser's four weights for the baselines)."""
+    """Weights of docs/model.md (ProDrive; TransFuser's four weights for the baselines)."""
 
     traj: float = 1.0
     gamma: float = 0.1  # stage weighting of the WTA loss

@@ -1,6 +1,6 @@
 """The training cache: features and targets of every scene, built once and rebuilt only when the builders change.
 
-navsim users re-cache for a day after any change (users.md §1.4); here the cache lives under
+navsim users re-cache for a day after any change ; here the cache lives under
 ``<root>/<builder hash>/`` where the hash covers every builder setting, so a changed image size or BEV grid builds a
 new cache beside the old one and an unchanged config reuses it. One ``<log>/<token>.npz`` per scene (no pickle,
 written atomically), resumable (finished scenes are skipped), parallel over logs, with a progress bar and a

@@ -1,4 +1,4 @@
-"""Every loss term of ProDrive (design §6), each a pure function on tensors so it can be tested on hand-made inputs.
+"""Every loss term of ProDrive (docs/model.md), each a pure function on tensors so it can be tested on hand-made inputs.
 
 Shapes: B batch, K proposals, T poses, S = 40 simulation steps (0.1 s), A = 2 key agents, N detection queries.
 """
@@ -105,7 +105,7 @@ def imitation_loss(imitation_logits: torch.Tensor, proposals: torch.Tensor, gt: 
 
 
 def sim_loss(sim_logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Sum over the 5 metrics of the mean BCE (design §6). (B, K, 5) logits vs targets in [0, 1]."""
+    """Sum over the 5 metrics of the mean BCE (docs/model.md). (B, K, 5) logits vs targets in [0, 1]."""
     return F.binary_cross_entropy_with_logits(sim_logits, target, reduction="none").mean((0, 1)).sum()
 
 
@@ -132,7 +132,7 @@ def align_loss(ego_pdms_logit: torch.Tensor, target: torch.Tensor) -> torch.Tens
 
 def draw_ego_boxes(canvas: torch.Tensor, poses: torch.Tensor, value: int, pixel_size: float,
                    length: float = 4.0, width: float = 2.0, centre_offset: float = 0.0) -> torch.Tensor:
-    """Paint an oriented box per sample into BEV canvases (design §4.5, on the proposals' device).
+    """Paint an oriented box per sample into BEV canvases (docs/model.md, on the proposals' device).
 
     Pixel (r, c) has its centre at x = (r + 0.5) * pixel_size, y = (c + 0.5 - W / 2) * pixel_size (TransFuser's grid).
 

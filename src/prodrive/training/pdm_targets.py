@@ -1,4 +1,4 @@
-"""Per-proposal PDM targets for training (design §3.8 and §4.6), computed with our exact scorer.
+"""Per-proposal PDM targets for training (docs/model.md), computed with our exact scorer.
 
 * :func:`online_targets`: every proposal of the batch is simulated and scored against its scene's metric cache
   (iPad's online targets): PDMS and the five sub-scores, the first at-fault-collision / TTC agents' corners per

@@ -1,4 +1,4 @@
-"""Lightning training of ProDrive and its ablations (design §6-7): every loss term logged on its own.
+"""Lightning training of ProDrive and its ablations (docs/model.md): every loss term logged on its own.
 
 Targets per step: the GT trajectory, boxes and BEV maps from the feature cache; per-proposal PDM targets from our
 scorer on the detached final proposals (online, iPad-style) or, for the world model's sim heads, the nearest-anchor

@@ -1,4 +1,4 @@
-"""Target builders with navsim's TransFuser conventions: trajectory, agent boxes, BEV semantic map (§4.4)."""
+"""Target builders with navsim's TransFuser conventions: trajectory, agent boxes, BEV semantic map (docs/data.md)."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def future_bev_target(scene: Scene, cfg: BEVRasterConfig = BEVRasterConfig(), nu
     """(128, 256) classes of the scene ``num_poses`` x 0.5 s ahead, drawn in the *current* frame (WoTE M_f target).
 
     The future frame's boxes are moved into the current frame with the GT ego pose of that waypoint; the map layers
-    are rasterised at the current pose. The ego box of a proposal is drawn later, at train time (design §4.5).
+    are rasterised at the current pose. The ego box of a proposal is drawn later, at train time (docs/model.md).
     """
     if scene.map_api is None:
         raise ValueError("the future BEV target needs the scene's map (load scenes with maps_root)")

@@ -63,7 +63,7 @@ def save_agent_proposals(agent, loader, block: dict, token: str, path: str | Pat
 
     Args:
         agent: a :class:`~prodrive.agents.prodrive_agent.ProDriveAgent`. loader: a SceneLoader with the agent's
-            sensor config. block: the scene's metric cache (§10 interchange).
+            sensor config. block: the scene's metric cache (interchange (docs/scoring.md)).
     """
     import torch
 

@@ -32,7 +32,7 @@ def plot_scored_scene(block: dict, trajectories: dict[str, np.ndarray], title: s
     """BEV of one metric cache with each named trajectory's tracked footprints coloured by time.
 
     Args:
-        block: the scene's §10 interchange metric cache. trajectories: name -> (8, 3) ego-frame poses.
+        block: the scene's interchange (docs/scoring.md) metric cache. trajectories: name -> (8, 3) ego-frame poses.
     """
     scene = scene_from_interchange(block)
     names = list(trajectories)

@@ -72,7 +72,7 @@ def build_frames(
             rel = absolute_to_relative_poses(np.array([x, y, h]), np.array([[tx, ty, th]]))[0]
             if np.hypot(rel[0], rel[1]) > ANNOTATION_RANGE:
                 continue
-            yaw_local = th - h  # the converter does not wrap box yaw (navsim_v1_data.md §1.2)
+            yaw_local = th - h  # the converter does not wrap box yaw (docs/data.md)
             boxes.append([rel[0], rel[1], tr.height / 2.0, tr.length, tr.width, tr.height, yaw_local])
             names.append(tr.category)
             vel.append([tv * np.cos(th - h), tv * np.sin(th - h), 0.0])
