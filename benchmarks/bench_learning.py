@@ -5,7 +5,8 @@ splits, then for each variant ``prodrive train`` with ``train.max_time_minutes``
 split. Prints the paper-style table (NC, DAC, TTC, C, EP, PDMS) per test split, the curated synthetic_navtest first,
 with per-family PDMS, and writes JSON + markdown. The world's own metric caches (``<world>/metric_cache/<split>``,
 written by ``prodrive world``) are used when present.
-    python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--variants prodrive,wo_wm,wo_et,wo_pg,transfuser]
+    python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--variants
+    prodrive,wo_wm,wo_et,wo_pg,transfuser]
         [--test-splits synthetic_navtest,synthetic_test]
 A variant ``NAME@N`` trains on the first N training scenes (``data.limit_scenes``): ``--variants
 transfuser@1000,transfuser@2000,transfuser`` is a learning curve at one budget.
@@ -62,7 +63,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--lr", default="1e-3")
     ap.add_argument("--parallel", type=int, default=2, help="trainings run side by side (1 torch thread each)")
-    ap.add_argument("--test-splits", default="synthetic_navtest,synthetic_test", help="evaluation splits, headline first")
+    ap.add_argument(
+        "--test-splits", default="synthetic_navtest,synthetic_test", help="evaluation splits, headline first"
+    )
     args = ap.parse_args()
     exe = str(Path(sys.executable).with_name("prodrive"))
     out = Path(args.out)
@@ -75,8 +78,20 @@ def main() -> None:
             caches[split] = own
             continue
         caches[split] = out / f"mc_{split}"
-        times[f"mc_{split}"] = sh([exe, "cache-metrics", "--data", args.world, "--split", split, "--out", str(caches[split]),
-                                   "--workers", str(args.workers)])
+        times[f"mc_{split}"] = sh(
+            [
+                exe,
+                "cache-metrics",
+                "--data",
+                args.world,
+                "--split",
+                split,
+                "--out",
+                str(caches[split]),
+                "--workers",
+                str(args.workers),
+            ]
+        )
     test_splits = args.test_splits.split(",")
 
     def cache_of(split: str) -> Path:  # the curated filters select scenes of the unfiltered splits
@@ -92,7 +107,9 @@ def main() -> None:
     paths, yaml_path = data_paths(args.world, "synthetic_train")
     loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root)
     t0 = time.perf_counter()
-    build_feature_cache(loader, out / "feature_cache", FeatureBuilderConfig.from_model(prodrive_config("small")), workers=args.workers)
+    build_feature_cache(
+        loader, out / "feature_cache", FeatureBuilderConfig.from_model(prodrive_config("small")), workers=args.workers
+    )
     times["feature_cache"] = time.perf_counter() - t0
     variants = args.variants.split(",")
     jobs = []
@@ -102,71 +119,171 @@ def main() -> None:
         if base not in VARIANTS:
             raise SystemExit(f"unknown variant {base!r}; known: {sorted(VARIANTS)}")
         sizes = [f"data.limit_scenes={int(limit)}"] if limit else []
-        over = VARIANTS[base] + sizes + [
-            "model.preset=small", f"data.metric_cache={caches['synthetic_train']}", f"data.feature_cache={out / 'feature_cache'}",
-            f"train.lr={args.lr}", f"train.lr_env={args.lr}", "train.batch_size=8", "train.max_epochs=100",
-            f"train.max_time_minutes={args.minutes}", "train.progress=false"]
+        over = (
+            VARIANTS[base]
+            + sizes
+            + [
+                *([] if base == "ego_status_mlp" else ["model.preset=small"]),
+                f"data.metric_cache={caches['synthetic_train']}",
+                f"data.feature_cache={out / 'feature_cache'}",
+                f"train.lr={args.lr}",
+                f"train.lr_env={args.lr}",
+                "train.batch_size=8",
+                "train.max_epochs=100",
+                f"train.max_time_minutes={args.minutes}",
+                "train.progress=false",
+            ]
+        )
         if base == "ego_status_mlp":
             over = VARIANTS[base] + sizes + ["train.lr=1e-3", "train.progress=false"]
         run = out / "runs" / v
         agent = VARIANTS[base][0].split("=")[1]
         jobs.append((v, agent, run, [exe, "train", "--data", args.world, "--out", str(run), "--workers", "1", *over]))
     for i in range(0, len(jobs), args.parallel):
-        chunk = jobs[i:i + args.parallel]
-        times["train_" + "+".join(j[0] for j in chunk)] = parallel([j[3] for j in chunk], [j[2] / "train.log" for j in chunk])
+        chunk = jobs[i : i + args.parallel]
+        times["train_" + "+".join(j[0] for j in chunk)] = parallel(
+            [j[3] for j in chunk], [j[2] / "train.log" for j in chunk]
+        )
         for split in test_splits:
-            evals = [[exe, "eval", "--agent", agent, "--checkpoint", str(run / "checkpoints" / "last.ckpt"), "--data", args.world,
-                      "--split", split, "--metric-cache", str(cache_of(split)), "--out", str(out / "eval" / split / v)]
-                     for v, agent, run, _ in chunk]
+            evals = [
+                [
+                    exe,
+                    "eval",
+                    "--agent",
+                    agent,
+                    "--checkpoint",
+                    str(run / "checkpoints" / "last.ckpt"),
+                    "--data",
+                    args.world,
+                    "--split",
+                    split,
+                    "--metric-cache",
+                    str(cache_of(split)),
+                    "--out",
+                    str(out / "eval" / split / v),
+                ]
+                for v, agent, run, _ in chunk
+            ]
             times[f"eval_{split}_" + "+".join(j[0] for j in chunk)] = parallel(
-                evals, [out / "eval" / split / f"{j[0]}.log" for j in chunk])
+                evals, [out / "eval" / split / f"{j[0]}.log" for j in chunk]
+            )
         # per-class BEV IoU of the BEV heads on the headline split (perception, beside the planning score)
-        bev = {v: [exe, "eval-bev", "--agent", agent, "--checkpoint", str(run / "checkpoints" / "last.ckpt"), "--data", args.world,
-                   "--split", test_splits[0], "--out", str(out / "bev_iou" / f"{v}.json")]
-               for v, agent, run, _ in chunk if agent in ("transfuser", "ltf", "prodrive") and not v.startswith("wo_wm")}
+        bev = {
+            v: [
+                exe,
+                "eval-bev",
+                "--agent",
+                agent,
+                "--checkpoint",
+                str(run / "checkpoints" / "last.ckpt"),
+                "--data",
+                args.world,
+                "--split",
+                test_splits[0],
+                "--out",
+                str(out / "bev_iou" / f"{v}.json"),
+            ]
+            for v, agent, run, _ in chunk
+            if agent in ("transfuser", "ltf", "prodrive") and not v.startswith("wo_wm")
+        }
         if bev:
-            times["bev_iou_" + "+".join(bev)] = parallel(list(bev.values()), [out / "bev_iou" / f"{v}.log" for v in bev])
+            times["bev_iou_" + "+".join(bev)] = parallel(
+                list(bev.values()), [out / "bev_iou" / f"{v}.log" for v in bev]
+            )
     results: dict[str, dict] = {split: {} for split in test_splits}
     bev_iou = {p.stem: json.loads(p.read_text()) for p in sorted((out / "bev_iou").glob("*.json"))}
     for split in test_splits:
         for v, agent, run, _ in jobs:
             summary = json.loads((out / "eval" / split / v / f"{agent}.summary.json").read_text())
             train_summary = run / "train_summary.json"
-            results[split][v] = {"eval": summary, "train": json.loads(train_summary.read_text()) if train_summary.is_file() else None}
+            results[split][v] = {
+                "eval": summary,
+                "train": json.loads(train_summary.read_text()) if train_summary.is_file() else None,
+            }
         for base in ("constant_velocity", "human", "pdm_closed"):
-            sh([exe, "eval", "--agent", base, "--data", args.world, "--split", split, "--metric-cache", str(cache_of(split)),
-                "--out", str(out / "eval" / split / base)])
-            results[split][base] = {"eval": json.loads((out / "eval" / split / base / f"{base}.summary.json").read_text()), "train": None}
-    cols = ("no_at_fault_collisions", "drivable_area_compliance", "time_to_collision_within_bound", "comfort", "ego_progress", "score")
+            sh(
+                [
+                    exe,
+                    "eval",
+                    "--agent",
+                    base,
+                    "--data",
+                    args.world,
+                    "--split",
+                    split,
+                    "--metric-cache",
+                    str(cache_of(split)),
+                    "--out",
+                    str(out / "eval" / split / base),
+                ]
+            )
+            results[split][base] = {
+                "eval": json.loads((out / "eval" / split / base / f"{base}.summary.json").read_text()),
+                "train": None,
+            }
+    cols = (
+        "no_at_fault_collisions",
+        "drivable_area_compliance",
+        "time_to_collision_within_bound",
+        "comfort",
+        "ego_progress",
+        "score",
+    )
     md = []
     for split in test_splits:
-        lines = [f"### {split}", "", "| agent | NC | DAC | TTC | C | EP | PDMS | scenes | train steps | train time |",
-                 "|---|---|---|---|---|---|---|---|---|---|"]
+        lines = [
+            f"### {split}",
+            "",
+            "| agent | NC | DAC | TTC | C | EP | PDMS | scenes | train steps | train time |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for v, r in results[split].items():
             m = r["eval"]["metrics"]
             t = r["train"] or {}
-            lines.append(f"| {v} | " + " | ".join(f"{100 * m[c]:.1f}" for c in cols) + f" | {r['eval']['scored']}/{r['eval']['expected']} | "
-                         + (f"{t.get('global_step', '')} | {t.get('seconds', 0) / 60:.1f} min |" if t else " | |"))
+            lines.append(
+                f"| {v} | "
+                + " | ".join(f"{100 * m[c]:.1f}" for c in cols)
+                + f" | {r['eval']['scored']}/{r['eval']['expected']} | "
+                + (f"{t.get('global_step', '')} | {t.get('seconds', 0) / 60:.1f} min |" if t else " | |")
+            )
         fams = sorted({f for r in results[split].values() for f in r["eval"]["per_family"]})
-        lines += ["", "| agent | " + " | ".join(f"{f} ({results[split]['human']['eval']['per_family'].get(f, {}).get('scenes', 0)})"
-                                               for f in fams) + " |", "|---|" + "---|" * len(fams)]
+        lines += [
+            "",
+            "| agent | "
+            + " | ".join(
+                f"{f} ({results[split]['human']['eval']['per_family'].get(f, {}).get('scenes', 0)})" for f in fams
+            )
+            + " |",
+            "|---|" + "---|" * len(fams),
+        ]
         for v, r in results[split].items():
             pf = r["eval"]["per_family"]
-            lines.append(f"| {v} | " + " | ".join(f"{100 * pf[f]['pdms']:.1f}" if f in pf else "-" for f in fams) + " |")
+            lines.append(
+                f"| {v} | " + " | ".join(f"{100 * pf[f]['pdms']:.1f}" if f in pf else "-" for f in fams) + " |"
+            )
         md += lines + [""]
     if bev_iou:
         from prodrive.maps.raster import BEV_CLASSES
 
-        md += [f"### BEV IoU on {test_splits[0]} (argmax of the BEV head vs the 7-class target)", "",
-               "| agent | " + " | ".join(BEV_CLASSES[1:]) + " | mean |", "|---|" + "---|" * len(BEV_CLASSES)]
+        md += [
+            f"### BEV IoU on {test_splits[0]} (argmax of the BEV head vs the 7-class target)",
+            "",
+            "| agent | " + " | ".join(BEV_CLASSES[1:]) + " | mean |",
+            "|---|" + "---|" * len(BEV_CLASSES),
+        ]
         for v, r in bev_iou.items():
-            md.append(f"| {v} | " + " | ".join(f"{100 * r['per_class'][c]:.1f}" for c in BEV_CLASSES[1:]) + f" | {100 * r['mean_iou']:.1f} |")
+            md.append(
+                f"| {v} | "
+                + " | ".join(f"{100 * r['per_class'][c]:.1f}" for c in BEV_CLASSES[1:])
+                + f" | {100 * r['mean_iou']:.1f} |"
+            )
         md.append("")
     table = "\n".join(md)
     print(table)
     (out / "learning.md").write_text(table + "\n")
-    (out / "learning.json").write_text(json.dumps({"args": vars(args), "times_s": times, "results": results, "bev_iou": bev_iou},
-                                                  indent=1) + "\n")
+    (out / "learning.json").write_text(
+        json.dumps({"args": vars(args), "times_s": times, "results": results, "bev_iou": bev_iou}, indent=1) + "\n"
+    )
 
 
 if __name__ == "__main__":

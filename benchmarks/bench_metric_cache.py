@@ -46,12 +46,20 @@ def main() -> None:
         t_load.append(t1 - t0)
         n_obj.append(len(inputs[1][0]))
     res = {
-        "scenes": len(toks), "median_s_per_scene": float(np.median(t_cache)), "p90_s_per_scene": float(np.percentile(t_cache, 90)),
-        "median_scene_load_s": float(np.median(t_load)), "median_objects": float(np.median(n_obj)), "max_objects": int(max(n_obj)),
-        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "navsim_reference_s_per_scene": [0.22, 0.30],
+        "scenes": len(toks),
+        "median_s_per_scene": float(np.median(t_cache)),
+        "p90_s_per_scene": float(np.percentile(t_cache, 90)),
+        "median_scene_load_s": float(np.median(t_load)),
+        "median_objects": float(np.median(n_obj)),
+        "max_objects": int(max(n_obj)),
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "navsim_reference_s_per_scene": [0.22, 0.30],
     }
-    print(f"metric cache: median {res['median_s_per_scene']:.3f} s/scene (p90 {res['p90_s_per_scene']:.3f}), "
-          f"{res['median_objects']:.0f} objects median; navsim reference 0.22-0.30 s/scene; max RSS {res['max_rss_mb']:.0f} MB")
+    print(
+        f"metric cache: median {res['median_s_per_scene']:.3f} s/scene (p90 {res['p90_s_per_scene']:.3f}), "
+        f"{res['median_objects']:.0f} objects median; navsim reference 0.22-0.30 s/scene; max RSS "
+        f"{res['max_rss_mb']:.0f} MB"
+    )
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
 

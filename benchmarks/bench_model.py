@@ -48,15 +48,22 @@ def batch(cfg, b: int, device: str, seed: int = 0):
     e2c = torch.eye(4)
     e2c[:3, :3] = rot.T
     e2c[:3, 3] = -rot.T @ torch.tensor([1.0, 0, 1.5])
-    feats = {"ego_images": torch.rand(b, c, 3, h, w, generator=g), "lidar2img": (k @ e2c)[None, None].expand(b, c, 4, 4).contiguous(),
-             "ego_status": torch.randn(b, 11, generator=g), "env_status": torch.randn(b, 8, generator=g),
-             "env_image": torch.rand(b, 3, *cfg.env_image_hw, generator=g),
-             "lidar": torch.rand(b, 1, cfg.lidar_pixels, cfg.lidar_pixels, generator=g)}
+    feats = {
+        "ego_images": torch.rand(b, c, 3, h, w, generator=g),
+        "lidar2img": (k @ e2c)[None, None].expand(b, c, 4, 4).contiguous(),
+        "ego_status": torch.randn(b, 11, generator=g),
+        "env_status": torch.randn(b, 8, generator=g),
+        "env_image": torch.rand(b, 3, *cfg.env_image_hw, generator=g),
+        "lidar": torch.rand(b, 1, cfg.lidar_pixels, cfg.lidar_pixels, generator=g),
+    }
     t = torch.arange(1, 9) * 0.5
-    targets = {"trajectory": torch.stack([5.0 * t, torch.zeros(8), torch.zeros(8)], -1)[None].expand(b, 8, 3).contiguous(),
-               "agent_states": torch.randn(b, cfg.num_detections, 5, generator=g),
-               "agent_labels": torch.rand(b, cfg.num_detections, generator=g) > 0.7,
-               "bev": torch.randint(0, 7, (b, *cfg.bev_map_hw), generator=g), "bev_future": torch.randint(0, 7, (b, *cfg.bev_map_hw), generator=g)}
+    targets = {
+        "trajectory": torch.stack([5.0 * t, torch.zeros(8), torch.zeros(8)], -1)[None].expand(b, 8, 3).contiguous(),
+        "agent_states": torch.randn(b, cfg.num_detections, 5, generator=g),
+        "agent_labels": torch.rand(b, cfg.num_detections, generator=g) > 0.7,
+        "bev": torch.randint(0, 7, (b, *cfg.bev_map_hw), generator=g),
+        "bev_future": torch.randint(0, 7, (b, *cfg.bev_map_hw), generator=g),
+    }
     mv = lambda d: {n: v.to(device) for n, v in d.items()}  # noqa: E731
     return mv(feats), mv(targets), [str(i) for i in range(b)]
 
@@ -117,9 +124,17 @@ def run(preset: str, b: int, device: str, steps: int) -> list[dict]:
         rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         med, best = time_train(module, (feats, targets, toks), device, steps)
         infer = time_infer(module.model, feats, device, 3 if preset == "paper" else 10)
-        row = {"preset": preset, "agent": agent, "batch": b, "params_M": sum(p.numel() for p in module.parameters()) / 1e6,
-               "train_step_s": med, "train_step_min_s": best, "infer_ms_per_scene": 1e3 * infer,
-               "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "rss_before_mb": rss0}
+        row = {
+            "preset": preset,
+            "agent": agent,
+            "batch": b,
+            "params_M": sum(p.numel() for p in module.parameters()) / 1e6,
+            "train_step_s": med,
+            "train_step_min_s": best,
+            "infer_ms_per_scene": 1e3 * infer,
+            "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "rss_before_mb": rss0,
+        }
         if device.startswith("cuda"):
             row["cuda_peak_mb"] = torch.cuda.max_memory_allocated() / 2**20
         rows.append(row)
@@ -144,13 +159,23 @@ def main() -> None:
     for preset in args.presets.split(","):
         b = {"paper": args.paper_batch, "small": 8, "ci": 4}[preset]
         rows += run(preset, b, args.device, args.steps if preset != "paper" else 3)
-    print(f"{'preset':>7} {'agent':>11} {'B':>3} {'params':>8} {'step s':>8} {'infer ms':>9} {'max RSS MB':>10} {'ratio':>6}")
+    print(
+        f"{'preset':>7} {'agent':>11} {'B':>3} {'params':>8} {'step s':>8} {'infer ms':>9} {'max RSS MB':>10} "
+        f"{'ratio':>6}"
+    )
     for r in rows:
         ratio = f"{r['vs_transfuser_train']:.2f}" if "vs_transfuser_train" in r else ""
-        print(f"{r['preset']:>7} {r['agent']:>11} {r['batch']:>3} {r['params_M']:>7.2f}M {r['train_step_s']:>8.3f} "
-              f"{r['infer_ms_per_scene']:>9.1f} {r['max_rss_mb']:>10.0f} {ratio:>6}")
-    res = {"machine": f"{platform.machine()} {os.cpu_count()} cores", "device": args.device, "threads": args.threads,
-           "torch": torch.__version__, "rows": rows}
+        print(
+            f"{r['preset']:>7} {r['agent']:>11} {r['batch']:>3} {r['params_M']:>7.2f}M {r['train_step_s']:>8.3f} "
+            f"{r['infer_ms_per_scene']:>9.1f} {r['max_rss_mb']:>10.0f} {ratio:>6}"
+        )
+    res = {
+        "machine": f"{platform.machine()} {os.cpu_count()} cores",
+        "device": args.device,
+        "threads": args.threads,
+        "torch": torch.__version__,
+        "rows": rows,
+    }
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(res, indent=1) + "\n")
     print(f"wrote {args.json}")

@@ -1,4 +1,5 @@
-"""Benchmark: PDM-score cost per trajectory vs proposals per scene (K) and scenes per batch (B), golden and dense scenes.
+"""Benchmark: PDM-score cost per trajectory vs proposals per scene (K) and scenes per batch (B), golden and dense
+scenes.
 
 Golden scenes are the golden metric caches (navsim's own inputs; proposals are their trajectories, rescaled at
 random). Dense scenes come from ``dense_scenes.py`` (generated 4-way / T junctions, car parks and straights with 61-69
@@ -25,16 +26,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from dense_scenes import dense_inputs, dense_scene_paths
 from prodrive.scoring import PDMScorerConfig, SceneBatch, ScoringMode, score_proposals
 from prodrive.scoring.interchange import load_interchange
-
-from dense_scenes import dense_inputs, dense_scene_paths
 
 # navsim v1.1 on the project's 2-core machine, one thread: per pdm_score call and per candidate of its batched path, on
 # the golden scenes and on dense scenes of the kind dense_scenes.py builds (45-55 objects, junction maps); recorded
 # when the scorer was built (navsim is not a dependency, so it cannot run in this benchmark)
-NAVSIM_REFERENCE_MS = {"pdm_score_call": (27.0, 46.0), "batched_per_candidate": 5.0,
-                       "dense_pdm_score_call": 25.7, "dense_batched_per_candidate": 5.65}
+NAVSIM_REFERENCE_MS = {
+    "pdm_score_call": (27.0, 46.0),
+    "batched_per_candidate": 5.0,
+    "dense_pdm_score_call": 25.7,
+    "dense_batched_per_candidate": 5.65,
+}
 
 
 def _golden() -> Path:
@@ -53,8 +57,12 @@ def _proposals(names, k, rng):
 def inputs(device: str, b: int, k: int, seed: int = 0) -> tuple[torch.Tensor, SceneBatch]:
     """(B, K, 8, 3) proposals and the batch of B golden scenes (cycled) they are scored against."""
     names = sorted(p.name.replace(".result.json", "") for p in (_golden() / "full").glob("*.result.json"))
-    scenes = [load_interchange(_golden() / "full" / f"{names[i % len(names)]}.result.json", device=device) for i in range(b)]
-    props = torch.tensor(_proposals([names[i % len(names)] for i in range(b)], k, np.random.default_rng(seed)), device=device)
+    scenes = [
+        load_interchange(_golden() / "full" / f"{names[i % len(names)]}.result.json", device=device) for i in range(b)
+    ]
+    props = torch.tensor(
+        _proposals([names[i % len(names)] for i in range(b)], k, np.random.default_rng(seed)), device=device
+    )
     return props, SceneBatch.collate(scenes)
 
 
@@ -86,16 +94,26 @@ def run(device: str, b: int, k: int, cfg: PDMScorerConfig, repeats: int, dense: 
             torch.cuda.synchronize()
         times.append(time.perf_counter() - t0)
     t = float(np.median(times))
-    row = {"scenes": "dense" if dense else "golden", "B": b, "K": k, "mode": cfg.mode.value, "solver": cfg.lstsq_solver,
-           "seconds_per_call": t, "cold_seconds_per_call": cold,
-           "ms_per_trajectory": 1e3 * t / (b * k), "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    row = {
+        "scenes": "dense" if dense else "golden",
+        "B": b,
+        "K": k,
+        "mode": cfg.mode.value,
+        "solver": cfg.lstsq_solver,
+        "seconds_per_call": t,
+        "cold_seconds_per_call": cold,
+        "ms_per_trajectory": 1e3 * t / (b * k),
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
     if device.startswith("cuda"):
         row["cuda_max_mem_mb"] = torch.cuda.max_memory_allocated() / 2**20
     return row
 
 
 def preparation(dense: bool) -> dict:
-    """Per-scene preparation [ms]: loading the interchange file, the slab polygon index, the cell grid (median of the scenes)."""
+    """Per-scene preparation [ms]: loading the interchange file, the slab polygon index, the cell grid (median of
+    the scenes).
+    """
     paths = dense_scene_paths() if dense else sorted((_golden() / "full").glob("*.result.json"))
     rows = []
     for p in paths:
@@ -109,8 +127,13 @@ def preparation(dense: bool) -> dict:
         g = idx.grid((0.0, 0.0))
         rows.append((t1 - t0, t2 - t1, t3 - t2, (g.start.numel() * 4 + g.polys.numel() * 3) / 1e3))
     med = np.median(np.array(rows), 0)
-    return {"scenes": "dense" if dense else "golden", "load_ms": 1e3 * med[0], "polygon_index_ms": 1e3 * med[1], "grid_ms": 1e3 * med[2],
-            "grid_kb": med[3]}
+    return {
+        "scenes": "dense" if dense else "golden",
+        "load_ms": 1e3 * med[0],
+        "polygon_index_ms": 1e3 * med[1],
+        "grid_ms": 1e3 * med[2],
+        "grid_kb": med[3],
+    }
 
 
 def scaling(device: str, cfg: PDMScorerConfig, b: int = 10, k: int = 64) -> list[dict]:
@@ -124,15 +147,29 @@ def scaling(device: str, cfg: PDMScorerConfig, b: int = 10, k: int = 64) -> list
             idx.grid((ego[0], ego[1]))
         score_proposals(props, batch, cfg)
         t = min(_timed(props, batch, cfg, device) for _ in range(3))
-        rows.append({"kind": "objects", "keep": keep, "objects": float(batch.obs_valid.any(1).sum(-1).float().mean()),
-                     "polygons": float((batch.map_types >= 0).sum(-1).float().mean()), "ms_per_trajectory": 1e3 * t / (b * k)})
+        rows.append(
+            {
+                "kind": "objects",
+                "keep": keep,
+                "objects": float(batch.obs_valid.any(1).sum(-1).float().mean()),
+                "polygons": float((batch.map_types >= 0).sum(-1).float().mean()),
+                "ms_per_trajectory": 1e3 * t / (b * k),
+            }
+        )
     for i in range(b):  # one scene at a time: cost against its own polygons and objects
         props, batch = dense_inputs(device, 1, 256, scene_offset=i)
         batch.polygon_indices[0].grid(tuple(batch.ego_state[0, :2].tolist()))
         score_proposals(props, batch, cfg)
         t = min(_timed(props, batch, cfg, device) for _ in range(3))
-        rows.append({"kind": "scene", "scene": i, "objects": int(batch.obs_valid.any(1).sum()), "polygons": int((batch.map_types >= 0).sum()),
-                     "ms_per_trajectory": 1e3 * t / 256})
+        rows.append(
+            {
+                "kind": "scene",
+                "scene": i,
+                "objects": int(batch.obs_valid.any(1).sum()),
+                "polygons": int((batch.map_types >= 0).sum()),
+                "ms_per_trajectory": 1e3 * t / 256,
+            }
+        )
     return rows
 
 
@@ -180,7 +217,9 @@ def _plot(rows: list[dict], path: str) -> None:
     axes[0].plot([r["objects"] for r in obj], [r["ms_per_trajectory"] for r in obj], "o-")
     axes[0].set(xlabel="objects per scene (dense scenes thinned)", ylabel="ms per trajectory", title="B x K = 10 x 64")
     sc = [r for r in rows if r["kind"] == "scene"]
-    pts = axes[1].scatter([r["polygons"] for r in sc], [r["ms_per_trajectory"] for r in sc], c=[r["objects"] for r in sc], cmap="viridis")
+    pts = axes[1].scatter(
+        [r["polygons"] for r in sc], [r["ms_per_trajectory"] for r in sc], c=[r["objects"] for r in sc], cmap="viridis"
+    )
     fig.colorbar(pts, ax=axes[1], label="objects")
     axes[1].set(xlabel="map polygons of the scene", ylabel="ms per trajectory", title="one dense scene x 256")
     for ax in axes:
@@ -212,12 +251,19 @@ def main() -> None:
     for cfg in (PDMScorerConfig(lstsq_solver="pinv"), PDMScorerConfig(mode=ScoringMode.STABLE)):
         rows.append(run(args.device, 16, 64, cfg, 1))
     if not args.no_memory:
-        cfgs = {("navsim", "cholesky"): PDMScorerConfig(), ("navsim", "pinv"): PDMScorerConfig(lstsq_solver="pinv"),
-                ("stable", "cholesky"): PDMScorerConfig(mode=ScoringMode.STABLE)}
+        cfgs = {
+            ("navsim", "cholesky"): PDMScorerConfig(),
+            ("navsim", "pinv"): PDMScorerConfig(lstsq_solver="pinv"),
+            ("stable", "cholesky"): PDMScorerConfig(mode=ScoringMode.STABLE),
+        }
         for r in rows:
-            r["call_peak_mb"] = call_memory(args.device, r["B"], r["K"], cfgs[(r["mode"], r["solver"])], r["scenes"] == "dense")
-    print(f"{'scenes':>7} {'B':>3} {'K':>5} {'mode':>7} {'solver':>8} {'s/call':>8} {'cold s/call':>11} {'ms/traj':>8} "
-          f"{'x navsim call':>14} {'x navsim batched':>17} {'peak MB':>8}")
+            r["call_peak_mb"] = call_memory(
+                args.device, r["B"], r["K"], cfgs[(r["mode"], r["solver"])], r["scenes"] == "dense"
+            )
+    print(
+        f"{'scenes':>7} {'B':>3} {'K':>5} {'mode':>7} {'solver':>8} {'s/call':>8} {'cold s/call':>11} {'ms/traj':>8} "
+        f"{'x navsim call':>14} {'x navsim batched':>17} {'peak MB':>8}"
+    )
     for r in rows:
         if r["scenes"] == "dense":
             lo = hi = NAVSIM_REFERENCE_MS["dense_pdm_score_call"]
@@ -228,25 +274,41 @@ def main() -> None:
         r["speedup_vs_navsim_call"] = [lo / r["ms_per_trajectory"], hi / r["ms_per_trajectory"]]
         r["speedup_vs_navsim_batched"] = batched / r["ms_per_trajectory"]
         span = f"{r['speedup_vs_navsim_call'][0]:.0f}" + (f"-{r['speedup_vs_navsim_call'][1]:.0f}" if hi != lo else "")
-        print(f"{r['scenes']:>7} {r['B']:>3} {r['K']:>5} {r['mode']:>7} {r['solver']:>8} {r['seconds_per_call']:>8.3f} "
-              f"{r['cold_seconds_per_call']:>11.3f} {r['ms_per_trajectory']:>8.3f} {span:>14} {r['speedup_vs_navsim_batched']:>17.1f}"
-              f" {r.get('call_peak_mb', float('nan')):>8.0f}")
+        print(
+            f"{r['scenes']:>7} {r['B']:>3} {r['K']:>5} {r['mode']:>7} {r['solver']:>8} {r['seconds_per_call']:>8.3f} "
+            f"{r['cold_seconds_per_call']:>11.3f} {r['ms_per_trajectory']:>8.3f} {span:>14} "
+            f"{r['speedup_vs_navsim_batched']:>17.1f}"
+            f" {r.get('call_peak_mb', float('nan')):>8.0f}"
+        )
     prep = [preparation(False), preparation(True)]
     print("\nper-scene preparation (median): scenes, load ms, polygon index ms, cell grid ms, grid KB")
     for p in prep:
-        print(f"  {p['scenes']:>7} {p['load_ms']:8.1f} {p['polygon_index_ms']:8.1f} {p['grid_ms']:8.1f} {p['grid_kb']:8.0f}")
+        print(
+            f"  {p['scenes']:>7} {p['load_ms']:8.1f} {p['polygon_index_ms']:8.1f} {p['grid_ms']:8.1f} "
+            f"{p['grid_kb']:8.0f}"
+        )
     scale = [] if args.quick else scaling(args.device, PDMScorerConfig())
     if scale:
         print("\ncost against objects (dense scenes thinned, 10 x 64) and per dense scene (1 x 256)")
         for r in scale:
             what = f"keep {r['keep']:.2f}" if r["kind"] == "objects" else f"scene {r['scene']}"
-            print(f"  {what:>10}  objects {r['objects']:5.1f}  polygons {r['polygons']:5.1f}  ms/traj {r['ms_per_trajectory']:.3f}")
+            print(
+                f"  {what:>10}  objects {r['objects']:5.1f}  polygons {r['polygons']:5.1f}  ms/traj "
+                f"{r['ms_per_trajectory']:.3f}"
+            )
         if args.plot:
             _plot(scale, args.plot)
             print(f"wrote {args.plot}")
-    res = {"machine": f"{platform.machine()} {os.cpu_count()} cores", "device": args.device, "threads": args.threads,
-           "torch": torch.__version__, "navsim_reference_ms": NAVSIM_REFERENCE_MS, "rows": rows, "preparation": prep,
-           "scaling": scale}
+    res = {
+        "machine": f"{platform.machine()} {os.cpu_count()} cores",
+        "device": args.device,
+        "threads": args.threads,
+        "torch": torch.__version__,
+        "navsim_reference_ms": NAVSIM_REFERENCE_MS,
+        "rows": rows,
+        "preparation": prep,
+        "scaling": scale,
+    }
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
     print(f"wrote {args.json}")

@@ -44,7 +44,9 @@ def bench_loading(root: Path, split: str, max_full: int = 40) -> dict:
     for tok in toks:
         loader.get_scene_from_token(tok)
     t_scene = time.perf_counter() - t0
-    sensor_loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, sf, SensorConfig.build_all_sensors([3]), maps_root=paths.maps_root)
+    sensor_loader = SceneLoader(
+        paths.navsim_logs, paths.sensor_blobs, sf, SensorConfig.build_all_sensors([3]), maps_root=paths.maps_root
+    )
     t0 = time.perf_counter()
     for tok in toks:
         sensor_loader.get_agent_input_from_token(tok)
@@ -56,9 +58,12 @@ def bench_loading(root: Path, split: str, max_full: int = 40) -> dict:
         load_pickle(f)
     t_pickles = time.perf_counter() - t0
     return {
-        "split": split, "scenes": n,
-        "index_scenes_per_s": n / t_index, "metadata_scenes_per_s": n / max(t_meta, 1e-9),
-        "scene_objects_per_s": len(toks) / t_scene, "agent_inputs_with_8cams_lidar_per_s": len(toks) / t_sensor,
+        "split": split,
+        "scenes": n,
+        "index_scenes_per_s": n / t_index,
+        "metadata_scenes_per_s": n / max(t_meta, 1e-9),
+        "scene_objects_per_s": len(toks) / t_scene,
+        "agent_inputs_with_8cams_lidar_per_s": len(toks) / t_sensor,
         "pickle_load_s_per_log": t_pickles / len(files),
     }
 
@@ -83,12 +88,22 @@ def main() -> None:
     size = _du(out)
     res = {
         "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
-        "cpu": subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True, text=True).stdout.strip(),
-        "preset": args.preset, "workers": args.workers,
+        "cpu": subprocess.run(
+            ["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True, text=True
+        ).stdout.strip(),
+        "preset": args.preset,
+        "workers": args.workers,
         "generation": {
-            "seconds": t_gen, "scenes": scenes, "frames": frames, "scenes_per_s": scenes / t_gen,
-            "frames_per_s": frames / t_gen, "bytes": size, "bytes_per_scene": size / scenes, "bytes_per_frame": size / frames,
-            "splits": manifest["splits"], "mix": manifest["mix"],
+            "seconds": t_gen,
+            "scenes": scenes,
+            "frames": frames,
+            "scenes_per_s": scenes / t_gen,
+            "frames_per_s": frames / t_gen,
+            "bytes": size,
+            "bytes_per_scene": size / scenes,
+            "bytes_per_frame": size / frames,
+            "splits": manifest["splits"],
+            "mix": manifest["mix"],
             "expert_collision_logs": sum(1 for r in manifest["logs"].values() if r["expert_collision_steps"]),
             "mean_attempts": sum(r["attempts"] for r in manifest["logs"].values()) / len(manifest["logs"]),
         },
@@ -96,11 +111,16 @@ def main() -> None:
     }
     g = res["generation"]
     print(f"{'preset':<8} {'scenes':>7} {'frames':>7} {'time [s]':>9} {'scenes/s':>9} {'MB/scene':>9}")
-    print(f"{args.preset:<8} {scenes:>7} {frames:>7} {t_gen:>9.1f} {g['scenes_per_s']:>9.2f} {g['bytes_per_scene'] / 1e6:>9.3f}")
+    print(
+        f"{args.preset:<8} {scenes:>7} {frames:>7} {t_gen:>9.1f} {g['scenes_per_s']:>9.2f} "
+        f"{g['bytes_per_scene'] / 1e6:>9.3f}"
+    )
     print(f"\n{'split':<16} {'scenes':>7} {'index/s':>9} {'meta/s':>10} {'Scene/s':>9} {'AgentIn+sensors/s':>18}")
     for r in res["loading"]:
-        print(f"{r['split']:<16} {r['scenes']:>7} {r['index_scenes_per_s']:>9.0f} {r['metadata_scenes_per_s']:>10.0f} "
-              f"{r['scene_objects_per_s']:>9.1f} {r['agent_inputs_with_8cams_lidar_per_s']:>18.1f}")
+        print(
+            f"{r['split']:<16} {r['scenes']:>7} {r['index_scenes_per_s']:>9.0f} {r['metadata_scenes_per_s']:>10.0f} "
+            f"{r['scene_objects_per_s']:>9.1f} {r['agent_inputs_with_8cams_lidar_per_s']:>18.1f}"
+        )
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(res, indent=2, default=str) + "\n")
     print(f"\nwrote {args.json}")

@@ -25,8 +25,13 @@ from shapely.ops import unary_union
 
 FAMILIES = ("cross_junction", "t_junction", "carpark", "straight", "cross_junction")
 CATEGORIES = (("vehicle", 0.6), ("pedestrian", 0.2), ("bicycle", 0.05), ("generic_object", 0.1), ("traffic_cone", 0.05))
-SIZES = {"vehicle": (4.8, 2.0, 1.6), "pedestrian": (0.7, 0.7, 1.8), "bicycle": (1.8, 0.6, 1.5),
-         "generic_object": (1.0, 1.0, 1.0), "traffic_cone": (0.4, 0.4, 0.8)}
+SIZES = {
+    "vehicle": (4.8, 2.0, 1.6),
+    "pedestrian": (0.7, 0.7, 1.8),
+    "bicycle": (1.8, 0.6, 1.5),
+    "generic_object": (1.0, 1.0, 1.0),
+    "traffic_cone": (0.4, 0.4, 0.8),
+}
 
 
 def default_cache() -> Path:
@@ -38,7 +43,9 @@ def _extra_objects(rng: np.random.Generator, ego, graph, count: int, taken: list
     from prodrive.scoring.observation import TrackedBox
     from prodrive.scoring.route import drivable_area
 
-    area = unary_union([p for _, _, p in drivable_area(graph, ego.center, 70.0)]).intersection(Point(*ego.center).buffer(60.0))
+    area = unary_union([p for _, _, p in drivable_area(graph, ego.center, 70.0)]).intersection(
+        Point(*ego.center).buffer(60.0)
+    )
     lo, hi = np.array(area.bounds[:2]), np.array(area.bounds[2:])
     prepare(area)
     names, weights = zip(*CATEGORIES)
@@ -58,8 +65,23 @@ def _extra_objects(rng: np.random.Generator, ego, graph, count: int, taken: list
             speed = float(rng.uniform(0.8, 4.0))
         vx, vy = speed * np.cos(heading), speed * np.sin(heading)
         tok = f"dense{len(out):03d}{rng.integers(1 << 30):08x}"
-        out.append([TrackedBox(tok, cat, float(xy[0] + vx * 0.5 * k), float(xy[1] + vy * 0.5 * k), heading, length, width, height,
-                               vx, vy) for k in range(11)])
+        out.append(
+            [
+                TrackedBox(
+                    tok,
+                    cat,
+                    float(xy[0] + vx * 0.5 * k),
+                    float(xy[1] + vy * 0.5 * k),
+                    heading,
+                    length,
+                    width,
+                    height,
+                    vx,
+                    vy,
+                )
+                for k in range(11)
+            ]
+        )
         taken.append(xy)
     return out
 
@@ -87,15 +109,20 @@ def build_dense_scenes(num_scenes: int = 10, min_objects: int = 50, seed: int = 
     for i in range(num_scenes):
         family = FAMILIES[i % len(FAMILIES)]
         rng = np.random.default_rng([seed, i])
-        tile = build_tile(rng, family, np.array([664000.0 + 1000.0 * i, 3996000.0]), (i + 1) * 100_000, 300.0, "EPSG:32611")
+        tile = build_tile(
+            rng, family, np.array([664000.0 + 1000.0 * i, 3996000.0]), (i + 1) * 100_000, 300.0, "EPSG:32611"
+        )
         api = MapAPI.from_layers("us-nv-las-vegas-strip", tile.layers)
         events = list(FAMILY_EVENTS[family][:1]) if FAMILY_EVENTS.get(family) else []
         world = build_log_world(rng, tile, api, 24, events)
-        frames = build_frames(rng, world, f"dense_{i:02d}", "us-nv-las-vegas-strip", 1_600_000_000_000_000, rig, "veh-00")
+        frames = build_frames(
+            rng, world, f"dense_{i:02d}", "us-nv-las-vegas-strip", 1_600_000_000_000_000, rig, "veh-00"
+        )
         windows = scene_windows(frames, sf, f"dense scene {i}")
         token, window = windows[len(windows) // 2]
-        scene = scene_from_frames(window, Path("."), sf.num_history_frames, sf.num_future_frames,
-                                  SensorConfig.build_no_sensors(), api)
+        scene = scene_from_frames(
+            window, Path("."), sf.num_history_frames, sf.num_future_frames, SensorConfig.build_no_sensors(), api
+        )
         ego, obs_frames, graph, route, lights = metric_cache_inputs(scene)
         have = min(len(f) for f in obs_frames)
         taken = [ego.center] + [np.array([b.x, b.y]) for b in obs_frames[0]]
@@ -109,7 +136,9 @@ def build_dense_scenes(num_scenes: int = 10, min_objects: int = 50, seed: int = 
     return blocks
 
 
-def dense_scene_paths(num_scenes: int = 10, min_objects: int = 50, seed: int = 0, cache: Path | None = None) -> list[Path]:
+def dense_scene_paths(
+    num_scenes: int = 10, min_objects: int = 50, seed: int = 0, cache: Path | None = None
+) -> list[Path]:
     """Paths of the cached interchange files, building the missing ones."""
     from prodrive.data.atomic import atomic_write_text
 
@@ -150,10 +179,15 @@ def thin_objects(block: dict, keep: float) -> dict:
     """The interchange block with only the first ``keep`` fraction of its object tokens (in order of appearance)."""
     tokens = list(dict.fromkeys(o["token"] for frame in block["observation_10hz"] for o in frame))
     kept = set(tokens[: int(round(keep * len(tokens)))])
-    return {**block, "observation_10hz": [[o for o in frame if o["token"] in kept] for frame in block["observation_10hz"]]}
+    return {
+        **block,
+        "observation_10hz": [[o for o in frame if o["token"] in kept] for frame in block["observation_10hz"]],
+    }
 
 
-def dense_inputs(device: str, b: int, k: int, seed: int = 0, cache: Path | None = None, transform=None, scene_offset: int = 0):
+def dense_inputs(
+    device: str, b: int, k: int, seed: int = 0, cache: Path | None = None, transform=None, scene_offset: int = 0
+):
     """(B, K, 8, 3) proposals and the batch of B dense scenes (the 10 cached ones, cycled from ``scene_offset``) they
     are scored against; ``transform`` maps each interchange block before the scene is built."""
     import torch
@@ -180,8 +214,11 @@ def main() -> None:
     for p in dense_scene_paths(args.scenes, args.min_objects, cache=args.cache):
         s = load_interchange(p)
         fam = json.loads(p.read_text()).get("family")
-        print(f"{p.name}: {fam:>15}  objects {len(s.obs_tokens):>3}  boxes {int(s.obs_valid.sum()):>5}  polygons {len(s.map_tokens):>3}"
-              f"  edges {sum(sum(len(r) for r in rings) for rings in s.map_rings):>5}")
+        print(
+            f"{p.name}: {fam:>15}  objects {len(s.obs_tokens):>3}  boxes {int(s.obs_valid.sum()):>5}  polygons "
+            f"{len(s.map_tokens):>3}"
+            f"  edges {sum(sum(len(r) for r in rings) for rings in s.map_rings):>5}"
+        )
 
 
 if __name__ == "__main__":

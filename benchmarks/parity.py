@@ -31,8 +31,12 @@ def max_differences(solver: str) -> dict[str, float]:
         trajs = json.loads((GOLDEN / "scenes" / f"{name}.json").read_text())["trajectories"]
         cands = list(result["results"])
         props = torch.tensor(np.array([trajs[c] for c in cands]))[None]
-        res = score_proposals(props, SceneBatch.collate([load_interchange(GOLDEN / "full" / f"{name}.result.json")]),
-                              PDMScorerConfig(lstsq_solver=solver), keep_states=True)
+        res = score_proposals(
+            props,
+            SceneBatch.collate([load_interchange(GOLDEN / "full" / f"{name}.result.json")]),
+            PDMScorerConfig(lstsq_solver=solver),
+            keep_states=True,
+        )
         for j, c in enumerate(cands):
             ref = result["results"][c]
             for f in RESULT_FIELDS:
@@ -40,8 +44,11 @@ def max_differences(solver: str) -> dict[str, float]:
             d = abs(res.simulated_states[0, j].numpy() - np.array(ref["debug"]["simulated_states_candidate"])).max()
             diffs["simulated_states"] = max(diffs.get("simulated_states", 0.0), float(d))
             prog = ref["extra"]["progress_raw_m"]
-            diffs["progress_raw"] = max(diffs.get("progress_raw", 0.0), abs(float(res.progress_raw[0, j]) - prog[1]),
-                                        abs(float(res.pdm_closed["progress_raw"][0]) - prog[0]))
+            diffs["progress_raw"] = max(
+                diffs.get("progress_raw", 0.0),
+                abs(float(res.progress_raw[0, j]) - prog[1]),
+                abs(float(res.pdm_closed["progress_raw"][0]) - prog[0]),
+            )
     return diffs
 
 

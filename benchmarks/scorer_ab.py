@@ -19,9 +19,23 @@ from bench_scoring import inputs
 from dense_scenes import dense_inputs
 from prodrive.scoring import PDMScorerConfig, ScoringMode, score_proposals
 
-FIELDS = ("no_at_fault_collisions", "drivable_area_compliance", "driving_direction_compliance",
-          "time_to_collision_within_bound", "ego_progress", "comfort", "score", "progress_raw", "multiplicative",
-          "collision_time_idx", "collision_agent_idx", "ttc_time_idx", "ttc_agent_idx", "ego_areas", "simulated_states")
+FIELDS = (
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "driving_direction_compliance",
+    "time_to_collision_within_bound",
+    "ego_progress",
+    "comfort",
+    "score",
+    "progress_raw",
+    "multiplicative",
+    "collision_time_idx",
+    "collision_agent_idx",
+    "ttc_time_idx",
+    "ttc_agent_idx",
+    "ego_areas",
+    "simulated_states",
+)
 BATCHES = ((16, 64, 0), (3, 200, 1), (1, 5, 2))
 DENSE_BATCHES = ((10, 100, 3), (1, 1024, 4))
 
@@ -54,7 +68,11 @@ def main() -> None:
         ref = dict(np.load(args.compare))
         if set(ref) != set(mine):
             raise SystemExit(f"different fields: {sorted(set(ref) ^ set(mine))}")
-        bad = {k: float(np.abs(ref[k].astype(float) - mine[k].astype(float)).max()) for k in mine if not np.array_equal(ref[k], mine[k])}
+        bad = {
+            k: float(np.abs(ref[k].astype(float) - mine[k].astype(float)).max())
+            for k in mine
+            if not np.array_equal(ref[k], mine[k])
+        }
         if bad:
             raise SystemExit(f"{len(bad)} of {len(mine)} arrays differ (max abs diff): {bad}")
         print(f"identical: all {len(mine)} arrays bit for bit")

@@ -19,7 +19,9 @@ except ImportError:  # torch-free parts of the package are tested without it
 
 @pytest.fixture(scope="session")
 def ci_world(tmp_path_factory) -> Path:
-    """A `ci` world (seed 0): 4 train logs, 2 test logs, 24 frames each; expert-checked and curated as `prodrive world`."""
+    """A `ci` world (seed 0): 4 train logs, 2 test logs, 24 frames each; expert-checked and curated as `prodrive
+    world`.
+    """
     from prodrive.evaluation.curation import generate_benchmark_world
     from prodrive.world.config import world_config
 

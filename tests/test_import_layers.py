@@ -5,7 +5,20 @@ from pathlib import Path
 
 import prodrive
 
-ORDER = ["geometry", "datatypes", "maps", "data", "world", "scoring", "models", "agents", "training", "evaluation", "viz", "cli"]
+ORDER = [
+    "geometry",
+    "datatypes",
+    "maps",
+    "data",
+    "world",
+    "scoring",
+    "models",
+    "agents",
+    "training",
+    "evaluation",
+    "viz",
+    "cli",
+]
 # Same-rank packages that must not import each other either.
 RANK = {name: i for i, name in enumerate(ORDER)}
 RANK["scoring"] = RANK["world"]

@@ -53,8 +53,23 @@ def test_eval_with_a_malicious_checkpoint_prints_one_line_and_exits_2(ci_world, 
     marker = tmp_path / "pwned"
     path = tmp_path / "evil.ckpt"
     torch.save({"state_dict": {}, "x": _Payload(marker)}, path)
-    rc = main(["eval", "--data", str(ci_world), "--split", "synthetic_test", "--agent", "prodrive", "--checkpoint", str(path),
-               "--metric-cache", str(ci_world / "metric_cache" / "synthetic_test"), "--out", str(tmp_path / "eval")])
+    rc = main(
+        [
+            "eval",
+            "--data",
+            str(ci_world),
+            "--split",
+            "synthetic_test",
+            "--agent",
+            "prodrive",
+            "--checkpoint",
+            str(path),
+            "--metric-cache",
+            str(ci_world / "metric_cache" / "synthetic_test"),
+            "--out",
+            str(tmp_path / "eval"),
+        ]
+    )
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "evil.ckpt" in err and "Traceback" not in err
     assert not marker.exists()

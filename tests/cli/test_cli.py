@@ -40,7 +40,24 @@ def test_viz_scene_and_families_write_pictures(ci_world, tmp_path):
 
 
 def test_world_command_reports_the_mix(tmp_path, capsys):
-    assert main(["world", "--preset", "ci", "--out", str(tmp_path / "w"), "--train-logs", "1", "--test-logs", "1", "--workers", "1"]) == 0
+    assert (
+        main(
+            [
+                "world",
+                "--preset",
+                "ci",
+                "--out",
+                str(tmp_path / "w"),
+                "--train-logs",
+                "1",
+                "--test-logs",
+                "1",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "families" in out and "scenes/s" in out and "synthetic_navtest:" in out and "expert repaired in" in out
 

@@ -10,8 +10,22 @@ import pytest
 from pyogrio import raw
 
 CAMS = ["CAM_F0", "CAM_L0", "CAM_L1", "CAM_L2", "CAM_R0", "CAM_R1", "CAM_R2", "CAM_B0"]
-READ_KEYS = ["token", "timestamp", "log_name", "scene_token", "map_location", "roadblock_ids", "lidar_path",
-             "ego2global_translation", "ego2global_rotation", "ego_dynamic_state", "traffic_lights", "driving_command", "cams", "anns"]
+READ_KEYS = [
+    "token",
+    "timestamp",
+    "log_name",
+    "scene_token",
+    "map_location",
+    "roadblock_ids",
+    "lidar_path",
+    "ego2global_translation",
+    "ego2global_rotation",
+    "ego_dynamic_state",
+    "traffic_lights",
+    "driving_command",
+    "cams",
+    "anns",
+]
 LOCATIONS = ["sg-one-north", "us-ma-boston", "us-nv-las-vegas-strip", "us-pa-pittsburgh-hazelwood"]
 CATEGORIES = {"vehicle", "pedestrian", "bicycle", "traffic_cone", "barrier", "czone_sign", "generic_object"}
 
@@ -65,7 +79,11 @@ def test_camera_calibration_is_plausible_and_images_match_world_json(ci_world):
         im = Image.open(ci_world / "sensor_blobs" / split / c["data_path"])
         assert im.format == "JPEG" and im.mode == "RGB" and im.size == (res["width"], res["height"])
     # the front camera looks along ego +x: optical axis = third column
-    np.testing.assert_allclose(np.asarray(frames[0]["cams"]["CAM_F0"]["sensor2lidar_rotation"]), [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], atol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(frames[0]["cams"]["CAM_F0"]["sensor2lidar_rotation"]),
+        [[0, 0, 1], [-1, 0, 0], [0, -1, 0]],
+        atol=1e-12,
+    )
 
 
 def test_pcd_files_have_the_nuplan_header_and_ego_frame_points(ci_world):
@@ -112,9 +130,21 @@ def test_maps_root_has_all_four_locations_and_the_nuplan_layers(ci_world):
     maps = ci_world / "maps"
     index = json.loads((maps / "nuplan-maps-v1.0.json").read_text())
     assert sorted(index) == LOCATIONS and all(v["layers"] == {} for v in index.values())
-    need = {"meta", "lane_connectors", "lanes_polygons", "gen_lane_connectors_scaled_width_polygons", "baseline_paths",
-            "boundaries", "stop_polygons", "lane_groups_polygons", "lane_group_connectors", "intersections", "carpark_areas",
-            "crosswalks", "walkways"}
+    need = {
+        "meta",
+        "lane_connectors",
+        "lanes_polygons",
+        "gen_lane_connectors_scaled_width_polygons",
+        "baseline_paths",
+        "boundaries",
+        "stop_polygons",
+        "lane_groups_polygons",
+        "lane_group_connectors",
+        "intersections",
+        "carpark_areas",
+        "crosswalks",
+        "walkways",
+    }
     for loc, v in index.items():
         gpkg = maps / loc / v["version"] / "map.gpkg"
         layers = {str(n) for n, _ in pyogrio.list_layers(gpkg)}

@@ -1,7 +1,7 @@
 import os
+from concurrent.futures.process import BrokenProcessPool
 
 import pytest
-from concurrent.futures.process import BrokenProcessPool
 from tqdm import tqdm
 
 from prodrive.data.parallel import imap_unordered, map_logs

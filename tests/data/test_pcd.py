@@ -28,22 +28,38 @@ def test_header_has_exactly_the_nuplan_keys_and_integer_viewpoint():
 
 def test_reader_accepts_other_field_types():
     n = 4
-    rec = np.zeros(n, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "<u1"), ("ring", "<u2"), ("lidar_info", "<u1"), ("extra", "<f8")])
+    rec = np.zeros(
+        n,
+        dtype=[
+            ("x", "<f4"),
+            ("y", "<f4"),
+            ("z", "<f4"),
+            ("intensity", "<u1"),
+            ("ring", "<u2"),
+            ("lidar_info", "<u1"),
+            ("extra", "<f8"),
+        ],
+    )
     rec["x"] = [1, 2, 3, 4]
     rec["ring"] = [5, 6, 7, 8]
-    header = ("VERSION 0.7\nFIELDS x y z intensity ring lidar_info extra\nSIZE 4 4 4 1 2 1 8\nTYPE F F F U U U F\n"
-              f"COUNT 1 1 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n")
+    header = (
+        "VERSION 0.7\nFIELDS x y z intensity ring lidar_info extra\nSIZE 4 4 4 1 2 1 8\nTYPE F F F U U U F\n"
+        f"COUNT 1 1 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
+    )
     pts = decode_pcd(header.encode() + rec.tobytes())
     np.testing.assert_array_equal(pts[0], [1, 2, 3, 4])
     np.testing.assert_array_equal(pts[4], [5, 6, 7, 8])
 
 
-@pytest.mark.parametrize("bad,msg", [
-    (lambda h: h.replace(b"DATA binary", b"DATA ascii"), "DATA binary"),
-    (lambda h: h.replace(b"VIEWPOINT 0 0 0 1 0 0 0", b"VIEWPOINT 0.0 0 0 1 0 0 0"), "non-integer"),
-    (lambda h: h.replace(b"HEIGHT 1\n", b""), "exactly"),
-    (lambda h: h[:-20], "truncated"),
-])
+@pytest.mark.parametrize(
+    "bad,msg",
+    [
+        (lambda h: h.replace(b"DATA binary", b"DATA ascii"), "DATA binary"),
+        (lambda h: h.replace(b"VIEWPOINT 0 0 0 1 0 0 0", b"VIEWPOINT 0.0 0 0 1 0 0 0"), "non-integer"),
+        (lambda h: h.replace(b"HEIGHT 1\n", b""), "exactly"),
+        (lambda h: h[:-20], "truncated"),
+    ],
+)
 def test_malformed_pcd_raises_with_the_reason(bad, msg):
     with pytest.raises(DataFormatError, match=msg):
         decode_pcd(bad(encode_pcd(_cloud(10))), source="x.pcd")

@@ -10,8 +10,18 @@ from prodrive.errors import DataFormatError, UnsafePickleError
 
 
 def _sample():
-    return [{"token": "0123456789abcdef", "ts": 1, "boxes": np.arange(14.0).reshape(2, 7), "names": np.array(["vehicle", "barrier"]),
-             "cmd": np.array([0, 1, 0, 0]), "scalar": np.float64(2.5), "lights": [(12, True)], "none": None}]
+    return [
+        {
+            "token": "0123456789abcdef",
+            "ts": 1,
+            "boxes": np.arange(14.0).reshape(2, 7),
+            "names": np.array(["vehicle", "barrier"]),
+            "cmd": np.array([0, 1, 0, 0]),
+            "scalar": np.float64(2.5),
+            "lights": [(12, True)],
+            "none": None,
+        }
+    ]
 
 
 def test_round_trip_is_exact(tmp_path):
@@ -28,7 +38,9 @@ def test_written_pickles_name_no_numpy2_globals():
     data = dumps_numpy1_compatible(_sample())
     assert b"numpy._core" not in data and b"numpy.core" not in data
     # the only numpy global is numpy.ndarray, which numpy 1.x resolves
-    globals_used = {arg for op, arg, _ in __import__("pickletools").genops(data) if op.name in ("GLOBAL", "STACK_GLOBAL") and arg}
+    globals_used = {
+        arg for op, arg, _ in __import__("pickletools").genops(data) if op.name in ("GLOBAL", "STACK_GLOBAL") and arg
+    }
     assert all("_core" not in str(g) for g in globals_used)
 
 

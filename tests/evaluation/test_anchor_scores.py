@@ -45,7 +45,9 @@ def test_table_matches_one_scoring_call_per_anchor_and_resumes(cache_dir, tmp_pa
     for tok in sorted(table)[:3]:
         metrics, score = table[tok]
         assert metrics.shape == (len(METRICS), 3) and score.shape == (3,)
-        scene = SceneBatch.collate([scene_from_interchange(read_cache(cache_dir / manifest["tokens"][tok] / f"{tok}.json.gz"))])
+        scene = SceneBatch.collate(
+            [scene_from_interchange(read_cache(cache_dir / manifest["tokens"][tok] / f"{tok}.json.gz"))]
+        )
         for k in range(3):
             res = score_proposals(anchors[k][None, None], scene)
             for j, name in enumerate(METRICS):
@@ -88,6 +90,9 @@ def test_anchor_scores_command_writes_a_loadable_table(cache_dir, tmp_path):
     from prodrive.training.anchors import save_anchors
 
     a = save_anchors(_anchors().numpy().astype(np.float32), tmp_path / "a.npy", {})
-    assert main(["anchor-scores", "--metric-cache", str(cache_dir), "--anchors", str(a), "--out", str(tmp_path / "t")]) == 0
+    assert (
+        main(["anchor-scores", "--metric-cache", str(cache_dir), "--anchors", str(a), "--out", str(tmp_path / "t")])
+        == 0
+    )
     table = load_anchor_table(tmp_path / "t")
     assert len(table) == json.loads((cache_dir / "manifest.json").read_text())["expected"]

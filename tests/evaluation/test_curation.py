@@ -34,7 +34,11 @@ def test_the_unfiltered_human_is_never_faulted_on_collisions_or_the_drivable_are
 def _reject_first_attempt(frames, map_api):
     _reject_first_attempt.calls += 1
     ok = _reject_first_attempt.calls > 1
-    return {"ok": ok, "score": 0 if ok else 3, "faults": {} if ok else {frames[5]["token"]: ["drivable_area_compliance"]}}
+    return {
+        "ok": ok,
+        "score": 0 if ok else 3,
+        "faults": {} if ok else {frames[5]["token"]: ["drivable_area_compliance"]},
+    }
 
 
 def test_a_rejected_attempt_is_resimulated_and_recorded(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 from prodrive.agents import ConstantVelocityAgent, HumanAgent, PDMClosedAgent
 from prodrive.agents.base import AbstractAgent
 from prodrive.data.paths import data_paths
-from prodrive.data.scene_filter import SceneFilter, load_scene_filter
+from prodrive.data.scene_filter import load_scene_filter
 from prodrive.datatypes import SensorConfig, Trajectory
 from prodrive.evaluation.cache import CacheJob, cache_file, cache_metrics
 from prodrive.evaluation.evaluate import EvalJob, EvaluationIncompleteError, evaluate_agent
@@ -39,7 +39,11 @@ def test_human_scores_high_and_beats_constant_velocity(test_cache, tmp_path):
     assert human["pdms"] > 0.85 and human["pdms"] > cv["pdms"]
     assert 0.0 < pdm["pdms"] <= 1.0
     lines = (tmp_path / "human.csv").read_text().splitlines()
-    assert lines[0] == ",token,valid,no_at_fault_collisions,drivable_area_compliance,ego_progress,time_to_collision_within_bound,comfort,driving_direction_compliance,score"
+    assert (
+        lines[0]
+        == ",token,valid,no_at_fault_collisions,drivable_area_compliance,ego_progress,time_to_collision_within_bound,"
+        "comfort,driving_direction_compliance,score"
+    )
     assert lines[-1].split(",")[1] == "average" and len(lines) == human["expected"] + 2
 
 
@@ -129,8 +133,12 @@ def test_a_changed_or_foreign_cache_file_is_refused_by_name(test_cache, tmp_path
     token = victim.name.replace(".json.gz", "")
     with pytest.raises(DataFormatError, match="changed since"):
         MetricCacheStore(cache).get(token)
-    assert MetricCacheStore(cache, verify=False).get(token).ego_state[3] != MetricCacheStore(out).get(token).ego_state[3]
-    s = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e2", verify_cache=False), progress=False)
+    assert (
+        MetricCacheStore(cache, verify=False).get(token).ego_state[3] != MetricCacheStore(out).get(token).ego_state[3]
+    )
+    s = evaluate_agent(
+        ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e2", verify_cache=False), progress=False
+    )
     assert s["complete"] and s["metric_cache_verified"] is False
     m = json.loads((cache / "manifest.json").read_text())
     del m["files"][token]  # the file is now foreign to its manifest
@@ -148,10 +156,23 @@ def test_eval_cli_refuses_an_altered_cache_in_one_line(test_cache, tmp_path, cap
     shutil.copytree(out, cache)
     victim = next(cache.rglob("*.json.gz"))
     _alter_one_number(victim)
-    argv = ["eval", "--data", str(paths.data_root), "--split", "synthetic_test", "--agent", "constant_velocity",
-            "--metric-cache", str(cache), "--out", str(tmp_path / "e")]
+    argv = [
+        "eval",
+        "--data",
+        str(paths.data_root),
+        "--split",
+        "synthetic_test",
+        "--agent",
+        "constant_velocity",
+        "--metric-cache",
+        str(cache),
+        "--out",
+        str(tmp_path / "e"),
+    ]
     assert main(argv) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]  # (the progress bar aside)
     assert len(err) == 1 and victim.name in err[0] and "Traceback" not in err[0]
     assert main(argv[:-2] + ["--out", str(tmp_path / "e2"), "--no-verify"]) == 0
-    assert json.loads((tmp_path / "e2" / "constant_velocity.summary.json").read_text())["metric_cache_verified"] is False
+    assert (
+        json.loads((tmp_path / "e2" / "constant_velocity.summary.json").read_text())["metric_cache_verified"] is False
+    )

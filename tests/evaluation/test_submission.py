@@ -29,13 +29,39 @@ def _load_as_navsim(data: bytes):
 
 def test_submission_round_trips_with_navsim_class_paths_and_every_token(ci_world, tmp_path, capsys):
     out = tmp_path / "submission.pkl"
-    assert main(["submission", "--data", str(ci_world), "--split", "synthetic_test", "--agent", "constant_velocity",
-                 "--out", str(out), "--team", "t", "--authors", "A, B", "--email", "a@b.c", "--institution", "I",
-                 "--country", "C"]) == 0
+    assert (
+        main(
+            [
+                "submission",
+                "--data",
+                str(ci_world),
+                "--split",
+                "synthetic_test",
+                "--agent",
+                "constant_velocity",
+                "--out",
+                str(out),
+                "--team",
+                "t",
+                "--authors",
+                "A, B",
+                "--email",
+                "a@b.c",
+                "--institution",
+                "I",
+                "--country",
+                "C",
+            ]
+        )
+        == 0
+    )
     sub, seen = _load_as_navsim(out.read_bytes())
     assert set(sub) == {"team_name", "authors", "email", "institution", "country / region", "predictions"}
     assert sub["authors"] == ["A", "B"] and sub["country / region"] == "C"
-    assert seen == {"navsim.common.dataclasses.Trajectory", "nuplan.planning.simulation.trajectory.trajectory_sampling.TrajectorySampling"}
+    assert seen == {
+        "navsim.common.dataclasses.Trajectory",
+        "nuplan.planning.simulation.trajectory.trajectory_sampling.TrajectorySampling",
+    }
     assert isinstance(sub["predictions"], list) and len(sub["predictions"]) == 1
     preds = sub["predictions"][0]
     from prodrive.data.loader import SceneLoader

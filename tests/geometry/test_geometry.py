@@ -34,7 +34,9 @@ def test_relative_pose_of_a_point_ahead_is_on_the_x_axis():
 def test_point_transforms_round_trip():
     origin = np.array([1.0, -2.0, 0.7])
     pts = np.random.default_rng(1).normal(size=(7, 2))
-    np.testing.assert_allclose(transform_points_from_frame(origin, transform_points_to_frame(origin, pts)), pts, atol=1e-12)
+    np.testing.assert_allclose(
+        transform_points_from_frame(origin, transform_points_to_frame(origin, pts)), pts, atol=1e-12
+    )
 
 
 def test_quaternion_yaw_round_trip_and_rotation_matrix():
@@ -43,7 +45,9 @@ def test_quaternion_yaw_round_trip_and_rotation_matrix():
     np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0)
     np.testing.assert_allclose(yaw_from_quaternion(q), yaw, atol=1e-12)
     R = rotation_matrix_from_quaternion(q[2])
-    np.testing.assert_allclose(R[:2, :2], [[np.cos(yaw[2]), -np.sin(yaw[2])], [np.sin(yaw[2]), np.cos(yaw[2])]], atol=1e-12)
+    np.testing.assert_allclose(
+        R[:2, :2], [[np.cos(yaw[2]), -np.sin(yaw[2])], [np.sin(yaw[2]), np.cos(yaw[2])]], atol=1e-12
+    )
 
 
 def test_box_corners_follow_navsim_order_front_left_first():

@@ -12,7 +12,9 @@ from prodrive.world.tiles import build_tile
 
 @pytest.fixture(scope="module")
 def junction_layers() -> MapLayers:
-    return build_tile(np.random.default_rng(3), "cross_junction", np.array([5000.0, 7000.0]), 100_000, 200.0, "EPSG:32611").layers
+    return build_tile(
+        np.random.default_rng(3), "cross_junction", np.array([5000.0, 7000.0]), 100_000, 200.0, "EPSG:32611"
+    ).layers
 
 
 def test_gpkg_round_trip_keeps_fids_columns_and_geometry(junction_layers, tmp_path):
@@ -38,7 +40,9 @@ def test_gpkg_writes_are_byte_identical(junction_layers, tmp_path):
 
 def test_generated_map_passes_strict_validation_and_a_broken_one_does_not(junction_layers):
     assert validate_map_layers(junction_layers) == []
-    broken = MapLayers(crs=junction_layers.crs, layers={k: [dict(r) for r in v] for k, v in junction_layers.layers.items()})
+    broken = MapLayers(
+        crs=junction_layers.crs, layers={k: [dict(r) for r in v] for k, v in junction_layers.layers.items()}
+    )
     broken.layers["lanes_polygons"][0]["lane_group_fid"] = 999_999_999
     broken.layers["lane_connectors"][0]["traffic_light_stop_line_fids"] = None
     problems = validate_map_layers(broken)
@@ -56,7 +60,9 @@ def test_topology_routes_and_proximity_queries(junction_layers):
     assert conn.roadblock_id in api.roadblocks[src.roadblock_id].outgoing_ids
     lanes = api.route_lane_ids([src.roadblock_id, rbc.id, dst.roadblock_id])
     assert conn.id in lanes and src.id in lanes
-    near = api.get_proximal_map_objects(tuple(src.baseline[-1]), 5.0, [SemanticMapLayer.LANE, SemanticMapLayer.INTERSECTION])
+    near = api.get_proximal_map_objects(
+        tuple(src.baseline[-1]), 5.0, [SemanticMapLayer.LANE, SemanticMapLayer.INTERSECTION]
+    )
     assert src.id in [o.id for o in near[SemanticMapLayer.LANE]] and len(near[SemanticMapLayer.INTERSECTION]) == 1
     with pytest.raises(Exception, match="neither"):
         api.route_lane_ids(["123"])

@@ -8,8 +8,16 @@ from prodrive.models.deformable import MSDeformAttn, ms_deform_attn, ms_deform_a
 def test_resnet34_has_torchvision_names_and_size():
     m = resnet34(num_classes=1000)
     keys = set(m.state_dict())
-    for k in ("conv1.weight", "bn1.running_mean", "layer1.0.conv1.weight", "layer2.0.downsample.0.weight",
-              "layer2.0.downsample.1.running_var", "layer4.2.bn2.weight", "fc.weight", "fc.bias"):
+    for k in (
+        "conv1.weight",
+        "bn1.running_mean",
+        "layer1.0.conv1.weight",
+        "layer2.0.downsample.0.weight",
+        "layer2.0.downsample.1.running_var",
+        "layer4.2.bn2.weight",
+        "fc.weight",
+        "fc.bias",
+    ):
         assert k in keys, k
     assert sum(p.numel() for p in m.parameters()) == 21_797_672  # torchvision resnet34
 
@@ -53,7 +61,7 @@ def test_deformable_module_gradients_reach_queries_and_values():
     value = torch.randn(1, 20, 16, requires_grad=True)
     ref = torch.rand(1, 5, 2, 2)
     out = m(query, ref, value, shapes)
-    (out ** 2).sum().backward()
+    (out**2).sum().backward()
     assert out.shape == (1, 5, 16) and query.grad.abs().sum() > 0 and value.grad.abs().sum() > 0
 
 

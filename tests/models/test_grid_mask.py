@@ -6,16 +6,16 @@ from prodrive.models.grid_mask import GridMask
 from prodrive.models.prodrive_config import prodrive_config
 
 
-def _reference_mask(h, w, d, l, st_h, st_w):
+def _reference_mask(h, w, d, width, st_h, st_w):
     """The loop construction of BEVFormer / iPad grid_mask.py (mode 1, no rotation)."""
     hh, ww = int(1.5 * h), int(1.5 * w)
     mask = np.ones((hh, ww), np.float32)
     for i in range(hh // d):
         s = d * i + st_h
-        mask[s : min(s + l, hh), :] *= 0
+        mask[s : min(s + width, hh), :] *= 0
     for i in range(ww // d):
         s = d * i + st_w
-        mask[:, s : min(s + l, ww)] *= 0
+        mask[:, s : min(s + width, ww)] *= 0
     mask = mask[(hh - h) // 2 : (hh - h) // 2 + h, (ww - w) // 2 : (ww - w) // 2 + w]
     return 1 - mask
 
@@ -28,8 +28,8 @@ def test_mask_matches_the_loop_reference_for_the_same_draws(seed, hw):
     torch.manual_seed(seed)  # replay the same draws
     d = int(torch.randint(2, max(3, h), ()))
     st_h, st_w = (int(v) for v in torch.randint(d, (2,)))
-    l = min(max(int(d * 0.5 + 0.5), 1), d - 1)
-    np.testing.assert_array_equal(got, _reference_mask(h, w, d, l, st_h, st_w))
+    width = min(max(int(d * 0.5 + 0.5), 1), d - 1)
+    np.testing.assert_array_equal(got, _reference_mask(h, w, d, width, st_h, st_w))
 
 
 def test_identity_in_eval_mode_and_when_off_and_masking_in_training():

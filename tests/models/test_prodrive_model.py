@@ -18,7 +18,8 @@ def features(cfg, b=2, seed=0):
     f = {
         "ego_images": torch.rand(b, c, 3, *cfg.ego_image_hw, generator=g),
         "lidar2img": forward_camera(cfg.ego_image_hw)[None, None].expand(b, c, 4, 4).clone(),
-        "ego_status": torch.randn(b, 11, generator=g), "env_status": torch.randn(b, 8, generator=g),
+        "ego_status": torch.randn(b, 11, generator=g),
+        "env_status": torch.randn(b, 8, generator=g),
         "env_image": torch.rand(b, 3, *cfg.env_image_hw, generator=g),
         "lidar": torch.rand(b, 1, cfg.lidar_pixels, cfg.lidar_pixels, generator=g),
     }
@@ -45,7 +46,10 @@ def test_every_output_has_its_documented_shape():
     assert out.ego.tokens.shape == (b, k, t, d) and out.ego.score_logits.shape == (b, k, 6)
     assert out.ego.key_agents.shape == (b, k, 40, 2, 9) and out.ego.ego_area.shape == (b, k, 40, 2)
     assert out.ego.bev.shape == (b, 7, *cfg.bev_map_hw)
-    assert out.ego.det_states.shape == (b, cfg.num_detections, 5) and out.ego.det_logits.shape == (b, cfg.num_detections)
+    assert out.ego.det_states.shape == (b, cfg.num_detections, 5) and out.ego.det_logits.shape == (
+        b,
+        cfg.num_detections,
+    )
     assert out.reward.imitation_logits.shape == (b, k) and out.reward.sim_logits.shape == (b, k, 5)
     assert out.reward.score.shape == (b, k) and out.bev_current.shape == out.bev_future.shape == (b, 8, *cfg.bev_map_hw)
     assert out.trajectory.shape == (b, t, 3) and out.selected.shape == (b,)
@@ -114,8 +118,12 @@ def test_final_score_is_the_weighted_log_formula():
     w = (0.1, 0.5, 0.5, 1.0)
     p = torch.sigmoid(sim)
     r_im = torch.softmax(im, -1)
-    ref = (w[0] * torch.log(r_im) + w[1] * torch.log(p[..., 0]) + w[2] * torch.log(p[..., 1])
-           + w[3] * torch.log(5 * p[..., 3] + 2 * p[..., 4] + 5 * p[..., 2]))
+    ref = (
+        w[0] * torch.log(r_im)
+        + w[1] * torch.log(p[..., 0])
+        + w[2] * torch.log(p[..., 1])
+        + w[3] * torch.log(5 * p[..., 3] + 2 * p[..., 4] + 5 * p[..., 2])
+    )
     assert torch.allclose(final_score(im, sim, w), ref, atol=1e-6)
 
 

@@ -27,7 +27,12 @@ def box(x: float, y: float, heading: float = 0.0, length: float = 4.6, width: fl
     """Corners FL, RL, RR, FR of a box centred at (x, y)."""
     c, s = np.cos(heading), np.sin(heading)
     out = []
-    for lx, ly in ((length / 2, width / 2), (-length / 2, width / 2), (-length / 2, -width / 2), (length / 2, -width / 2)):
+    for lx, ly in (
+        (length / 2, width / 2),
+        (-length / 2, width / 2),
+        (-length / 2, -width / 2),
+        (length / 2, -width / 2),
+    ):
         out.append([x + c * lx - s * ly, y + s * lx + c * ly])
     return out
 
@@ -48,7 +53,13 @@ def micro_scene(objects=(), speed: float = 8.0, lanes: int = 2, pdm_speed: float
     top = half + (lanes - 1) * 3.5
     polys.append(("rb_fwd", "ROADBLOCK", [[[-100, -half], [200, -half], [200, top], [-100, top]]]))
     for i in range(lanes):
-        polys.append((f"lane{i}", "LANE", [[[-100, -half + 3.5 * i], [200, -half + 3.5 * i], [200, half + 3.5 * i], [-100, half + 3.5 * i]]]))
+        polys.append(
+            (
+                f"lane{i}",
+                "LANE",
+                [[[-100, -half + 3.5 * i], [200, -half + 3.5 * i], [200, half + 3.5 * i], [-100, half + 3.5 * i]]],
+            )
+        )
     polys.append(("rb_onc", "ROADBLOCK", [[[-100, top], [200, top], [200, top + 3.5], [-100, top + 3.5]]]))
     polys.append(("onc0", "LANE", [[[-100, top], [200, top], [200, top + 3.5], [-100, top + 3.5]]]))
     polys.extend(extra_polygons)
@@ -61,14 +72,27 @@ def micro_scene(objects=(), speed: float = 8.0, lanes: int = 2, pdm_speed: float
         for tok, typ, is_agent, vel, fn in objects:
             corners = fn(t)
             if corners is not None:
-                frame.append({"token": tok, "type": typ, "polygon": corners, "is_agent_instance": is_agent,
-                              "unique_velocity": vel, "unique_heading": 0.0})
+                frame.append(
+                    {
+                        "token": tok,
+                        "type": typ,
+                        "polygon": corners,
+                        "is_agent_instance": is_agent,
+                        "unique_velocity": vel,
+                        "unique_heading": 0.0,
+                    }
+                )
         obs.append(frame)
     ego = np.zeros(11)
     ego[3] = speed
     return ScoringScene.build(
-        ego_state=ego, time_us=1_000_000, pdm_closed_reference=pdm, centerline=np.stack([np.linspace(-100, 200, 301), np.zeros(301)], 1),
-        polygons=polys, route_lane_ids=[f"lane{i}" for i in range(lanes)], observation=obs,
+        ego_state=ego,
+        time_us=1_000_000,
+        pdm_closed_reference=pdm,
+        centerline=np.stack([np.linspace(-100, 200, 301), np.zeros(301)], 1),
+        polygons=polys,
+        route_lane_ids=[f"lane{i}" for i in range(lanes)],
+        observation=obs,
     )
 
 

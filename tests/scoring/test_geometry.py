@@ -4,8 +4,15 @@ import numpy as np
 import shapely
 import torch
 
-from prodrive.scoring.geometry import (convex_intersects, convex_intersects_dense, corner_box, first_contacts, project_on_linestring,
-                                       quad_centroid, sat_intersects)
+from prodrive.scoring.geometry import (
+    convex_intersects,
+    convex_intersects_dense,
+    corner_box,
+    first_contacts,
+    project_on_linestring,
+    quad_centroid,
+    sat_intersects,
+)
 from prodrive.scoring.polygon_index import PolygonIndex
 
 
@@ -16,12 +23,31 @@ def _rings(p):
 def test_polygon_index_matches_shapely_contains_including_boundaries_and_holes():
     rng = np.random.default_rng(0)
     polys = [shapely.Point(rng.uniform(-20, 20, 2)).buffer(rng.uniform(3, 12), 16) for _ in range(8)]
-    polys += [shapely.box(-10, -5.25, 30, 5.25), shapely.Polygon([(0, 0), (10, 0), (10, 10), (5, 3), (0, 10)]),
-              shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5))]
+    polys += [
+        shapely.box(-10, -5.25, 30, 5.25),
+        shapely.Polygon([(0, 0), (10, 0), (10, 10), (5, 3), (0, 10)]),
+        shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5)),
+    ]
     edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
     idx = PolygonIndex.build(edges)
-    special = [[0, 0], [5, 3], [10, 5], [-10, 0], [30, 5.25], [0, 5.25], [5, -5], [5, 0], [2.5, 0], [0, 10], [10, 10], [-5, -5], [0, -5],
-               [7.5, 6.5], [2.5, 6.5], [6.0, 4.4]]  # the last three on slanted edges (exact zero cross product)
+    special = [
+        [0, 0],
+        [5, 3],
+        [10, 5],
+        [-10, 0],
+        [30, 5.25],
+        [0, 5.25],
+        [5, -5],
+        [5, 0],
+        [2.5, 0],
+        [0, 10],
+        [10, 10],
+        [-5, -5],
+        [0, -5],
+        [7.5, 6.5],
+        [2.5, 6.5],
+        [6.0, 4.4],
+    ]  # the last three on slanted edges (exact zero cross product)
     pts = np.concatenate([rng.uniform(-35, 35, (5000, 2)), np.array(special, dtype=float)])
     got = idx.contains(torch.tensor(pts)).numpy()
     ref = np.stack([shapely.contains_xy(p, pts[:, 0], pts[:, 1]) for p in polys], 1)
@@ -30,15 +56,27 @@ def test_polygon_index_matches_shapely_contains_including_boundaries_and_holes()
 
 def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_edges_and_vertices():
     rng = np.random.default_rng(1)
-    polys = [shapely.box(-10, -5.25, 30, 5.25), shapely.Polygon([(0, 0), (10, 0), (10, 10), (5, 3), (0, 10)]),
-             shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5)),
-             shapely.Point(3.3, -2.1).buffer(7.7, 16), shapely.box(100, 100, 140, 103)]  # the last one outside the window
+    polys = [
+        shapely.box(-10, -5.25, 30, 5.25),
+        shapely.Polygon([(0, 0), (10, 0), (10, 10), (5, 3), (0, 10)]),
+        shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5)),
+        shapely.Point(3.3, -2.1).buffer(7.7, 16),
+        shapely.box(100, 100, 140, 103),
+    ]  # the last one outside the window
     edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
     verts = np.concatenate([e[:, 0] for e in edges])
     on_edges = np.concatenate([e[:, 0] + rng.uniform(0, 1, (len(e), 1)) * (e[:, 1] - e[:, 0]) for e in edges])
     cells = np.round(rng.uniform(-35, 35, (3000, 2)) * 2) / 2  # grid-line coordinates (cell side 0.5 m)
-    pts = np.concatenate([rng.uniform(-35, 35, (20000, 2)), verts, on_edges, cells, rng.uniform(95, 145, (500, 2)),
-                          verts + rng.normal(0, 1e-7, verts.shape)])
+    pts = np.concatenate(
+        [
+            rng.uniform(-35, 35, (20000, 2)),
+            verts,
+            on_edges,
+            cells,
+            rng.uniform(95, 145, (500, 2)),
+            verts + rng.normal(0, 1e-7, verts.shape),
+        ]
+    )
     slab = PolygonIndex.build(edges)
     grid = PolygonIndex.build(edges)
     mask = torch.tensor(rng.random((3, len(polys))) < 0.8)
@@ -59,13 +97,19 @@ def _random_boxes(rng, n, spread):
     u = np.stack([np.cos(h), np.sin(h)], -1)
     v = np.stack([-np.sin(h), np.cos(h)], -1)
     signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])  # FL, RL, RR, FR
-    return c[:, None] + signs[None, :, :1] * half[:, None, :1] * u[:, None] + signs[None, :, 1:] * half[:, None, 1:] * v[:, None]
+    return (
+        c[:, None]
+        + signs[None, :, :1] * half[:, None, :1] * u[:, None]
+        + signs[None, :, 1:] * half[:, None, 1:] * v[:, None]
+    )
 
 
 def test_staged_separating_axis_test_equals_the_dense_one():
     rng = np.random.default_rng(2)
     a, b = (torch.tensor(_random_boxes(rng, 20000, 6.0)) for _ in range(2))
-    b[:50] = a[:50] + torch.tensor([[1.0, 0.0]]) * (a[:50, :, :1].amax(1, keepdim=True) - a[:50, :, :1].amin(1, keepdim=True))
+    b[:50] = a[:50] + torch.tensor([[1.0, 0.0]]) * (
+        a[:50, :, :1].amax(1, keepdim=True) - a[:50, :, :1].amin(1, keepdim=True)
+    )
     assert (sat_intersects(a, b) == convex_intersects_dense(a, b)).all()
 
 
@@ -79,20 +123,26 @@ def test_first_contacts_equal_the_brute_force_first_intersection_step():
     dense = convex_intersects_dense(ego[:, :, :, None], obj[:, None]) & valid[:, None] & mask[..., None]  # (B, K, T, A)
     has, first = first_contacts(ego, obj, valid, step_mask=mask, chunk=4)
     assert dense.any() and (has == dense.any(2)).all()
-    t_idx = torch.where(dense, torch.arange(t)[None, None, :, None], torch.full_like(dense, t, dtype=torch.long)).amin(2)
+    t_idx = torch.where(dense, torch.arange(t)[None, None, :, None], torch.full_like(dense, t, dtype=torch.long)).amin(
+        2
+    )
     assert (first[has] == t_idx[has]).all() and (first[~has] == 0).all()
     frames = torch.arange(t).flip(0)  # step i meets object frame t - 1 - i
     dense_f = convex_intersects_dense(ego[:, :, :, None], obj[:, frames][:, None]) & valid[:, frames][:, None]
     has_f, first_f = first_contacts(ego, obj, valid, frames, ego_box=corner_box(ego), chunk=8)
-    t_f = torch.where(dense_f, torch.arange(t)[None, None, :, None], torch.full_like(dense_f, t, dtype=torch.long)).amin(2)
+    t_f = torch.where(
+        dense_f, torch.arange(t)[None, None, :, None], torch.full_like(dense_f, t, dtype=torch.long)
+    ).amin(2)
     assert (has_f == dense_f.any(2)).all() and (first_f[has_f] == t_f[has_f]).all()
 
 
 def test_convex_intersects_matches_shapely_touching_included():
     rng = np.random.default_rng(1)
     a = shapely.box(0, 0, 4, 2)
-    boxes = [shapely.affinity.rotate(shapely.box(x, y, x + 3, y + 1.5), ang, origin="center")
-             for x, y, ang in zip(rng.uniform(-5, 6, 400), rng.uniform(-4, 5, 400), rng.uniform(0, 180, 400))]
+    boxes = [
+        shapely.affinity.rotate(shapely.box(x, y, x + 3, y + 1.5), ang, origin="center")
+        for x, y, ang in zip(rng.uniform(-5, 6, 400), rng.uniform(-4, 5, 400), rng.uniform(0, 180, 400))
+    ]
     boxes += [shapely.box(4, 0, 6, 2), shapely.box(4, 2, 5, 3)]  # edge and corner contact
     A = torch.tensor(np.asarray(a.exterior.coords)[:4][None].repeat(len(boxes), 0))
     B = torch.tensor(np.stack([np.asarray(b.exterior.coords)[:4] for b in boxes]))
@@ -101,8 +151,10 @@ def test_convex_intersects_matches_shapely_touching_included():
 
 def test_centroid_and_line_projection_match_geos():
     rng = np.random.default_rng(2)
-    quads = [shapely.affinity.rotate(shapely.box(x, y, x + 4.5, y + 2.0), ang, origin="center")
-             for x, y, ang in zip(rng.uniform(-1e5, 1e5, 50), rng.uniform(-1e5, 1e5, 50), rng.uniform(0, 360, 50))]
+    quads = [
+        shapely.affinity.rotate(shapely.box(x, y, x + 4.5, y + 2.0), ang, origin="center")
+        for x, y, ang in zip(rng.uniform(-1e5, 1e5, 50), rng.uniform(-1e5, 1e5, 50), rng.uniform(0, 360, 50))
+    ]
     c = quad_centroid(torch.tensor(np.stack([np.asarray(q.exterior.coords)[:4] for q in quads]))).numpy()
     ref = np.array([[q.centroid.x, q.centroid.y] for q in quads])
     np.testing.assert_allclose(c, ref, rtol=0, atol=1e-9)

@@ -38,7 +38,9 @@ def test_every_golden_trajectory_matches_in_one_batched_call(golden_dir, solver)
     k = max(len(p) for p in props)
     # pad each scene's proposals to K by repeating its first one (padding rows are ignored below)
     batch_props = torch.stack([torch.cat([p, p[:1].expand(k - len(p), -1, -1)]) for p in props])
-    res = score_proposals(batch_props, SceneBatch.collate(scenes), PDMScorerConfig(lstsq_solver=solver), keep_states=True)
+    res = score_proposals(
+        batch_props, SceneBatch.collate(scenes), PDMScorerConfig(lstsq_solver=solver), keep_states=True
+    )
     checked = 0
     for b, rows in enumerate(expected):
         for j, ref in enumerate(rows):
@@ -50,10 +52,16 @@ def test_every_golden_trajectory_matches_in_one_batched_call(golden_dir, solver)
             assert float(res.pdm_closed["progress_raw"][b]) == pytest.approx(ex["progress_raw_m"][0], abs=TOL_M)
             for term, ok in ex["comfort_terms"].items():
                 assert bool(res.comfort_terms[term][b, j]) == ok, term
-            assert int(res.collision_time_idx[b, j]) == (-1 if ex["collision_time_idx"] is None else ex["collision_time_idx"])
+            assert int(res.collision_time_idx[b, j]) == (
+                -1 if ex["collision_time_idx"] is None else ex["collision_time_idx"]
+            )
             assert int(res.ttc_time_idx[b, j]) == (-1 if ex["ttc_time_idx"] is None else ex["ttc_time_idx"])
-            np.testing.assert_array_equal(res.ego_areas[b, j].numpy(), np.array(ref["debug"]["ego_areas_candidate"], dtype=bool))
-            np.testing.assert_allclose(res.simulated_states[b, j].numpy(), ref["debug"]["simulated_states_candidate"], atol=TOL_M)
+            np.testing.assert_array_equal(
+                res.ego_areas[b, j].numpy(), np.array(ref["debug"]["ego_areas_candidate"], dtype=bool)
+            )
+            np.testing.assert_allclose(
+                res.simulated_states[b, j].numpy(), ref["debug"]["simulated_states_candidate"], atol=TOL_M
+            )
             checked += 1
     assert checked == sum(len(r) for r in expected) == 39
 
@@ -79,7 +87,20 @@ def test_score_command_reproduces_the_golden_values(golden_dir, tmp_path):
         traj = tmp_path / f"{name}.traj.json"
         traj.write_text(json.dumps(json.loads((golden_dir / "scenes" / f"{name}.json").read_text())["trajectories"]))
         out = tmp_path / f"{name}.out.json"
-        assert main(["score", "--metric-cache", str(golden_dir / "full" / f"{name}.result.json"), "--trajectories", str(traj), "--out", str(out)]) == 0
+        assert (
+            main(
+                [
+                    "score",
+                    "--metric-cache",
+                    str(golden_dir / "full" / f"{name}.result.json"),
+                    "--trajectories",
+                    str(traj),
+                    "--out",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         got = json.loads(out.read_text())
         for n, ref in result["results"].items():
             for f in RESULT_FIELDS:
@@ -112,11 +133,20 @@ def test_a_batch_of_mixed_scenes_scores_as_each_scene_alone(golden_dir):
     for n in names:
         _, _, p = _load(golden_dir, n)
         pick = p[rng.integers(len(p), size=12)]
-        props.append(pick * torch.tensor(rng.uniform(0.7, 1.3, (12, 1, 1))) + torch.tensor(rng.normal(0, 0.4, pick.shape)))
+        props.append(
+            pick * torch.tensor(rng.uniform(0.7, 1.3, (12, 1, 1))) + torch.tensor(rng.normal(0, 0.4, pick.shape))
+        )
     batched = score_proposals(torch.stack(props), SceneBatch.collate(scenes), keep_states=True)
     assert len({s.num_objects for s in scenes}) > 1 and len({len(s.map_rings) for s in scenes}) > 1  # padding happens
-    fields = RESULT_FIELDS + ("progress_raw", "collision_time_idx", "collision_agent_idx", "ttc_time_idx", "ttc_agent_idx",
-                              "ego_areas", "simulated_states")
+    fields = RESULT_FIELDS + (
+        "progress_raw",
+        "collision_time_idx",
+        "collision_agent_idx",
+        "ttc_time_idx",
+        "ttc_agent_idx",
+        "ego_areas",
+        "simulated_states",
+    )
     hit_nc = hit_ttc = 0
     for b, (scene, p) in enumerate(zip(scenes, props)):
         alone = score_proposals(p[None], SceneBatch.collate([scene]), keep_states=True)

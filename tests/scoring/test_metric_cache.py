@@ -21,10 +21,14 @@ def test_cache_built_from_the_golden_scene_matches_navsim(golden_dir, name):
     sj = json.loads((golden_dir / "scenes" / f"{name}.json").read_text())
     scene, block = build_metric_cache(*golden_scene_inputs(sj))
     mc = g["metric_cache"]
-    np.testing.assert_allclose(np.array(block["pdm_closed_states_10hz"])[:, :3], np.array(mc["pdm_closed_states_10hz"])[:, :3], atol=1e-9)
+    np.testing.assert_allclose(
+        np.array(block["pdm_closed_states_10hz"])[:, :3], np.array(mc["pdm_closed_states_10hz"])[:, :3], atol=1e-9
+    )
     np.testing.assert_allclose(block["centerline"], mc["centerline"], atol=1e-9)
     assert block["route_lane_ids"] == mc["route_lane_ids"]
-    assert [(d["token"], d["type"]) for d in block["drivable_area_map"]] == [(d["token"], d["type"]) for d in mc["drivable_area_map"]]
+    assert [(d["token"], d["type"]) for d in block["drivable_area_map"]] == [
+        (d["token"], d["type"]) for d in mc["drivable_area_map"]
+    ]
     for mine, ref in zip(block["observation_10hz"], mc["observation_10hz"]):
         a = {o["token"]: o for o in mine}
         b = {o["token"]: o for o in ref}

@@ -37,7 +37,9 @@ def test_hitting_a_static_object_halves_nc_and_gates_progress():
 
 
 def test_rear_end_by_a_faster_vehicle_is_not_at_fault_but_fails_ttc():
-    """docs/scoring.md, quirk 2: the future centroid of a car closing from behind is 'ahead' of the current rear axle."""
+    """docs/scoring.md, quirk 2: the future centroid of a car closing from behind is 'ahead' of the current rear
+    axle.
+    """
     scene = micro_scene([("fast", "vehicle", True, [14.0, 0.0], _moving(-12.0, 14.0))])
     r = pdm_score(straight(8.0), scene)
     assert r["no_at_fault_collisions"] == 1.0
@@ -63,14 +65,18 @@ def test_stopped_ego_is_never_at_fault():
 
 def test_collisions_at_t0_are_not_exempt():
     """docs/scoring.md, quirk 4: a static object already overlapping the ego at t = 0 counts."""
-    scene = micro_scene([("barrier", "barrier", False, None, lambda t: box(3.5, 0.0, length=0.6, width=3.0) if t == 0 else None)])
+    scene = micro_scene(
+        [("barrier", "barrier", False, None, lambda t: box(3.5, 0.0, length=0.6, width=3.0) if t == 0 else None)]
+    )
     res = score_proposals(torch.tensor(straight(8.0))[None, None], SceneBatch.collate([scene]))
     assert float(res.no_at_fault_collisions[0, 0]) == 0.5 and int(res.collision_time_idx[0, 0]) == 0
 
 
 def test_red_light_tokens_are_ignored_by_nc_and_ttc():
     """docs/scoring.md, quirk 16: a substring match on 'red_light'."""
-    scene = micro_scene([("red_light_123", "generic_object", False, None, lambda t: box(15.0, 0.0, length=1.0, width=3.5))])
+    scene = micro_scene(
+        [("red_light_123", "generic_object", False, None, lambda t: box(15.0, 0.0, length=1.0, width=3.5))]
+    )
     r = pdm_score(straight(8.0), scene)
     assert r["no_at_fault_collisions"] == 1.0 and r["time_to_collision_within_bound"] == 1.0
 
@@ -78,7 +84,8 @@ def test_red_light_tokens_are_ignored_by_nc_and_ttc():
 def test_leaving_the_road_fails_dac_and_a_corner_on_the_boundary_is_outside():
     r = pdm_score(straight(8.0, lateral=-6.0), micro_scene())
     assert r["drivable_area_compliance"] == 0.0 and r["score"] == 0.0
-    # ego at y such that its right corners lie exactly on the road's right edge (y = -1.75): outside (docs/scoring.md, quirk 8)
+    # ego at y such that its right corners lie exactly on the road's right edge (y = -1.75): outside (docs/scoring.md,
+    # quirk 8)
     scene = micro_scene(speed=0.0, pdm_speed=0.0)
     scene.ego_state[1] = -1.75 + 1.1485
     res = score_proposals(torch.zeros(1, 1, 8, 3, dtype=torch.float64), SceneBatch.collate([scene]), keep_states=True)
@@ -110,17 +117,25 @@ def test_the_tracked_trajectory_is_scored_not_the_requested_one():
 
 
 def test_ignore_lists_are_permanent_per_proposal():
-    """docs/scoring.md, quirk 5: after a not-at-fault (rear) contact, a later front contact with the same object is ignored."""
+    """docs/scoring.md, quirk 5: after a not-at-fault (rear) contact, a later front contact with the same object is
+    ignored.
+    """
+
     def fn(t):  # rear-ends the ego at t = 0..5, then sits in front of the ego's path
         return box(-4.0 + 1.2 * t, 0.0) if t < 6 else box(30.0, 0.0)
+
     scene = micro_scene([("bumper", "vehicle", True, [12.0, 0.0], fn)])
     r = pdm_score(straight(8.0), scene)
     assert r["no_at_fault_collisions"] == 1.0
 
 
 def test_stopped_track_classification_uses_the_first_seen_speed():
-    """docs/scoring.md, quirk 6: a car seen stopped first is a stopped track for the whole horizon, even when it moves later."""
-    scene = micro_scene([("car", "vehicle", True, [0.0, 0.0], lambda t: box(25.0 if t < 20 else 25.0 - 0.3 * (t - 20), 0.0))])
+    """docs/scoring.md, quirk 6: a car seen stopped first is a stopped track for the whole horizon, even when it
+    moves later.
+    """
+    scene = micro_scene(
+        [("car", "vehicle", True, [0.0, 0.0], lambda t: box(25.0 if t < 20 else 25.0 - 0.3 * (t - 20), 0.0))]
+    )
     r = pdm_score(straight(8.0), scene)
     assert r["no_at_fault_collisions"] == 0.0
 
@@ -166,3 +181,15 @@ def test_fused_rollout_gives_the_states_of_the_step_by_step_tracker_and_bicycle(
     fused = simulate(ref, init, fused=True)
     step = simulate(ref, init, fused=False)
     assert torch.allclose(fused, step, rtol=0, atol=1e-12)
+
+
+def test_a_failed_cholesky_fit_is_reported_and_solved_with_the_pseudo_inverse():
+    from prodrive.scoring.tracker import _solve_spd
+
+    good = torch.eye(3, dtype=torch.float64)[None] * 2.0
+    bad = torch.tensor([[[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]]], dtype=torch.float64)  # indefinite
+    rhs = torch.ones(2, 3, dtype=torch.float64)
+    with pytest.warns(RuntimeWarning, match="1 of 2 velocity/curvature fits"):
+        out = _solve_spd(torch.cat([good, bad]), rhs, "cholesky")
+    assert torch.allclose(out[0], rhs[0] / 2.0)
+    assert torch.allclose(out[1], torch.linalg.pinv(bad[0], hermitian=True) @ rhs[1])

@@ -68,7 +68,12 @@ def test_load_anchors_names_the_file_on_a_wrong_shape(tmp_path):
 
 def test_anchors_command_builds_a_vocabulary_from_a_split(ci_world, tmp_path):
     out = tmp_path / "anchors_8.npy"
-    assert main(["anchors", "--data", str(ci_world), "--split", "synthetic_train", "--num-anchors", "8", "--out", str(out)]) == 0
+    assert (
+        main(
+            ["anchors", "--data", str(ci_world), "--split", "synthetic_train", "--num-anchors", "8", "--out", str(out)]
+        )
+        == 0
+    )
     anchors = load_anchors(out)
     meta = json.loads(out.with_suffix(".json").read_text())
     assert anchors.shape == (8, 8, 3) and meta["num_anchors"] == 8 and meta["scenes"] >= 8

@@ -25,7 +25,9 @@ def test_ego_mlp_trains_checkpoints_resumes_and_evaluates(ci_world, tmp_path):
 
     paths, yaml_path = data_paths(ci_world, "synthetic_train")
     loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path))
-    cfg = apply_overrides(ExperimentConfig(), ["train.max_epochs=2", "train.batch_size=8", "model.hidden_dim=32", "train.lr=1e-3"])
+    cfg = apply_overrides(
+        ExperimentConfig(), ["train.max_epochs=2", "train.batch_size=8", "model.hidden_dim=32", "train.lr=1e-3"]
+    )
     last = train_ego_mlp(loader, cfg, tmp_path, progress=False)
     ck = torch.load(last, map_location="cpu", weights_only=True)
     assert ck["epoch"] == 1 and ck["hyper_parameters"]["config"]["train"]["max_epochs"] == 2

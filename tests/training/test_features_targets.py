@@ -11,8 +11,13 @@ from prodrive.training.targets import agent_targets, bev_semantic_target, trajec
 
 def _scene(ci_world):
     paths, yaml_path = data_paths(ci_world, "synthetic_test")
-    loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), SensorConfig.build_all_sensors([3]),
-                         maps_root=paths.maps_root)
+    loader = SceneLoader(
+        paths.navsim_logs,
+        paths.sensor_blobs,
+        load_scene_filter(yaml_path),
+        SensorConfig.build_all_sensors([3]),
+        maps_root=paths.maps_root,
+    )
     return loader.get_scene_from_token(loader.tokens[5])
 
 
@@ -20,7 +25,12 @@ def test_transfuser_features_have_navsim_shapes_and_ranges(ci_world):
     scene = _scene(ci_world)
     ai = scene.get_agent_input()
     cam = camera_feature(ai)
-    assert cam.shape == (3, 256, 1024) and cam.dtype == torch.float32 and 0.0 <= float(cam.min()) and float(cam.max()) <= 1.0
+    assert (
+        cam.shape == (3, 256, 1024)
+        and cam.dtype == torch.float32
+        and 0.0 <= float(cam.min())
+        and float(cam.max()) <= 1.0
+    )
     lid = lidar_feature(ai)
     assert lid.shape == (1, 256, 256) and float(lid.max()) <= 1.0 and float(lid.sum()) > 0
     st = status_feature(ai)

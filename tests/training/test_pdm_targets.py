@@ -21,7 +21,7 @@ def test_online_targets_are_the_scorers_and_name_the_colliding_agent():
     crash = int(ref.collision_time_idx[0, 0])
     assert ref.no_at_fault_collisions[0, 0] == 0 and crash > 0
     v = tg["key_valid"][0, 0, :, 0]
-    assert v[: crash].all() and not v[crash:].any()  # steps 1..crash (index 0 = 0.1 s)
+    assert v[:crash].all() and not v[crash:].any()  # steps 1..crash (index 0 = 0.1 s)
     # the lead's corners, in the ego frame (ego at the origin heading +x here), at step 1 (0.1 s)
     assert torch.allclose(tg["key_corners"][0, 0, 0, 0], torch.tensor(box(20.2, 0.0), dtype=torch.float32), atol=1e-5)
     assert not tg["key_valid"][0, 1].any()  # the slow proposal never collides

@@ -28,13 +28,31 @@ def _loader(world):
 
 
 def _cfg(cache, *extra):
-    return apply_overrides(ExperimentConfig(), ["model=prodrive", "model.preset=ci", f"data.metric_cache={cache}",
-                                                "train.batch_size=4", "train.progress=false", *extra])
+    return apply_overrides(
+        ExperimentConfig(),
+        [
+            "model=prodrive",
+            "model.preset=ci",
+            f"data.metric_cache={cache}",
+            "train.batch_size=4",
+            "train.progress=false",
+            *extra,
+        ],
+    )
 
 
 def test_config_names_the_ablations_and_rejects_unknown_keys():
-    cfg = apply_overrides(ExperimentConfig(), ["model=prodrive", "model.preset=small", "model.world_model=false",
-                                               "model.ego_token_injection=no", "model.proactive_gradient=0", "loss.lambda_div=0.05"])
+    cfg = apply_overrides(
+        ExperimentConfig(),
+        [
+            "model=prodrive",
+            "model.preset=small",
+            "model.world_model=false",
+            "model.ego_token_injection=no",
+            "model.proactive_gradient=0",
+            "loss.lambda_div=0.05",
+        ],
+    )
     p = cfg.model.prodrive
     assert (p.num_proposals, p.world_model, p.ego_token_injection, p.proactive_gradient) == (16, False, False, False)
     assert from_dict(json.loads(json.dumps(to_dict(cfg)))) == cfg
@@ -52,21 +70,45 @@ def test_ci_preset_trains_checkpoints_resumes_and_evaluates(ci_world, ci_caches,
     from prodrive.training.train import train
 
     loader = _loader(ci_world)
-    last = train(loader, _cfg(ci_caches["synthetic_train"], "train.max_epochs=1", f"data.feature_cache={tmp_path / 'fc'}"), tmp_path / "run")
+    last = train(
+        loader,
+        _cfg(ci_caches["synthetic_train"], "train.max_epochs=1", f"data.feature_cache={tmp_path / 'fc'}"),
+        tmp_path / "run",
+    )
     ck = torch.load(last, map_location="cpu", weights_only=True)
     assert ck["epoch"] == 1 or ck["epoch"] == 0
     assert ck["hyper_parameters"]["config"]["model"]["prodrive"]["num_proposals"] == 8
     step1 = ck["global_step"]
     summary = json.loads((tmp_path / "run" / "train_summary.json").read_text())
-    for term in ("traj", "score", "key_valid", "key_state", "area", "ego_bev", "det_cls", "det_box", "im", "sim", "align",
-                 "bev_cur", "bev_fut"):
+    for term in (
+        "traj",
+        "score",
+        "key_valid",
+        "key_state",
+        "area",
+        "ego_bev",
+        "det_cls",
+        "det_box",
+        "im",
+        "sim",
+        "align",
+        "bev_cur",
+        "bev_fut",
+    ):
         assert f"train/loss_{term}" in summary["metrics"], term
     assert json.loads((tmp_path / "run" / "config.json").read_text())["model"]["agent"] == "prodrive"
-    last = train(loader, _cfg(ci_caches["synthetic_train"], "train.max_epochs=2", f"data.feature_cache={tmp_path / 'fc'}"), tmp_path / "run")
+    last = train(
+        loader,
+        _cfg(ci_caches["synthetic_train"], "train.max_epochs=2", f"data.feature_cache={tmp_path / 'fc'}"),
+        tmp_path / "run",
+    )
     assert torch.load(last, map_location="cpu", weights_only=True)["global_step"] == 2 * step1  # resumed, not restarted
     paths, yaml_path = data_paths(ci_world, "synthetic_test")
-    res = evaluate_agent(build_agent("prodrive", str(last)), EvalJob(paths, load_scene_filter(yaml_path), ci_caches["synthetic_test"],
-                                                                      tmp_path / "eval"), progress=False)
+    res = evaluate_agent(
+        build_agent("prodrive", str(last)),
+        EvalJob(paths, load_scene_filter(yaml_path), ci_caches["synthetic_test"], tmp_path / "eval"),
+        progress=False,
+    )
     assert res["complete"] and res["scored"] == res["expected"] > 0 and 0.0 <= res["pdms"] <= 1.0
 
 
@@ -80,8 +122,14 @@ def test_feature_cache_is_reused_until_a_builder_setting_changes(ci_world, tmp_p
     root = build_feature_cache(loader, tmp_path, cfg, toks, workers=1, progress=False)
     again = build_feature_cache(loader, tmp_path, cfg, toks, workers=1, progress=False)
     assert root == again and json.loads((root / "manifest.json").read_text())["counts"]["cached"] == 3
-    other = build_feature_cache(loader, tmp_path, FeatureBuilderConfig.from_model(prodrive_config("ci", ego_image_hw=(16, 32))),
-                                toks, workers=1, progress=False)
+    other = build_feature_cache(
+        loader,
+        tmp_path,
+        FeatureBuilderConfig.from_model(prodrive_config("ci", ego_image_hw=(16, 32))),
+        toks,
+        workers=1,
+        progress=False,
+    )
     assert other != root
     feats, targets, tok = FeatureCacheDataset(root, toks)[0]
     assert feats["ego_images"].shape == (4, 3, 32, 64) and targets["bev_future"].shape == (32, 64) and tok == toks[0]
@@ -100,9 +148,26 @@ def test_training_refuses_a_metric_cache_that_misses_training_scenes(ci_world, c
 
 def test_two_process_ddp_smoke_run(ci_world, ci_caches, tmp_path):
     exe = Path(sys.executable).with_name("prodrive")
-    cmd = [str(exe), "train", "--data", str(ci_world), "--out", str(tmp_path / "ddp"), "--workers", "1", "model=prodrive",
-           "model.preset=ci", f"data.metric_cache={ci_caches['synthetic_train']}", "train.max_epochs=1", "train.batch_size=4",
-           "train.progress=false", "train.accelerator=cpu", "train.devices=2", "train.strategy=ddp", "data.limit_scenes=16"]
+    cmd = [
+        str(exe),
+        "train",
+        "--data",
+        str(ci_world),
+        "--out",
+        str(tmp_path / "ddp"),
+        "--workers",
+        "1",
+        "model=prodrive",
+        "model.preset=ci",
+        f"data.metric_cache={ci_caches['synthetic_train']}",
+        "train.max_epochs=1",
+        "train.batch_size=4",
+        "train.progress=false",
+        "train.accelerator=cpu",
+        "train.devices=2",
+        "train.strategy=ddp",
+        "data.limit_scenes=16",
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -116,11 +181,22 @@ def test_transfuser_baselines_train_and_drive(ci_world, tmp_path, agent):
     from prodrive.training.train import train
 
     loader = _loader(ci_world)
-    cfg = apply_overrides(ExperimentConfig(), [f"model={agent}", "model.preset=ci", "train.max_epochs=1", "train.batch_size=8",
-                                               "train.progress=false", "data.limit_scenes=16"])
+    cfg = apply_overrides(
+        ExperimentConfig(),
+        [
+            f"model={agent}",
+            "model.preset=ci",
+            "train.max_epochs=1",
+            "train.batch_size=8",
+            "train.progress=false",
+            "data.limit_scenes=16",
+        ],
+    )
     last = train(loader, cfg, tmp_path / agent)
     a = build_agent(agent, str(last))
-    ai = SceneLoader(loader.navsim_log_path, loader.sensor_blobs_path, loader.scene_filter, a.get_sensor_config()).get_agent_input_from_token(loader.tokens[0])
+    ai = SceneLoader(
+        loader.navsim_log_path, loader.sensor_blobs_path, loader.scene_filter, a.get_sensor_config()
+    ).get_agent_input_from_token(loader.tokens[0])
     assert a.compute_trajectory(ai).poses.shape == (8, 3)
 
 
@@ -129,14 +205,26 @@ def test_privileged_transfuser_trains_on_the_true_bev_and_drives_from_the_scene_
     from prodrive.evaluation.evaluate import EvalJob, evaluate_agent
     from prodrive.training.train import train
 
-    cfg = apply_overrides(ExperimentConfig(), ["model=transfuser", "model.transfuser_input=privileged", "model.preset=ci",
-                                               "train.max_epochs=1", "train.batch_size=8", "train.progress=false",
-                                               "data.limit_scenes=16"])
+    cfg = apply_overrides(
+        ExperimentConfig(),
+        [
+            "model=transfuser",
+            "model.transfuser_input=privileged",
+            "model.preset=ci",
+            "train.max_epochs=1",
+            "train.batch_size=8",
+            "train.progress=false",
+            "data.limit_scenes=16",
+        ],
+    )
     last = train(_loader(ci_world), cfg, tmp_path / "tf_priv")
     agent = build_agent("transfuser", str(last))
     paths, yaml_path = data_paths(ci_world, "synthetic_navtest")
-    summary = evaluate_agent(agent, EvalJob(paths, load_scene_filter(yaml_path), ci_caches["synthetic_test"], tmp_path / "eval"),
-                             progress=False)
+    summary = evaluate_agent(
+        agent,
+        EvalJob(paths, load_scene_filter(yaml_path), ci_caches["synthetic_test"], tmp_path / "eval"),
+        progress=False,
+    )
     assert agent.requires_map and summary["complete"] and summary["scored"] == summary["expected"] > 0
     with pytest.raises(ConfigError, match="transfuser_input"):
         apply_overrides(ExperimentConfig(), ["model=ltf", "model.transfuser_input=privileged"])
@@ -159,8 +247,18 @@ def test_anchor_table_targets_train_the_sim_heads(ci_world, ci_caches, tmp_path)
     tok = loader.tokens[0]
     rows = at(torch.as_tensor(anchors[[2, 5]], dtype=torch.float32)[None], [tok])  # the anchors themselves
     assert torch.allclose(rows[0], torch.from_numpy(at.table[tok][0][:, [2, 5]]).T)
-    last = train(loader, _cfg(ci_caches["synthetic_train"], "train.max_epochs=1", "loss.sim_target=anchor", "data.limit_scenes=8",
-                              f"data.anchors={tmp_path / 'anchors.npy'}", f"data.anchor_table={tmp_path / 'table'}"), tmp_path / "run")
+    last = train(
+        loader,
+        _cfg(
+            ci_caches["synthetic_train"],
+            "train.max_epochs=1",
+            "loss.sim_target=anchor",
+            "data.limit_scenes=8",
+            f"data.anchors={tmp_path / 'anchors.npy'}",
+            f"data.anchor_table={tmp_path / 'table'}",
+        ),
+        tmp_path / "run",
+    )
     assert last.is_file()
 
 
@@ -169,9 +267,25 @@ def test_a_killed_run_resumes_from_its_last_step_checkpoint(ci_world, ci_caches,
     import time
 
     exe = Path(sys.executable).with_name("prodrive")
-    cmd = [str(exe), "train", "--data", str(ci_world), "--out", str(tmp_path / "run"), "--workers", "1", "model=prodrive",
-           "model.preset=ci", f"data.metric_cache={ci_caches['synthetic_train']}", "train.max_epochs=4", "train.batch_size=4",
-           "train.progress=false", "train.checkpoint_every_n_steps=3", "data.limit_scenes=16", f"data.feature_cache={tmp_path / 'fc'}"]
+    cmd = [
+        str(exe),
+        "train",
+        "--data",
+        str(ci_world),
+        "--out",
+        str(tmp_path / "run"),
+        "--workers",
+        "1",
+        "model=prodrive",
+        "model.preset=ci",
+        f"data.metric_cache={ci_caches['synthetic_train']}",
+        "train.max_epochs=4",
+        "train.batch_size=4",
+        "train.progress=false",
+        "train.checkpoint_every_n_steps=3",
+        "data.limit_scenes=16",
+        f"data.feature_cache={tmp_path / 'fc'}",
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     last = tmp_path / "run" / "checkpoints" / "last.ckpt"
@@ -192,13 +306,66 @@ def test_a_killed_run_resumes_from_its_last_step_checkpoint(ci_world, ci_caches,
 def test_bev_iou_of_a_trained_transfuser_is_reported_per_class(ci_world, tmp_path):
     from prodrive.cli.main import main
 
-    cfg = apply_overrides(ExperimentConfig(), ["model=transfuser", "model.preset=ci", "train.max_epochs=1", "train.batch_size=8",
-                                               "train.progress=false", "data.limit_scenes=16"])
+    cfg = apply_overrides(
+        ExperimentConfig(),
+        [
+            "model=transfuser",
+            "model.preset=ci",
+            "train.max_epochs=1",
+            "train.batch_size=8",
+            "train.progress=false",
+            "data.limit_scenes=16",
+        ],
+    )
     from prodrive.training.train import train
 
     last = train(_loader(ci_world), cfg, tmp_path / "tf")
-    assert main(["eval-bev", "--agent", "transfuser", "--checkpoint", str(last), "--data", str(ci_world), "--split",
-                 "synthetic_navtest", "--max-scenes", "4", "--out", str(tmp_path / "iou.json")]) == 0
+    assert (
+        main(
+            [
+                "eval-bev",
+                "--agent",
+                "transfuser",
+                "--checkpoint",
+                str(last),
+                "--data",
+                str(ci_world),
+                "--split",
+                "synthetic_navtest",
+                "--max-scenes",
+                "4",
+                "--out",
+                str(tmp_path / "iou.json"),
+            ]
+        )
+        == 0
+    )
     res = json.loads((tmp_path / "iou.json").read_text())
     assert res["scenes"] == 4 and set(res["per_class"]) >= {"road", "walkway", "vehicle"}
     assert 0.0 <= res["per_class"]["road"] <= 1.0
+
+
+def test_one_validation_path_refuses_inapplicable_keys_for_every_agent_and_bad_saved_configs():
+    import dataclasses
+
+    with pytest.raises(
+        ConfigError, match="model.num_proposals is a ProDrive field; it does not apply to model=transfuser"
+    ):
+        apply_overrides(ExperimentConfig(), ["model=transfuser", "model.num_proposals=8"])
+    with pytest.raises(ConfigError, match="model.hidden_dim applies to model=ego_status_mlp only, not ltf"):
+        apply_overrides(ExperimentConfig(), ["model=ltf", "model.hidden_dim=64"])
+    with pytest.raises(ConfigError, match="model.preset applies to"):
+        apply_overrides(ExperimentConfig(), ["model=ego_status_mlp", "model.preset=small"])
+    with pytest.raises(ConfigError, match="train.logger must be one of"):
+        apply_overrides(ExperimentConfig(), ["train.logger=wandb"])
+    saved = to_dict(apply_overrides(ExperimentConfig(), ["model=prodrive", "model.preset=ci"]))
+    saved["loss"]["align_norm"] = "zscore"  # a hand-edited config.json goes through the same checks
+    with pytest.raises(ConfigError, match="loss.align_norm must be one of"):
+        from_dict(saved)
+    saved["loss"]["align_norm"], saved["train"]["epochs"] = "minmax", 3
+    with pytest.raises(ConfigError, match=r"unknown TrainConfig key\(s\) \['epochs'\]"):
+        from_dict(saved)
+    with pytest.raises(ConfigError, match="applies to model=transfuser only"):
+        dataclasses.replace(
+            ExperimentConfig(), model=dataclasses.replace(ExperimentConfig().model, transfuser_input="privileged")
+        )

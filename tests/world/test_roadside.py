@@ -60,8 +60,15 @@ def test_parked_cars_stand_in_their_bays_and_are_vehicles():
     api = MapAPI.from_layers("us-nv-las-vegas-strip", tile.layers)
     world = build_log_world(np.random.default_rng(0), tile, api, 16, ["lead_brake"])
     bays = shapely.unary_union([r["geometry"] for r in tile.layers.layers["carpark_areas"]])
-    parked = [t for t in world.tracks if t.scripted and t.category == "vehicle" and t.valid.all() and not t.xyhv[:, 3].any()
-              and bays.contains(shapely.Point(t.xyhv[0, :2]))]
+    parked = [
+        t
+        for t in world.tracks
+        if t.scripted
+        and t.category == "vehicle"
+        and t.valid.all()
+        and not t.xyhv[:, 3].any()
+        and bays.contains(shapely.Point(t.xyhv[0, :2]))
+    ]
     assert len(parked) >= 2
     from prodrive.geometry.boxes import box_corners
 

@@ -9,8 +9,16 @@ from prodrive.world.simulation import DT, EGO_LENGTH, EGO_REAR_TO_CENTER, EgoExp
 
 def _obstacles(xs, ys, v=0.0, length=4.5, width=1.9, owner=None) -> Obstacles:
     n = len(xs)
-    return Obstacles(np.asarray(xs, float), np.asarray(ys, float), np.zeros(n), np.full(n, length), np.full(n, width),
-                     np.full(n, v), np.arange(n) if owner is None else np.asarray(owner), np.zeros(n))
+    return Obstacles(
+        np.asarray(xs, float),
+        np.asarray(ys, float),
+        np.zeros(n),
+        np.full(n, length),
+        np.full(n, width),
+        np.full(n, v),
+        np.arange(n) if owner is None else np.asarray(owner),
+        np.zeros(n),
+    )
 
 
 STRAIGHT = PolylinePath.from_points(np.stack([np.linspace(0, 400, 201), np.zeros(201)], -1))
@@ -33,6 +41,7 @@ def test_the_expert_stops_behind_a_stopped_car_without_touching_it_and_comfortab
     ego = EgoExpert(path=STRAIGHT, s=10.0, v=13.0, v0=13.0)
     car_x = 120.0
     obs = _obstacles([car_x], [0.0], owner=[5])
+
     class NoSignals:  # the ego has no stop lines, so the tile is never asked
         def is_red(self, *_):
             return False
@@ -65,8 +74,17 @@ def test_a_scripted_braking_leader_stops_and_drives_on_with_limited_jerk():
     from prodrive.world.scenario import _script
 
     steps = 150
-    rec = TrackRecord("t", "vehicle", 4.5, 1.9, 1.6, np.zeros((steps, 4)), np.zeros(steps, bool), np.zeros(steps),
-                      np.zeros(steps, np.int8))
+    rec = TrackRecord(
+        "t",
+        "vehicle",
+        4.5,
+        1.9,
+        1.6,
+        np.zeros((steps, 4)),
+        np.zeros(steps, bool),
+        np.zeros(steps),
+        np.zeros(steps, np.int8),
+    )
     _script(rec, STRAIGHT, 20.0, 10.0, 10.0, steps, accel_fn=lambda t, v: -4.0 if 2.0 <= t < 6.0 else None)
     v = rec.xyhv[:, 3]
     assert rec.valid.all() and v.min() == 0.0 and v[-1] > 3.0  # stopped, then drove on

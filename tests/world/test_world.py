@@ -1,11 +1,10 @@
 import filecmp
-import json
 
 import numpy as np
 import pytest
 
-from prodrive.world.camera_render import clip_near, render_camera
 from prodrive.world.calibration import LidarConfig, build_camera_rig
+from prodrive.world.camera_render import clip_near, render_camera
 from prodrive.world.config import world_config
 from prodrive.world.generator import generate_world, plan_logs
 from prodrive.world.lidar_sim import simulate_lidar

@@ -23,7 +23,9 @@ class ConstantVelocityAgent(AbstractAgent):
     def get_sensor_config(self) -> SensorConfig:
         return SensorConfig.build_no_sensors()
 
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def compute_trajectory(
+        self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
+    ) -> Trajectory:
         speed = float(np.linalg.norm(agent_input.ego_statuses[-1].ego_velocity))
         t = SAMPLING.interval_length * np.arange(1, SAMPLING.num_poses + 1)
         return Trajectory(np.stack([speed * t, np.zeros_like(t), np.zeros_like(t)], axis=1), SAMPLING)
@@ -40,7 +42,9 @@ class HumanAgent(AbstractAgent):
     def get_sensor_config(self) -> SensorConfig:
         return SensorConfig.build_no_sensors()
 
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def compute_trajectory(
+        self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
+    ) -> Trajectory:
         if scene is None:
             raise ValueError("the human agent needs the scene")
         return scene.get_future_trajectory(SAMPLING.num_poses)
@@ -57,7 +61,9 @@ class PDMClosedAgent(AbstractAgent):
     def get_sensor_config(self) -> SensorConfig:
         return SensorConfig.build_no_sensors()
 
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def compute_trajectory(
+        self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
+    ) -> Trajectory:
         if metric_cache is None:
             raise ValueError("the PDM-Closed agent needs the metric cache")
         ref = np.asarray(metric_cache["pdm_closed_states_10hz"], dtype=np.float64)[:, :3]  # (41, 3) global, 10 Hz
@@ -91,7 +97,9 @@ class EgoStatusMLPAgent(AbstractAgent):
         self.model.load_state_dict({k.removeprefix("model."): v for k, v in ckpt["state_dict"].items()})
         self.model.eval()
 
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def compute_trajectory(
+        self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
+    ) -> Trajectory:
         import torch
 
         from prodrive.agents.features import status_feature

@@ -51,20 +51,28 @@ def read_checkpoint(path: str | Path, agent: str, preset: str | None = None) -> 
         ck = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as e:  # weights_only refused a global (nothing was run), or not a pickle at all
         msg = str(e)
-        m = re.search(r"Unsupported global: GLOBAL ([\w.]+)", msg) or re.search(r"WeightsUnpickler error: ([^\n]+)", msg)
+        m = re.search(r"Unsupported global: GLOBAL ([\w.]+)", msg) or re.search(
+            r"WeightsUnpickler error: ([^\n]+)", msg
+        )
         reason = m.group(1) if m else msg.strip().splitlines()[0][:120] if msg.strip() else type(e).__name__
         if "Unsupported global" in msg:
-            raise DataFormatError(f"{path}: refused, it asks for {reason} (not a plain weights checkpoint; nothing was run)") from None
+            raise DataFormatError(
+                f"{path}: refused, it asks for {reason} (not a plain weights checkpoint; nothing was run)"
+            ) from None
         raise DataFormatError(f"{path}: not a readable checkpoint ({reason})") from None
     except Exception as e:  # not a torch file, truncated, ...
-        raise DataFormatError(f"{path}: not a readable checkpoint ({type(e).__name__}: {str(e).splitlines()[0][:160] if str(e) else ''})") from None
+        raise DataFormatError(
+            f"{path}: not a readable checkpoint ({type(e).__name__}: {str(e).splitlines()[0][:160] if str(e) else ''})"
+        ) from None
     if not isinstance(ck, dict) or not isinstance(ck.get("state_dict"), dict):
         raise DataFormatError(f"{path}: not a prodrive training checkpoint (no state_dict)")
     meta = _meta(ck)
     if meta is None:
         raise DataFormatError(f"{path}: not a prodrive training checkpoint (no prodrive metadata or experiment config)")
     if int(meta.get("format", 0)) > CHECKPOINT_FORMAT:
-        raise DataFormatError(f"{path}: checkpoint format {meta['format']} is newer than this prodrive reads ({CHECKPOINT_FORMAT})")
+        raise DataFormatError(
+            f"{path}: checkpoint format {meta['format']} is newer than this prodrive reads ({CHECKPOINT_FORMAT})"
+        )
     if meta.get("agent") != agent:
         raise DataFormatError(f"{path}: a {meta.get('agent')} checkpoint, not {agent}")
     if preset is not None and meta.get("preset") not in (None, preset):

@@ -50,7 +50,9 @@ def camera_feature(agent_input: AgentInput, cfg: TransfuserFeatureConfig = Trans
 
 
 def lidar_feature(agent_input: AgentInput, cfg: TransfuserFeatureConfig = TransfuserFeatureConfig()) -> torch.Tensor:
-    """(1, P, P) float32: histogram of above-ground points over +-32 m, rows = x bins, cols = y bins, clipped and scaled."""
+    """(1, P, P) float32: histogram of above-ground points over +-32 m, rows = x bins, cols = y bins, clipped and
+    scaled.
+    """
     pc = agent_input.lidars[-1].lidar_pc
     if pc is None:
         raise ValueError("lidar_feature needs the current frame's lidar_pc (request it in the sensor config)")
@@ -64,7 +66,9 @@ def lidar_feature(agent_input: AgentInput, cfg: TransfuserFeatureConfig = Transf
 
 
 def status_feature(agent_input: AgentInput, order: str = "transfuser") -> torch.Tensor:
-    """(8,) float32 ego status: TransFuser ``[command(4), velocity(2), acceleration(2)]``, EgoStatusMLP ``[v, a, command]``."""
+    """(8,) float32 ego status: TransFuser ``[command(4), velocity(2), acceleration(2)]``, EgoStatusMLP ``[v, a,
+    command]``.
+    """
     st = agent_input.ego_statuses[-1]
     cmd = torch.as_tensor(np.asarray(st.driving_command), dtype=torch.float32)
     v = torch.as_tensor(np.asarray(st.ego_velocity), dtype=torch.float32)
@@ -76,7 +80,9 @@ def status_feature(agent_input: AgentInput, order: str = "transfuser") -> torch.
     raise ValueError(f"order must be 'transfuser' or 'ego_mlp', got {order!r}")
 
 
-def ego_camera_features(agent_input: AgentInput, cameras: tuple[str, ...], image_hw: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+def ego_camera_features(
+    agent_input: AgentInput, cameras: tuple[str, ...], image_hw: tuple[int, int]
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The Ego Module's multi-view input (docs/model.md: iPad's b0, f0, l0, r0 of the current frame).
 
     Each image is resized to ``image_hw`` (H, W); ``lidar2img`` = scaled intrinsics x (ego -> camera), so projections
@@ -109,8 +115,9 @@ def planner_status_feature(agent_input: AgentInput) -> torch.Tensor:
     return torch.cat([torch.zeros(3), status_feature(agent_input, "ego_mlp")])
 
 
-def model_inputs(agent_input: AgentInput, cameras: tuple[str, ...], ego_image_hw: tuple[int, int],
-                 tf: TransfuserFeatureConfig) -> dict[str, np.ndarray]:
+def model_inputs(
+    agent_input: AgentInput, cameras: tuple[str, ...], ego_image_hw: tuple[int, int], tf: TransfuserFeatureConfig
+) -> dict[str, np.ndarray]:
     """Every input of ProDrive / TransFuser / LTF in its storage dtype (what the training cache holds).
 
     Images are uint8, the LiDAR raster float16; :func:`inputs_to_tensors` turns them into the model's tensors, so

@@ -23,14 +23,16 @@ def load_prodrive_checkpoint(path: str | Path) -> tuple[ProDrive, dict]:
     ck = read_checkpoint(path, "prodrive")
     config = ck["hyper_parameters"]["config"]
     model = ProDrive(config_from_dict(config["model"]["prodrive"]))
-    sd = {k[len("model."):]: v for k, v in ck["state_dict"].items() if k.startswith("model.")}
+    sd = {k[len("model.") :]: v for k, v in ck["state_dict"].items() if k.startswith("model.")}
     model.load_state_dict(sd)
     return model.eval(), config
 
 
 def prodrive_features(agent_input: AgentInput, cfg) -> dict[str, torch.Tensor]:
     """The model's input tensors (batch of 1) from an AgentInput, with the same builders as the training cache."""
-    tf = TransfuserFeatureConfig(camera_width=cfg.env_image_hw[1], camera_height=cfg.env_image_hw[0], lidar_pixels=cfg.lidar_pixels)
+    tf = TransfuserFeatureConfig(
+        camera_width=cfg.env_image_hw[1], camera_height=cfg.env_image_hw[0], lidar_pixels=cfg.lidar_pixels
+    )
     f = inputs_to_tensors(model_inputs(agent_input, tuple(cfg.ego_cameras), tuple(cfg.ego_image_hw), tf))
     return {k: v[None] for k, v in f.items()}
 
@@ -60,7 +62,9 @@ class ProDriveAgent(AbstractAgent):
             self.initialize()
         return self.model(prodrive_features(agent_input, self.model.cfg))
 
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def compute_trajectory(
+        self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
+    ) -> Trajectory:
         out = self.plan(agent_input)
         return Trajectory(out.trajectory[0].double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))
 
@@ -85,8 +89,12 @@ class TransfuserAgent(AbstractAgent):
         self.privileged = config["model"].get("transfuser_input", "lidar") == "privileged"
         # the privileged model reads the ground-truth BEV of the scene's current frame (map + annotations)
         self.requires_scene = self.requires_map = self.privileged
-        self.model = TransfuserModel(transfuser_config(config["model"]["preset"], latent=self.latent, privileged=self.privileged))
-        self.model.load_state_dict({k[len("model."):]: v for k, v in ck["state_dict"].items() if k.startswith("model.")})
+        self.model = TransfuserModel(
+            transfuser_config(config["model"]["preset"], latent=self.latent, privileged=self.privileged)
+        )
+        self.model.load_state_dict(
+            {k[len("model.") :]: v for k, v in ck["state_dict"].items() if k.startswith("model.")}
+        )
         self.model.eval()
         self.preset = config["model"]["preset"]
 
@@ -99,7 +107,9 @@ class TransfuserAgent(AbstractAgent):
         if self.model is None:
             self.initialize()
         bb = self.model.cfg.backbone
-        tf = TransfuserFeatureConfig(camera_width=bb.image_hw[1], camera_height=bb.image_hw[0], lidar_pixels=bb.lidar_pixels)
+        tf = TransfuserFeatureConfig(
+            camera_width=bb.image_hw[1], camera_height=bb.image_hw[0], lidar_pixels=bb.lidar_pixels
+        )
         t = inputs_to_tensors(env_inputs(agent_input, tf))  # as in the training cache
         if self.latent:
             del t["lidar"]
@@ -107,11 +117,18 @@ class TransfuserAgent(AbstractAgent):
             if scene is None or scene.map_api is None:
                 raise ValueError("the privileged TransFuser needs the scene with its map")
             fr = scene.current_frame
-            bev = bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names,
-                                   bev_raster_config(self.model.cfg.bev_map_hw))
+            bev = bev_semantic_map(
+                scene.map_api,
+                fr.ego_status.ego_pose,
+                fr.annotations.boxes,
+                fr.annotations.names,
+                bev_raster_config(self.model.cfg.bev_map_hw),
+            )
             t["lidar"] = privileged_raster(torch.from_numpy(bev).long()[None], bb.lidar_pixels)[0]
         return self.model({k: v[None] for k, v in t.items()})
 
-    def compute_trajectory(self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None) -> Trajectory:
+    def compute_trajectory(
+        self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
+    ) -> Trajectory:
         traj = self.outputs(agent_input, scene)["trajectory"][0]
         return Trajectory(traj.double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))

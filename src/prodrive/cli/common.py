@@ -14,9 +14,16 @@ from prodrive.datatypes.sensors import SensorConfig
 def add_data_args(p: argparse.ArgumentParser, split_default: str | None = None) -> None:
     p.add_argument("--data", help="dataset root (default: $OPENSCENE_DATA_ROOT)")
     p.add_argument("--maps-root", help="nuPlan maps root (default: $NUPLAN_MAPS_ROOT, else DATA/maps)")
-    p.add_argument("--split", default=split_default, required=split_default is None,
-                   help="split / scene-filter name (synthetic_train, synthetic_test, navtest, ...) or a data-split folder")
-    p.add_argument("--scene-filter", help="scene-filter YAML (default: DATA/scene_filters/<split>.yaml if present, else all scenes)")
+    p.add_argument(
+        "--split",
+        default=split_default,
+        required=split_default is None,
+        help="split / scene-filter name (synthetic_train, synthetic_test, navtest, ...) or a data-split folder",
+    )
+    p.add_argument(
+        "--scene-filter",
+        help="scene-filter YAML (default: DATA/scene_filters/<split>.yaml if present, else all scenes)",
+    )
 
 
 def resolve_data(args: argparse.Namespace) -> tuple[DataPaths, SceneFilter]:

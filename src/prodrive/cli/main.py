@@ -29,7 +29,9 @@ def _cmd_world(args: argparse.Namespace) -> int:
     if args.no_curate:
         manifest = generate_world(cfg, args.out, seed=args.seed, workers=args.workers)
     else:
-        manifest = generate_benchmark_world(cfg, args.out, seed=args.seed, workers=args.workers, threshold=args.threshold)
+        manifest = generate_benchmark_world(
+            cfg, args.out, seed=args.seed, workers=args.workers, threshold=args.threshold
+        )
     dt = time.perf_counter() - t0
     scenes = sum(manifest["splits"][s]["num_scenes"] for s in manifest["mix"])
     print(f"wrote {args.out}: {scenes} scenes in {dt:.1f} s ({scenes / dt:.1f} scenes/s)")
@@ -40,9 +42,13 @@ def _cmd_world(args: argparse.Namespace) -> int:
         print(f"    events:   {mix['events']}")
     if "curation" in manifest:
         for name, c in manifest["curation"]["splits"].items():
-            print(f"  {name}: {c['num_scenes']} of {c['of']} scenes of {c['from']} (constant velocity solves {c['dropped_cv_solves']}, "
-                  f"human below {manifest['curation']['threshold']} on {c['dropped_human_fails']}); human faults on the unfiltered "
-                  f"split: {c['human_faults_unfiltered']}")
+            print(
+                f"  {name}: {c['num_scenes']} of {c['of']} scenes of {c['from']} (constant velocity solves "
+                f"{c['dropped_cv_solves']}, "
+                f"human below {manifest['curation']['threshold']} on {c['dropped_human_fails']}); human faults on "
+                f"the unfiltered "
+                f"split: {c['human_faults_unfiltered']}"
+            )
         repaired = [n for n, r in manifest["logs"].items() if r["repairs"]]
         print(f"  expert repaired in {len(repaired)} log(s) by re-simulation")
     bad = [n for n, r in manifest["logs"].items() if r["expert_collision_steps"]]
@@ -50,8 +56,12 @@ def _cmd_world(args: argparse.Namespace) -> int:
         print(f"WARNING: the expert collides in {len(bad)} log(s) after all attempts: {bad}", file=sys.stderr)
     faulted = [n for n, r in manifest["logs"].items() if r.get("expert_check") and not r["expert_check"]["accepted"]]
     if faulted:
-        print(f"WARNING: the scorer still faults the expert in {len(faulted)} log(s) after all attempts (see world.json): "
-              f"{faulted}", file=sys.stderr)
+        print(
+            f"WARNING: the scorer still faults the expert in {len(faulted)} log(s) after all attempts (see "
+            f"world.json): "
+            f"{faulted}",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -129,8 +139,10 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
     from prodrive.data.doctor import run_doctor
 
     paths, scene_filter = resolve_data(args)
-    print(f"checking {paths.navsim_logs} with scene filter {args.scene_filter or args.split} (sensors: {args.sensors}, "
-          f"maps: {paths.maps_root})")
+    print(
+        f"checking {paths.navsim_logs} with scene filter {args.scene_filter or args.split} (sensors: {args.sensors}, "
+        f"maps: {paths.maps_root})"
+    )
     report = run_doctor(paths, scene_filter, sensors=args.sensors, deep=args.deep)
     print(report.format())
     return 0 if report.ok else 1
@@ -157,9 +169,12 @@ def _cmd_score(args: argparse.Namespace) -> int:
     width = max(len(n) for n in names)
     print(f"{'trajectory':<{width}}    NC   DAC   DDC   TTC     EP     C   PDMS")
     for n, r in out.items():
-        print(f"{n:<{width}} {r['no_at_fault_collisions']:5.2f} {r['drivable_area_compliance']:5.2f} "
-              f"{r['driving_direction_compliance']:5.2f} {r['time_to_collision_within_bound']:5.2f} {r['ego_progress']:6.4f} "
-              f"{r['comfort']:5.2f} {r['score']:6.4f}")
+        print(
+            f"{n:<{width}} {r['no_at_fault_collisions']:5.2f} {r['drivable_area_compliance']:5.2f} "
+            f"{r['driving_direction_compliance']:5.2f} {r['time_to_collision_within_bound']:5.2f} "
+            f"{r['ego_progress']:6.4f} "
+            f"{r['comfort']:5.2f} {r['score']:6.4f}"
+        )
     print(f"wrote {args.out}")
     return 0
 
@@ -167,7 +182,9 @@ def _cmd_score(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from prodrive.cli.demo import run_demo
 
-    run_demo(Path(args.out), quick=args.quick, seed=args.seed, workers=args.workers, prodrive_minutes=args.prodrive_minutes)
+    run_demo(
+        Path(args.out), quick=args.quick, seed=args.seed, workers=args.workers, prodrive_minutes=args.prodrive_minutes
+    )
     return 0
 
 
@@ -190,8 +207,10 @@ def _cmd_cache_metrics(args: argparse.Namespace) -> int:
     paths, scene_filter = resolve_data(args)
     m = cache_metrics(CacheJob(paths, scene_filter, Path(args.out)), workers=args.workers, backend=args.backend)
     c = m["counts"]
-    print(f"{m['expected']} scenes: {c['ok']} cached now, {c['cached']} already cached, {c['failed']} failed "
-          f"({m['seconds']:.1f} s); manifest {Path(args.out) / 'manifest.json'}")
+    print(
+        f"{m['expected']} scenes: {c['ok']} cached now, {c['cached']} already cached, {c['failed']} failed "
+        f"({m['seconds']:.1f} s); manifest {Path(args.out) / 'manifest.json'}"
+    )
     for f in m["failed"][:10]:
         print(f"  failed {f['log_name']}/{f['token']}: {f['error']}", file=sys.stderr)
     return 1 if c["failed"] else 0
@@ -210,7 +229,9 @@ def _cmd_submission(args: argparse.Namespace) -> int:
         paths, scene_filter = resolve_data(args)
         from prodrive.data.loader import SceneLoader
 
-        loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, scene_filter, agent.get_sensor_config(), maps_root=paths.maps_root)
+        loader = SceneLoader(
+            paths.navsim_logs, paths.sensor_blobs, scene_filter, agent.get_sensor_config(), maps_root=paths.maps_root
+        )
     authors = [a.strip() for a in args.authors.split(",") if a.strip()]
     res = create_submission(agent, loader, args.out, args.team, authors, args.email, args.institution, args.country)
     print(f"wrote {res['out']}: {res['scenes']} scenes of {args.split} driven by {agent.name()}")
@@ -218,11 +239,11 @@ def _cmd_submission(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
+    import torch
+
     from prodrive.agents import build_agent
     from prodrive.evaluation.evaluate import EvalJob, evaluate_agent, format_table
     from prodrive.scoring import PDMScorerConfig, ScoringMode
-
-    import torch
 
     torch.set_num_threads(args.threads)  # 2-thread torch on a shared 2-core machine slows 5-35x (docs/benchmarks.md)
     args.out = str(_out_dir(args, f"eval/{args.agent}"))
@@ -230,8 +251,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         args.metric_cache = str(_out_dir(argparse.Namespace(out=None, exp_root=args.exp_root), "metric_cache"))
     paths, scene_filter = resolve_data(args)
     agent = build_agent(args.agent, args.checkpoint)
-    job = EvalJob(paths, scene_filter, Path(args.metric_cache), Path(args.out), allow_partial=args.allow_partial,
-                  verify_cache=not args.no_verify)
+    job = EvalJob(
+        paths,
+        scene_filter,
+        Path(args.metric_cache),
+        Path(args.out),
+        allow_partial=args.allow_partial,
+        verify_cache=not args.no_verify,
+    )
     summary = evaluate_agent(agent, job, PDMScorerConfig(mode=ScoringMode(args.mode)))
     print(format_table([summary]))
     for fam, v in summary["per_family"].items():
@@ -252,11 +279,19 @@ def _cmd_eval_bev(args: argparse.Namespace) -> int:
     agent = build_agent(args.agent, args.checkpoint)
     agent.initialize()
     res = evaluate_bev_iou(agent, scene_loader(args, agent.get_sensor_config()), max_scenes=args.max_scenes)
-    print(f"BEV IoU of {args.agent} over {res.scenes} scenes: "
-          + ", ".join(f"{k} {100 * v:.1f}" for k, v in res.per_class.items()) + f"; mean (classes 1-6) {100 * res.mean_iou:.1f}")
+    print(
+        f"BEV IoU of {args.agent} over {res.scenes} scenes: "
+        + ", ".join(f"{k} {100 * v:.1f}" for k, v in res.per_class.items())
+        + f"; mean (classes 1-6) {100 * res.mean_iou:.1f}"
+    )
     if args.out:
-        atomic_write_text(Path(args.out), json.dumps({"agent": args.agent, "checkpoint": args.checkpoint, "split": args.split,
-                                                      **res.to_dict()}, indent=1) + "\n")
+        atomic_write_text(
+            Path(args.out),
+            json.dumps(
+                {"agent": args.agent, "checkpoint": args.checkpoint, "split": args.split, **res.to_dict()}, indent=1
+            )
+            + "\n",
+        )
     return 0
 
 
@@ -282,10 +317,21 @@ def _cmd_anchors(args: argparse.Namespace) -> int:
     out = Path(args.out or _out_dir(args, "anchors") / f"trajectory_anchors_{args.num_anchors}.npy")
     out.parent.mkdir(parents=True, exist_ok=True)
     fde = float(_anchor_fde(futures, anchors))
-    save_anchors(anchors, out, {"split": args.split, "scenes": len(futures), "num_anchors": args.num_anchors,
-                                "seed": args.seed, "mean_final_displacement_to_nearest_m": fde})
-    print(f"wrote {out}: {args.num_anchors} anchors from {len(futures)} futures; "
-          f"mean final-pose distance to the nearest anchor {fde:.2f} m")
+    save_anchors(
+        anchors,
+        out,
+        {
+            "split": args.split,
+            "scenes": len(futures),
+            "num_anchors": args.num_anchors,
+            "seed": args.seed,
+            "mean_final_displacement_to_nearest_m": fde,
+        },
+    )
+    print(
+        f"wrote {out}: {args.num_anchors} anchors from {len(futures)} futures; "
+        f"mean final-pose distance to the nearest anchor {fde:.2f} m"
+    )
     return 0
 
 
@@ -305,9 +351,13 @@ def _cmd_anchor_scores(args: argparse.Namespace) -> int:
     from prodrive.scoring import PDMScorerConfig, ScoringMode
     from prodrive.training.anchors import load_anchors
 
-    summary = score_anchors(args.metric_cache, load_anchors(args.anchors), args.out, PDMScorerConfig(mode=ScoringMode(args.mode)))
-    print(f"anchor table: {summary['scenes']} scenes x {summary['num_anchors']} anchors in {args.out} "
-          f"({summary['logs_scored']} logs scored, {summary['logs_reused']} reused)")
+    summary = score_anchors(
+        args.metric_cache, load_anchors(args.anchors), args.out, PDMScorerConfig(mode=ScoringMode(args.mode))
+    )
+    print(
+        f"anchor table: {summary['scenes']} scenes x {summary['num_anchors']} anchors in {args.out} "
+        f"({summary['logs_scored']} logs scored, {summary['logs_reused']} reused)"
+    )
     return 0
 
 
@@ -325,10 +375,17 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--train-logs", type=int, default=None)
     w.add_argument("--test-logs", type=int, default=None)
     w.add_argument("--width", type=int, default=None, help="camera width [px] (height = width * 9 / 16)")
-    w.add_argument("--threshold", type=float, default=0.8,
-                   help="curation: keep scenes with constant-velocity PDMS <= T and human PDMS >= T (default 0.8)")
-    w.add_argument("--no-curate", action="store_true",
-                   help="skip the scorer's expert check and the curated synthetic_navtrain / synthetic_navtest filters")
+    w.add_argument(
+        "--threshold",
+        type=float,
+        default=0.8,
+        help="curation: keep scenes with constant-velocity PDMS <= T and human PDMS >= T (default 0.8)",
+    )
+    w.add_argument(
+        "--no-curate",
+        action="store_true",
+        help="skip the scorer's expert check and the curated synthetic_navtrain / synthetic_navtest filters",
+    )
     w.set_defaults(func=_cmd_world)
 
     v = sub.add_parser("viz", help="pictures of scenes")
@@ -378,7 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--prodrive-minutes", type=float, default=12.0, help="wall-time budget of ProDrive training")
     dm.set_defaults(func=_cmd_demo)
 
-    cm = sub.add_parser("cache-metrics", help="build the metric cache (PDM-Closed, GT world, map) of every scene of a split")
+    cm = sub.add_parser(
+        "cache-metrics", help="build the metric cache (PDM-Closed, GT world, map) of every scene of a split"
+    )
     add_data_args(cm)
     cm.add_argument("--out", help="cache folder (default: $NAVSIM_EXP_ROOT/metric_cache)")
     cm.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
@@ -393,9 +452,14 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--metric-cache", help="metric cache folder (default: <exp root>/metric_cache)")
     ev.add_argument("--out", help="output folder (default: $NAVSIM_EXP_ROOT/eval/<agent>)")
     ev.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
-    ev.add_argument("--allow-partial", action="store_true", help="report instead of failing when scenes are missing/failed")
-    ev.add_argument("--no-verify", action="store_true",
-                    help="do not check the cache files against the manifest's SHA-256 (recorded in the summary)")
+    ev.add_argument(
+        "--allow-partial", action="store_true", help="report instead of failing when scenes are missing/failed"
+    )
+    ev.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="do not check the cache files against the manifest's SHA-256 (recorded in the summary)",
+    )
     ev.add_argument("--mode", choices=["navsim", "stable"], default="navsim")
     ev.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     ev.set_defaults(func=_cmd_eval)
@@ -409,13 +473,20 @@ def build_parser() -> argparse.ArgumentParser:
     eb.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     eb.set_defaults(func=_cmd_eval_bev)
 
-    tr = sub.add_parser("train", help="train an agent (key=value overrides: train.max_epochs=3 model.hidden_dim=128 ...)")
+    tr = sub.add_parser(
+        "train", help="train an agent (key=value overrides: train.max_epochs=3 model.hidden_dim=128 ...)"
+    )
     add_data_args(tr, split_default="synthetic_train")
     tr.add_argument("--out", help="run folder (default: $NAVSIM_EXP_ROOT/train/<agent>)")
     tr.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
-    tr.add_argument("--workers", type=int, default=None, help="processes for building the feature cache (default: all cores)")
-    tr.add_argument("overrides", nargs="*", help="model=NAME and section.key=value (sections: data, train, model, loss); "
-                    "unknown keys are errors")
+    tr.add_argument(
+        "--workers", type=int, default=None, help="processes for building the feature cache (default: all cores)"
+    )
+    tr.add_argument(
+        "overrides",
+        nargs="*",
+        help="model=NAME and section.key=value (sections: data, train, model, loss); unknown keys are errors",
+    )
     tr.set_defaults(func=_cmd_train)
 
     an = sub.add_parser("anchors", help="k-means trajectory anchors of a split's GT futures (WoTE's vocabulary)")
@@ -426,7 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--exp-root", help="experiment root (default: $NAVSIM_EXP_ROOT)")
     an.set_defaults(func=_cmd_anchors)
 
-    asc = sub.add_parser("anchor-scores", help="PDM sub-scores of every anchor in every cached scene (WoTE's reward table)")
+    asc = sub.add_parser(
+        "anchor-scores", help="PDM sub-scores of every anchor in every cached scene (WoTE's reward table)"
+    )
     asc.add_argument("--metric-cache", required=True)
     asc.add_argument("--anchors", required=True, help=".npy written by prodrive anchors")
     asc.add_argument("--out", required=True, help="output folder (one .npz per log; resumable)")
@@ -448,18 +521,35 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("doctor", help="check a dataset split is complete")
     add_data_args(d)
-    d.add_argument("--sensors", choices=["none", "current", "history", "all", "logs"], default="history",
-                   help="which frames' sensor files must exist: none, the current frame, the agent's history frames "
-                        "(default), all frames of each scene, or every frame of every log")
-    d.add_argument("--all-frames", dest="sensors", action="store_const", const="logs",
-                   help="the same as --sensors logs: every frame the logs reference, whatever the scene filter")
+    d.add_argument(
+        "--sensors",
+        choices=["none", "current", "history", "all", "logs"],
+        default="history",
+        help="which frames' sensor files must exist: none, the current frame, the agent's history frames "
+        "(default), all frames of each scene, or every frame of every log",
+    )
+    d.add_argument(
+        "--all-frames",
+        dest="sensors",
+        action="store_const",
+        const="logs",
+        help="the same as --sensors logs: every frame the logs reference, whatever the scene filter",
+    )
     d.add_argument("--deep", action="store_true", help="also decode every checked image and point cloud")
     d.set_defaults(func=_cmd_doctor)
     return p
 
 
 #: errors caused by the input (a file, a field, an option): one line, exit status 2
-INPUT_ERRORS = (ProdriveError, FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError, ValueError, KeyError)
+INPUT_ERRORS = (
+    ProdriveError,
+    FileNotFoundError,
+    IsADirectoryError,
+    NotADirectoryError,
+    PermissionError,
+    ValueError,
+    KeyError,
+)
 
 
 def _one_line(e: BaseException) -> str:
@@ -484,7 +574,10 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as e:  # a bug, not bad input: still one line unless asked
         if args.debug:
             raise
-        print(f"internal error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)", file=sys.stderr)
+        print(
+            f"internal error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
         return 1
 
 

@@ -23,9 +23,13 @@ from prodrive.errors import ProdriveError
 from prodrive.maps.schema import SemanticMapLayer
 
 SENSOR_SCOPES = ("none", "current", "history", "all", "logs")
-_SCOPE_TEXT = {"none": "no sensor files", "current": "the current frame of each scene",
-               "history": "the agent's history frames of each scene", "all": "every frame of each scene (history and future)",
-               "logs": "every frame of every log in the folder (whatever the scene filter selects)"}
+_SCOPE_TEXT = {
+    "none": "no sensor files",
+    "current": "the current frame of each scene",
+    "history": "the agent's history frames of each scene",
+    "all": "every frame of each scene (history and future)",
+    "logs": "every frame of every log in the folder (whatever the scene filter selects)",
+}
 
 
 @dataclass
@@ -69,7 +73,9 @@ def _check_maps(paths: DataPaths, used_locations: set[str], report: DoctorReport
         return apis
     for loc in MAP_LOCATIONS:
         if loc not in versions:
-            report.problems.append(f"{paths.maps_root / (MAP_VERSION + '.json')}: no entry for {loc} (nuPlan needs all four)")
+            report.problems.append(
+                f"{paths.maps_root / (MAP_VERSION + '.json')}: no entry for {loc} (nuPlan needs all four)"
+            )
             continue
         gpkg = map_gpkg_path(paths.maps_root, loc, versions[loc])
         if not gpkg.is_file():
@@ -86,7 +92,9 @@ def _check_maps(paths: DataPaths, used_locations: set[str], report: DoctorReport
     return apis
 
 
-def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "history", deep: bool = False) -> DoctorReport:
+def run_doctor(
+    paths: DataPaths, scene_filter: SceneFilter, sensors: str = "history", deep: bool = False
+) -> DoctorReport:
     """Check logs, scenes, sensor blobs and maps of one split.
 
     Args:
@@ -124,7 +132,9 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
     report.counts["frames"] = frames_total
     if scene_filter.log_names is not None:
         missing_logs = sorted(set(scene_filter.log_names) - {p.stem for p in files})
-        report.problems += [f"scene filter names log {n} but {paths.navsim_logs / (n + '.pkl')} does not exist" for n in missing_logs]
+        report.problems += [
+            f"scene filter names log {n} but {paths.navsim_logs / (n + '.pkl')} does not exist" for n in missing_logs
+        ]
     scenes: dict[str, list[dict]] = {}
     for name, frames in logs.items():
         if scene_filter.log_names is not None and name not in scene_filter.log_names:
@@ -141,15 +151,22 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
     report.counts["scenes"] = len(scenes)
     what = "all windows" if scene_filter.tokens is None else f"{len(scene_filter.tokens)} listed tokens"
     report.checked.append(f"{len(logs)} log pickles of {paths.navsim_logs} (every frame's keys, types and shapes)")
-    report.checked.append(f"{len(scenes)} scenes: {what} of {scene_filter.num_history_frames} + {scene_filter.num_future_frames} "
-                          f"frames, every {scene_filter.frame_interval} frame(s)"
-                          + (f", {len(scene_filter.log_names)} named logs" if scene_filter.log_names is not None else ""))
+    report.checked.append(
+        f"{len(scenes)} scenes: {what} of {scene_filter.num_history_frames} + {scene_filter.num_future_frames} "
+        f"frames, every {scene_filter.frame_interval} frame(s)"
+        + (f", {len(scene_filter.log_names)} named logs" if scene_filter.log_names is not None else "")
+    )
     if not scenes:
         report.problems.append(f"the scene filter selects no scene in {paths.navsim_logs}")
     # sensor blobs
     hist = scene_filter.num_history_frames
-    idx = {"none": [], "current": [hist - 1], "history": list(range(hist)), "all": list(range(scene_filter.num_frames)),
-           "logs": []}[sensors]
+    idx = {
+        "none": [],
+        "current": [hist - 1],
+        "history": list(range(hist)),
+        "all": list(range(scene_filter.num_frames)),
+        "logs": [],
+    }[sensors]
     needed: dict[str, None] = {}
     chosen = [[w[i] for i in idx] for w in scenes.values()] if sensors != "logs" else list(logs.values())
     for frames in chosen:
@@ -161,8 +178,10 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
     report.counts["sensor_files_checked"] = len(needed)
     report.counts["sensor_files_missing"] = len(missing)
     report.problems += [f"sensor file missing: {paths.sensor_blobs / rel}" for rel in missing]
-    report.checked.append(f"sensor files exist for {_SCOPE_TEXT[sensors]}: {len(needed)} files"
-                          + (", each decoded" if deep else " (not decoded; --deep decodes them)"))
+    report.checked.append(
+        f"sensor files exist for {_SCOPE_TEXT[sensors]}: {len(needed)} files"
+        + (", each decoded" if deep else " (not decoded; --deep decodes them)")
+    )
     if deep:
         for rel in needed:
             path = paths.sensor_blobs / rel
@@ -174,7 +193,9 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
                 report.problems.append(str(e))
     # maps and route ids
     apis = _check_maps(paths, locations, report)
-    report.checked.append(f"maps of {sorted(locations)} under {paths.maps_root}; every scene's route ids and ego position on them")
+    report.checked.append(
+        f"maps of {sorted(locations)} under {paths.maps_root}; every scene's route ids and ego position on them"
+    )
     for token, window in scenes.items():
         cur = window[hist - 1]
         api = apis.get(cur["map_location"])
@@ -182,7 +203,9 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
             continue
         for rid in cur["roadblock_ids"]:
             if api.roadblock_or_connector(rid) is None:
-                report.problems.append(f"scene {token}: route id {rid} is neither a roadblock nor a roadblock connector")
+                report.problems.append(
+                    f"scene {token}: route id {rid} is neither a roadblock nor a roadblock connector"
+                )
                 break
         xy = np.asarray(cur["ego2global_translation"][:2], dtype=np.float64)
         pt = shapely.Point(xy)
@@ -191,6 +214,7 @@ def run_doctor(paths: DataPaths, scene_filter: SceneFilter, sensors: str = "hist
             if d > 50.0:
                 report.problems.append(f"scene {token}: ego is {d:.0f} m from the nearest lane (off the map?)")
         if not any(poly.contains(pt) for poly in api.drivable_polygons()):
-            report.warnings.append(f"scene {token}: ego rear axle is outside every roadblock, intersection and car park")
+            report.warnings.append(
+                f"scene {token}: ego rear axle is outside every roadblock, intersection and car park"
+            )
     return report
-

@@ -63,7 +63,9 @@ def filter_scenes(navsim_log_path: Path, scene_filter: SceneFilter) -> tuple[dic
         wanted = set(scene_filter.log_names)
         missing = sorted(wanted - {p.stem for p in files})
         if missing:
-            raise SceneNotFoundError(f"{navsim_log_path}: scene filter names {len(missing)} logs without a pickle, e.g. {missing[:3]}")
+            raise SceneNotFoundError(
+                f"{navsim_log_path}: scene filter names {len(missing)} logs without a pickle, e.g. {missing[:3]}"
+            )
         files = [p for p in files if p.stem in wanted]
     wanted_tokens = set(scene_filter.tokens) if scene_filter.tokens is not None else None
     scenes: dict[str, list[dict]] = {}
@@ -82,7 +84,9 @@ def filter_scenes(navsim_log_path: Path, scene_filter: SceneFilter) -> tuple[dic
     if wanted_tokens is not None:
         missing = sorted(wanted_tokens - set(scenes))
         if missing and scene_filter.max_scenes is None:
-            raise SceneNotFoundError(f"{navsim_log_path}: {len(missing)} filter tokens are not scenes of this split, e.g. {missing[:3]}")
+            raise SceneNotFoundError(
+                f"{navsim_log_path}: {len(missing)} filter tokens are not scenes of this split, e.g. {missing[:3]}"
+            )
     return scenes, sources
 
 
@@ -145,14 +149,23 @@ def annotations_from_frame(frame: dict) -> Annotations:
 
 
 def scene_from_frames(
-    frames: list[dict], sensor_blobs_path: Path, num_history_frames: int, num_future_frames: int,
-    sensor_config: SensorConfig, map_api=None, source: str = "",
+    frames: list[dict],
+    sensor_blobs_path: Path,
+    num_history_frames: int,
+    num_future_frames: int,
+    sensor_config: SensorConfig,
+    map_api=None,
+    source: str = "",
 ) -> Scene:
     """Build a Scene (navsim ``Scene.from_scene_dict_list``); ``map_api`` is attached as given."""
     cur = frames[num_history_frames - 1]
     meta = SceneMetadata(
-        log_name=cur["log_name"], scene_token=cur["scene_token"], map_name=cur["map_location"],
-        initial_token=cur["token"], num_history_frames=num_history_frames, num_future_frames=num_future_frames,
+        log_name=cur["log_name"],
+        scene_token=cur["scene_token"],
+        map_name=cur["map_location"],
+        initial_token=cur["token"],
+        num_history_frames=num_history_frames,
+        num_future_frames=num_future_frames,
     )
     built = []
     for i, fr in enumerate(frames):
@@ -160,17 +173,22 @@ def scene_from_frames(
         names = sensor_config.get_sensors_at_iteration(i)
         built.append(
             Frame(
-                token=fr["token"], timestamp=int(fr["timestamp"]), roadblock_ids=[str(r) for r in fr["roadblock_ids"]],
-                traffic_lights=[(int(c), bool(r)) for c, r in fr["traffic_lights"]], annotations=annotations_from_frame(fr),
-                ego_status=ego_status_from_frame(fr), lidar=lidar_from_frame(fr, sensor_blobs_path, names),
+                token=fr["token"],
+                timestamp=int(fr["timestamp"]),
+                roadblock_ids=[str(r) for r in fr["roadblock_ids"]],
+                traffic_lights=[(int(c), bool(r)) for c, r in fr["traffic_lights"]],
+                annotations=annotations_from_frame(fr),
+                ego_status=ego_status_from_frame(fr),
+                lidar=lidar_from_frame(fr, sensor_blobs_path, names),
                 cameras=cameras_from_frame(fr, sensor_blobs_path, names),
             )
         )
     return Scene(scene_metadata=meta, map_api=map_api, frames=built)
 
 
-def agent_input_from_frames(frames: list[dict], sensor_blobs_path: Path, num_history_frames: int,
-                            sensor_config: SensorConfig) -> AgentInput:
+def agent_input_from_frames(
+    frames: list[dict], sensor_blobs_path: Path, num_history_frames: int, sensor_config: SensorConfig
+) -> AgentInput:
     """AgentInput of the first ``num_history_frames`` frames (no annotations, no map)."""
     hist = frames[:num_history_frames]
     for fr in hist:
@@ -197,8 +215,12 @@ class SceneLoader:
     """
 
     def __init__(
-        self, navsim_log_path: str | Path, sensor_blobs_path: str | Path, scene_filter: SceneFilter,
-        sensor_config: SensorConfig | None = None, maps_root: str | Path | None = None,
+        self,
+        navsim_log_path: str | Path,
+        sensor_blobs_path: str | Path,
+        scene_filter: SceneFilter,
+        sensor_config: SensorConfig | None = None,
+        maps_root: str | Path | None = None,
     ) -> None:
         self.navsim_log_path = Path(navsim_log_path)
         self.sensor_blobs_path = Path(sensor_blobs_path)
@@ -231,8 +253,14 @@ class SceneLoader:
         """Metadata only: no sensors, no map, no annotation arrays."""
         w = self._window(token)
         cur = w[self.scene_filter.num_history_frames - 1]
-        return SceneMetadata(cur["log_name"], cur["scene_token"], cur["map_location"], cur["token"],
-                             self.scene_filter.num_history_frames, self.scene_filter.num_future_frames)
+        return SceneMetadata(
+            cur["log_name"],
+            cur["scene_token"],
+            cur["map_location"],
+            cur["token"],
+            self.scene_filter.num_history_frames,
+            self.scene_filter.num_future_frames,
+        )
 
     def get_scene_from_token(self, token: str) -> Scene:
         w = self._window(token)
@@ -241,12 +269,20 @@ class SceneLoader:
             from prodrive.maps.api import load_map_api
 
             map_api = load_map_api(self.maps_root, w[self.scene_filter.num_history_frames - 1]["map_location"])
-        return scene_from_frames(w, self.sensor_blobs_path, self.scene_filter.num_history_frames,
-                                 self.scene_filter.num_future_frames, self.sensor_config, map_api, str(self._sources[token]))
+        return scene_from_frames(
+            w,
+            self.sensor_blobs_path,
+            self.scene_filter.num_history_frames,
+            self.scene_filter.num_future_frames,
+            self.sensor_config,
+            map_api,
+            str(self._sources[token]),
+        )
 
     def get_agent_input_from_token(self, token: str) -> AgentInput:
-        return agent_input_from_frames(self._window(token), self.sensor_blobs_path, self.scene_filter.num_history_frames,
-                                       self.sensor_config)
+        return agent_input_from_frames(
+            self._window(token), self.sensor_blobs_path, self.scene_filter.num_history_frames, self.sensor_config
+        )
 
     def get_tokens_list_per_log(self) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {}

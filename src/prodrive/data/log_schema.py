@@ -11,10 +11,28 @@ from prodrive.datatypes.enums import CAMERA_NAMES, MAP_LOCATIONS, NUPLAN_CATEGOR
 from prodrive.errors import DataFormatError
 
 REQUIRED_FRAME_KEYS: tuple[str, ...] = (
-    "token", "timestamp", "log_name", "scene_token", "map_location", "roadblock_ids", "lidar_path",
-    "ego2global_translation", "ego2global_rotation", "ego_dynamic_state", "traffic_lights", "driving_command", "cams", "anns",
+    "token",
+    "timestamp",
+    "log_name",
+    "scene_token",
+    "map_location",
+    "roadblock_ids",
+    "lidar_path",
+    "ego2global_translation",
+    "ego2global_rotation",
+    "ego_dynamic_state",
+    "traffic_lights",
+    "driving_command",
+    "cams",
+    "anns",
 )
-REQUIRED_CAMERA_KEYS: tuple[str, ...] = ("data_path", "sensor2lidar_rotation", "sensor2lidar_translation", "cam_intrinsic", "distortion")
+REQUIRED_CAMERA_KEYS: tuple[str, ...] = (
+    "data_path",
+    "sensor2lidar_rotation",
+    "sensor2lidar_translation",
+    "cam_intrinsic",
+    "distortion",
+)
 REQUIRED_ANN_KEYS: tuple[str, ...] = ("gt_boxes", "gt_names", "gt_velocity_3d", "instance_tokens", "track_tokens")
 _HEX16 = re.compile(r"^[0-9a-f]{16}$")
 
@@ -50,7 +68,9 @@ def validate_frame(frame: dict, source: str, strict: bool = True, need_anns: boo
     cmd = _shape(frame["driving_command"], (4,), f"{where}: driving_command")
     for item in frame["traffic_lights"]:
         if len(item) != 2 or not isinstance(item[1], (bool, np.bool_)):
-            raise DataFormatError(f"{where}: traffic_lights entries must be (lane_connector_id, is_red: bool), got {item!r}")
+            raise DataFormatError(
+                f"{where}: traffic_lights entries must be (lane_connector_id, is_red: bool), got {item!r}"
+            )
     cams = frame["cams"]
     if not isinstance(cams, dict):
         raise DataFormatError(f"{where}: cams must be a dict")

@@ -67,10 +67,14 @@ def resolve_split(data_root: Path, split: str) -> tuple[str, Path | None]:
         return mapping[split], (yaml_path if yaml_path.is_file() else None)
     if (data_root / "navsim_logs" / split).is_dir():
         return split, None
-    raise ConfigError(f"unknown split {split!r}: not in {sorted(mapping)} and no folder navsim_logs/{split} under {data_root}")
+    raise ConfigError(
+        f"unknown split {split!r}: not in {sorted(mapping)} and no folder navsim_logs/{split} under {data_root}"
+    )
 
 
-def data_paths(data_root: str | Path | None, split: str, maps_root: str | Path | None = None) -> tuple[DataPaths, Path | None]:
+def data_paths(
+    data_root: str | Path | None, split: str, maps_root: str | Path | None = None
+) -> tuple[DataPaths, Path | None]:
     root = resolve_data_root(data_root)
     data_split, filter_yaml = resolve_split(root, split)
     return DataPaths(root, resolve_maps_root(root, maps_root), data_split), filter_yaml

@@ -68,9 +68,7 @@ def decode_pcd(data: bytes, source: str = "<bytes>") -> np.ndarray:
         if key == "DATA":
             break
     if set(header) != set(_HEADER_KEYS):
-        raise DataFormatError(
-            f"{source}: PCD header keys must be exactly {list(_HEADER_KEYS)}, got {list(header)}"
-        )
+        raise DataFormatError(f"{source}: PCD header keys must be exactly {list(_HEADER_KEYS)}, got {list(header)}")
     if header["DATA"] != ["binary"]:
         raise DataFormatError(f"{source}: only 'DATA binary' PCD is supported, got DATA {' '.join(header['DATA'])}")
     try:

@@ -24,7 +24,21 @@ from prodrive.errors import DataFormatError, UnsafePickleError
 _NUMPY_CORE = "numpy._core" if int(np.__version__.split(".")[0]) >= 2 else "numpy.core"
 
 # (module, name) pairs a log pickle may reference. numpy.core.* and numpy._core.* are the same objects.
-_ALLOWED_BUILTINS = {"list", "dict", "tuple", "set", "frozenset", "str", "int", "float", "bool", "bytes", "bytearray", "complex", "slice"}
+_ALLOWED_BUILTINS = {
+    "list",
+    "dict",
+    "tuple",
+    "set",
+    "frozenset",
+    "str",
+    "int",
+    "float",
+    "bool",
+    "bytes",
+    "bytearray",
+    "complex",
+    "slice",
+}
 _ALLOWED_NUMPY = {
     ("numpy", "ndarray"),
     ("numpy", "dtype"),

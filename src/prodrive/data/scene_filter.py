@@ -15,8 +15,14 @@ _HYDRA_KEYS = {"_target_", "_convert_"}
 
 #: navsim's train_test_split -> data split (docs/data.md); synthetic worlds add theirs in world.json.
 NAVSIM_DATA_SPLITS: dict[str, str] = {
-    "mini": "mini", "navmini": "mini", "warmup_test_e2e": "mini", "trainval": "trainval", "navtrain": "trainval",
-    "test": "test", "navtest": "test", "private_test_e2e": "private_test_e2e",
+    "mini": "mini",
+    "navmini": "mini",
+    "warmup_test_e2e": "mini",
+    "trainval": "trainval",
+    "navtrain": "trainval",
+    "test": "test",
+    "navtest": "test",
+    "private_test_e2e": "private_test_e2e",
 }
 
 
@@ -85,7 +91,9 @@ def load_scene_filter(path: str | Path) -> SceneFilter:
     allowed = {f.name for f in fields(SceneFilter)}
     unknown = sorted(set(data) - allowed - _HYDRA_KEYS)
     if unknown:
-        raise ConfigError(f"{path}: unknown scene-filter keys {unknown}; allowed: {sorted(allowed)} plus _target_/_convert_")
+        raise ConfigError(
+            f"{path}: unknown scene-filter keys {unknown}; allowed: {sorted(allowed)} plus _target_/_convert_"
+        )
     target = data.get("_target_")
     if target is not None and target != NAVSIM_FILTER_TARGET:
         warnings.warn(f"{path}: _target_ is {target!r}, expected {NAVSIM_FILTER_TARGET!r}", stacklevel=2)

@@ -1,12 +1,12 @@
 """Frozen NAVSIM v1.1 datatypes: trajectories, ego status, sensors, annotations, frames and scenes."""
 
 from prodrive.datatypes.annotations import Annotations as Annotations
+from prodrive.datatypes.ego import EgoStatus as EgoStatus
 from prodrive.datatypes.enums import CAMERA_NAMES as CAMERA_NAMES
 from prodrive.datatypes.enums import NUPLAN_CATEGORIES as NUPLAN_CATEGORIES
 from prodrive.datatypes.enums import BoxIndex as BoxIndex
 from prodrive.datatypes.enums import LidarIndex as LidarIndex
 from prodrive.datatypes.enums import PoseIndex as PoseIndex
-from prodrive.datatypes.ego import EgoStatus as EgoStatus
 from prodrive.datatypes.scene import AgentInput as AgentInput
 from prodrive.datatypes.scene import Frame as Frame
 from prodrive.datatypes.scene import Scene as Scene

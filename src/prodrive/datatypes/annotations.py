@@ -38,7 +38,8 @@ class Annotations:
             raise ValueError(f"Annotations fields have different lengths: {lengths}")
         if np.asarray(self.boxes).shape != (n, 7) or np.asarray(self.velocity_3d).shape != (n, 3):
             raise ValueError(
-                f"Annotations shapes must be (N, 7) and (N, 3); got {np.shape(self.boxes)} and {np.shape(self.velocity_3d)}"
+                f"Annotations shapes must be (N, 7) and (N, 3); got {np.shape(self.boxes)} and "
+                f"{np.shape(self.velocity_3d)}"
             )
 
     @property

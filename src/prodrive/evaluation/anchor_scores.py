@@ -31,26 +31,38 @@ def _load_manifest(cache_dir: Path) -> dict:
     return load_manifest(cache_dir, require_complete=True)
 
 
-def score_log(cache_dir: Path, log: str, tokens: list[str], anchors: torch.Tensor, config: PDMScorerConfig,
-              batch_scenes: int = 4, manifest: dict | None = None) -> dict[str, np.ndarray]:
+def score_log(
+    cache_dir: Path,
+    log: str,
+    tokens: list[str],
+    anchors: torch.Tensor,
+    config: PDMScorerConfig,
+    batch_scenes: int = 4,
+    manifest: dict | None = None,
+) -> dict[str, np.ndarray]:
     """Score all anchors (N, 8, 3) in every scene of one log; returns the arrays of its ``.npz``."""
     n = anchors.shape[0]
     manifest = _load_manifest(cache_dir) if manifest is None else manifest
     metrics = np.empty((len(tokens), len(METRICS), n), dtype=np.float32)
     score = np.empty((len(tokens), n), dtype=np.float32)
     for i in range(0, len(tokens), batch_scenes):
-        chunk = tokens[i:i + batch_scenes]
+        chunk = tokens[i : i + batch_scenes]
         scenes = [scene_from_interchange(read_verified(cache_dir, manifest, log, t)) for t in chunk]
         props = anchors.to(torch.float64)[None].expand(len(chunk), -1, -1, -1)  # (b, N, 8, 3) ego frame
         res = score_proposals(props, SceneBatch.collate(scenes), config)
         for j, name in enumerate(METRICS):
-            metrics[i:i + len(chunk), j] = getattr(res, name).float().numpy()
-        score[i:i + len(chunk)] = res.score.float().numpy()
+            metrics[i : i + len(chunk), j] = getattr(res, name).float().numpy()
+        score[i : i + len(chunk)] = res.score.float().numpy()
     return {"tokens": np.array(tokens), "metrics": metrics, "score": score}
 
 
-def score_anchors(cache_dir: str | Path, anchors: torch.Tensor, out_dir: str | Path,
-                  config: PDMScorerConfig = PDMScorerConfig(), progress: bool = True) -> dict:
+def score_anchors(
+    cache_dir: str | Path,
+    anchors: torch.Tensor,
+    out_dir: str | Path,
+    config: PDMScorerConfig = PDMScorerConfig(),
+    progress: bool = True,
+) -> dict:
     """Build (or resume) the anchor table of every scene in a complete metric cache; returns the summary."""
     cache_dir, out_dir = Path(cache_dir), Path(out_dir)
     manifest = _load_manifest(cache_dir)
@@ -75,8 +87,16 @@ def score_anchors(cache_dir: str | Path, anchors: torch.Tensor, out_dir: str | P
         np.savez(buf, **arrays)
         atomic_write_bytes(path, buf.getvalue())
         done += 1
-    summary = {"metrics": list(METRICS), "num_anchors": int(anchors.shape[0]), "anchors_sha256_16": anchor_hash,
-               "metric_cache_hash": manifest["hash"], "scenes": len(manifest["tokens"]), "logs": len(per_log),
-               "logs_scored": done, "logs_reused": skipped, "mode": config.mode.value}
+    summary = {
+        "metrics": list(METRICS),
+        "num_anchors": int(anchors.shape[0]),
+        "anchors_sha256_16": anchor_hash,
+        "metric_cache_hash": manifest["hash"],
+        "scenes": len(manifest["tokens"]),
+        "logs": len(per_log),
+        "logs_scored": done,
+        "logs_reused": skipped,
+        "mode": config.mode.value,
+    }
     atomic_write_text(out_dir / "anchor_scores.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
     return summary

@@ -55,13 +55,21 @@ def evaluate_bev_iou(agent: AbstractAgent, loader: SceneLoader, max_scenes: int 
         logits = _bev_logits(agent, loader.get_agent_input_from_token(tok), scene)
         pred = logits.argmax(0).numpy()
         fr = scene.current_frame
-        target = bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names,
-                                  bev_raster_config(pred.shape))
+        target = bev_semantic_map(
+            scene.map_api,
+            fr.ego_status.ego_pose,
+            fr.annotations.boxes,
+            fr.annotations.names,
+            bev_raster_config(pred.shape),
+        )
         for c in range(len(BEV_CLASSES)):
             p, t = pred == c, target == c
             inter[c] += np.logical_and(p, t).sum()
             union[c] += np.logical_or(p, t).sum()
     iou = np.where(union > 0, inter / np.maximum(union, 1), np.nan)
     present = [c for c in range(1, len(BEV_CLASSES)) if union[c] > 0]
-    return BEVIoU({BEV_CLASSES[c]: float(iou[c]) for c in range(len(BEV_CLASSES))},
-                  float(np.mean(iou[present])) if present else float("nan"), len(tokens))
+    return BEVIoU(
+        {BEV_CLASSES[c]: float(iou[c]) for c in range(len(BEV_CLASSES))},
+        float(np.mean(iou[present])) if present else float("nan"),
+        len(tokens),
+    )

@@ -1,4 +1,5 @@
-"""``prodrive cache-metrics``: one metric cache per scene (gzip interchange JSON, docs/scoring.md), resumable and parallel.
+"""``prodrive cache-metrics``: one metric cache per scene (gzip interchange JSON, docs/scoring.md), resumable and
+parallel.
 
 Layout: ``<out>/<log_name>/<token>.json.gz`` plus ``<out>/manifest.json`` (counts, versions, config and a hash of
 every cache file). Files are written atomically; finished scenes are skipped on a rerun; failures are recorded
@@ -41,9 +42,14 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
     from prodrive.scoring.navsim_inputs import metric_cache_inputs
 
     job, log_name, tokens = args
-    sf = SceneFilter(num_history_frames=job.scene_filter.num_history_frames, num_future_frames=job.scene_filter.num_future_frames,
-                     frame_interval=job.scene_filter.frame_interval, has_route=job.scene_filter.has_route,
-                     log_names=(log_name,), tokens=tuple(tokens))
+    sf = SceneFilter(
+        num_history_frames=job.scene_filter.num_history_frames,
+        num_future_frames=job.scene_filter.num_future_frames,
+        frame_interval=job.scene_filter.frame_interval,
+        has_route=job.scene_filter.has_route,
+        log_names=(log_name,),
+        tokens=tuple(tokens),
+    )
     loader = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, sf, maps_root=job.paths.maps_root)
     rows = []
     for tok in tokens:
@@ -59,8 +65,16 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
             write_cache(path, block)
             rows.append({"token": tok, "log_name": log_name, "status": "ok", "seconds": time.perf_counter() - t0})
         except Exception as e:  # recorded per scene, never silently dropped
-            rows.append({"token": tok, "log_name": log_name, "status": "failed", "error": f"{type(e).__name__}: {e}",
-                         "traceback": traceback.format_exc(limit=3), "seconds": time.perf_counter() - t0})
+            rows.append(
+                {
+                    "token": tok,
+                    "log_name": log_name,
+                    "status": "failed",
+                    "error": f"{type(e).__name__}: {e}",
+                    "traceback": traceback.format_exc(limit=3),
+                    "seconds": time.perf_counter() - t0,
+                }
+            )
     return rows
 
 
@@ -113,13 +127,19 @@ def cache_metrics(job: CacheJob, workers: int | None = None, backend: str = "pro
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "cached", "failed")}
     total_hash, files = _hash_files(out, rows)
     manifest = {
-        "format": CACHE_FORMAT, "prodrive_version": __version__, "data_root": str(job.paths.data_root),
-        "data_split": job.paths.data_split, "scene_filter": job.scene_filter.to_yaml_dict(),
+        "format": CACHE_FORMAT,
+        "prodrive_version": __version__,
+        "data_root": str(job.paths.data_root),
+        "data_split": job.paths.data_split,
+        "scene_filter": job.scene_filter.to_yaml_dict(),
         "scorer_config": {k: str(v) for k, v in PDMScorerConfig().__dict__.items()},
-        "expected": len(index), "counts": counts, "seconds": time.perf_counter() - t0,
+        "expected": len(index),
+        "counts": counts,
+        "seconds": time.perf_counter() - t0,
         "failed": [{k: r[k] for k in ("token", "log_name", "error")} for r in rows if r["status"] == "failed"],
         "tokens": {r["token"]: r["log_name"] for r in rows if r["status"] != "failed"},
-        "hash": total_hash, "files": files,
+        "hash": total_hash,
+        "files": files,
     }
     atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     return manifest

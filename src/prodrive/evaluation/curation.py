@@ -55,18 +55,29 @@ class ExpertVerdict:
         return not self.faults
 
     def to_dict(self) -> dict:
-        return {"faulted_scenes": len(self.faults), "faults": self.faults,
-                "human_pdms_min": min(self.human_pdms.values(), default=float("nan"))}
+        return {
+            "faulted_scenes": len(self.faults),
+            "faults": self.faults,
+            "human_pdms_min": min(self.human_pdms.values(), default=float("nan")),
+        }
 
 
-def judge_expert(frames: list[dict], map_api, scene_filter: SceneFilter = SceneFilter(frame_interval=1)) -> ExpertVerdict:
+def judge_expert(
+    frames: list[dict], map_api, scene_filter: SceneFilter = SceneFilter(frame_interval=1)
+) -> ExpertVerdict:
     """Score the logged human on every scene of ``frames`` (in memory, navsim mode); see the module docstring."""
     torch.set_num_threads(1)
     human = HumanAgent()
     tokens, scenes, trajs = [], [], []
     for token, window in scene_windows(frames, scene_filter, "<generated log>"):
-        scene = scene_from_frames(window, Path("."), scene_filter.num_history_frames, scene_filter.num_future_frames,
-                                  SensorConfig.build_no_sensors(), map_api)
+        scene = scene_from_frames(
+            window,
+            Path("."),
+            scene_filter.num_history_frames,
+            scene_filter.num_future_frames,
+            SensorConfig.build_no_sensors(),
+            map_api,
+        )
         scoring_scene, _ = build_metric_cache(*metric_cache_inputs(scene))
         tokens.append(token)
         scenes.append(scoring_scene)
@@ -75,7 +86,9 @@ def judge_expert(frames: list[dict], map_api, scene_filter: SceneFilter = SceneF
     pdms: dict[str, float] = {}
     for start in range(0, len(tokens), 16):
         sl = slice(start, start + 16)
-        res = score_proposals(torch.tensor(np.stack(trajs[sl]))[:, None], SceneBatch.collate(scenes[sl]), PDMScorerConfig())
+        res = score_proposals(
+            torch.tensor(np.stack(trajs[sl]))[:, None], SceneBatch.collate(scenes[sl]), PDMScorerConfig()
+        )
         for b, tok in enumerate(tokens[sl]):
             r = res.result(b, 0)
             pdms[tok] = r["score"]
@@ -97,29 +110,43 @@ def curate_world(world: Path, threshold: float = 0.8, workers: int | None = None
     Returns the ``curation`` section that is also merged into ``world.json``.
     """
     world = Path(world)
-    section: dict = {"threshold": threshold, "rule": "keep scenes with constant-velocity PDMS <= threshold and human PDMS >= threshold",
-                     "splits": {}}
+    section: dict = {
+        "threshold": threshold,
+        "rule": "keep scenes with constant-velocity PDMS <= threshold and human PDMS >= threshold",
+        "splits": {},
+    }
     for split, curated in CURATED_SPLITS.items():
         paths, yaml_path = data_paths(world, split)
         sf = load_scene_filter(yaml_path)
         cache = world / "metric_cache" / split
         cm = cache_metrics(CacheJob(paths, sf, cache), workers=workers, progress=progress)
         if cm["counts"]["failed"]:
-            raise RuntimeError(f"metric caching failed for {cm['counts']['failed']} scenes of {split}: {cm['failed'][:3]}")
+            raise RuntimeError(
+                f"metric caching failed for {cm['counts']['failed']} scenes of {split}: {cm['failed'][:3]}"
+            )
         scores = {}
         for agent in (HumanAgent(), ConstantVelocityAgent()):
             evaluate_agent(agent, EvalJob(paths, sf, cache, world / "curation" / split), progress=progress)
-            rows = [json.loads(line) for line in (world / "curation" / split / f"{agent.name()}.jsonl").read_text().splitlines()]
+            rows = [
+                json.loads(line)
+                for line in (world / "curation" / split / f"{agent.name()}.jsonl").read_text().splitlines()
+            ]
             scores[agent.name()] = {r["token"]: r for r in rows if r["status"] == "ok"}
         human, cv = scores["human"], scores["constant_velocity"]
         keep = [t for t in human if human[t]["score"] >= threshold and cv[t]["score"] <= threshold]
         logs = sorted({human[t]["log_name"] for t in keep})
-        save_scene_filter(world / "scene_filters" / f"{curated}.yaml",
-                          SceneFilter(frame_interval=1, log_names=tuple(logs), tokens=tuple(sorted(keep))))
+        save_scene_filter(
+            world / "scene_filters" / f"{curated}.yaml",
+            SceneFilter(frame_interval=1, log_names=tuple(logs), tokens=tuple(sorted(keep))),
+        )
         n = len(human)
         section["splits"][curated] = {
-            "from": split, "data_split": SYNTHETIC_SPLITS[split], "scene_filter": f"scene_filters/{curated}.yaml",
-            "num_scenes": len(keep), "of": n, "num_logs": len(logs),
+            "from": split,
+            "data_split": SYNTHETIC_SPLITS[split],
+            "scene_filter": f"scene_filters/{curated}.yaml",
+            "num_scenes": len(keep),
+            "of": n,
+            "num_logs": len(logs),
             "dropped_cv_solves": sum(cv[t]["score"] > threshold for t in human),
             "dropped_human_fails": sum(human[t]["score"] < threshold for t in human),
             "human_faults_unfiltered": {f: sum(human[t][f] < 1.0 for t in human) for f in FAULT_FIELDS},
@@ -133,8 +160,14 @@ def curate_world(world: Path, threshold: float = 0.8, workers: int | None = None
     return section
 
 
-def generate_benchmark_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: int | None = None,
-                             progress: bool = True, threshold: float = 0.8) -> dict:
+def generate_benchmark_world(
+    cfg: WorldConfig,
+    out: str | Path,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+    threshold: float = 0.8,
+) -> dict:
     """``prodrive world``: generate with expert repair, then curate; returns world.json's content."""
     generate_world(cfg, out, seed=seed, workers=workers, progress=progress, judge=expert_judge)
     curate_world(Path(out), threshold=threshold, workers=workers, progress=progress)

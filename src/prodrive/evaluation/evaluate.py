@@ -28,13 +28,22 @@ from prodrive.data.paths import DataPaths
 from prodrive.data.scene_filter import SceneFilter
 from prodrive.errors import ProdriveError
 from prodrive.evaluation.cache import cache_file
-from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
+from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring.interchange import scene_from_interchange
 from prodrive.scoring.score import RESULT_FIELDS
 
-CSV_COLUMNS = ("token", "valid", "no_at_fault_collisions", "drivable_area_compliance", "ego_progress",
-               "time_to_collision_within_bound", "comfort", "driving_direction_compliance", "score")
+CSV_COLUMNS = (
+    "token",
+    "valid",
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "ego_progress",
+    "time_to_collision_within_bound",
+    "comfort",
+    "driving_direction_compliance",
+    "score",
+)
 
 
 class EvaluationIncompleteError(ProdriveError):
@@ -69,7 +78,9 @@ def _families(data_root: Path) -> dict[str, str]:
     return {name: info.get("family", "?") for name, info in logs.items()}
 
 
-def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig = PDMScorerConfig(), progress: bool = True) -> dict:
+def evaluate_agent(
+    agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig = PDMScorerConfig(), progress: bool = True
+) -> dict:
     """Evaluate ``agent``; returns the summary (also written). Raises :class:`EvaluationIncompleteError` at the end
     (after writing everything) when scenes are missing or failed and ``job.allow_partial`` is False."""
     out = Path(job.out_dir)
@@ -83,14 +94,21 @@ def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig =
                 row = json.loads(line)
                 done[row["token"]] = row
     agent.initialize()
-    loader = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, job.scene_filter, agent.get_sensor_config(),
-                         maps_root=job.paths.maps_root if agent.requires_map else None)
+    loader = SceneLoader(
+        job.paths.navsim_logs,
+        job.paths.sensor_blobs,
+        job.scene_filter,
+        agent.get_sensor_config(),
+        maps_root=job.paths.maps_root if agent.requires_map else None,
+    )
     tokens = loader.tokens
     per_log = {tok: log for log, toks in loader.get_tokens_list_per_log().items() for tok in toks}
     manifest = load_manifest(job.cache_dir, require_complete=False)
     cache_hash = manifest.get("hash")
     todo = [t for t in tokens if t not in done]
-    bar = tqdm(total=len(tokens), initial=len(tokens) - len(todo), desc=f"eval {name}", unit="scene", disable=not progress)
+    bar = tqdm(
+        total=len(tokens), initial=len(tokens) - len(todo), desc=f"eval {name}", unit="scene", disable=not progress
+    )
     t0 = time.perf_counter()
     try:
         with open(log_path, "a") as logf:
@@ -101,22 +119,44 @@ def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig =
                     log = per_log[tok]
                     path = cache_file(job.cache_dir, log, tok)
                     if not path.is_file():
-                        rows.append({"token": tok, "log_name": log, "status": "missing", "error": f"no metric cache {path}"})
+                        rows.append(
+                            {"token": tok, "log_name": log, "status": "missing", "error": f"no metric cache {path}"}
+                        )
                         continue
-                    block = read_verified(job.cache_dir, manifest, log, tok, job.verify_cache)  # a changed file stops the run
+                    block = read_verified(
+                        job.cache_dir, manifest, log, tok, job.verify_cache
+                    )  # a changed file stops the run
                     try:
                         scene = loader.get_scene_from_token(tok) if agent.requires_scene else None
-                        traj = agent.compute_trajectory(loader.get_agent_input_from_token(tok), scene,
-                                                        block if agent.requires_metric_cache else None)
+                        traj = agent.compute_trajectory(
+                            loader.get_agent_input_from_token(tok),
+                            scene,
+                            block if agent.requires_metric_cache else None,
+                        )
                         ready.append((tok, log, _check(traj), scene_from_interchange(block, str(path))))
                     except Exception as e:
-                        rows.append({"token": tok, "log_name": log, "status": "failed", "error": f"{type(e).__name__}: {e}",
-                                     "traceback": traceback.format_exc(limit=2)})
+                        rows.append(
+                            {
+                                "token": tok,
+                                "log_name": log,
+                                "status": "failed",
+                                "error": f"{type(e).__name__}: {e}",
+                                "traceback": traceback.format_exc(limit=2),
+                            }
+                        )
                 if ready:
                     props = torch.tensor(np.stack([r[2] for r in ready]))[:, None]  # (B, 1, 8, 3)
                     res = score_proposals(props, SceneBatch.collate([r[3] for r in ready]), config)
                     for b, (tok, log, poses, _) in enumerate(ready):
-                        rows.append({"token": tok, "log_name": log, "status": "ok", **res.result(b, 0), "trajectory": poses.tolist()})
+                        rows.append(
+                            {
+                                "token": tok,
+                                "log_name": log,
+                                "status": "ok",
+                                **res.result(b, 0),
+                                "trajectory": poses.tolist(),
+                            }
+                        )
                 for r in rows:
                     logf.write(json.dumps(r) + "\n")
                     done[r["token"]] = r
@@ -128,9 +168,15 @@ def evaluate_agent(agent: AbstractAgent, job: EvalJob, config: PDMScorerConfig =
     return _write_outputs(name, job, rows, tokens, config, cache_hash, time.perf_counter() - t0)
 
 
-def evaluate_subset(agent: AbstractAgent, full_out: Path, job: EvalJob, config: PDMScorerConfig = PDMScorerConfig(),
-                    progress: bool = True) -> dict:
-    """Evaluate ``agent`` on ``job``'s filter, reusing the per-scene rows of an evaluation of a superset in ``full_out``.
+def evaluate_subset(
+    agent: AbstractAgent,
+    full_out: Path,
+    job: EvalJob,
+    config: PDMScorerConfig = PDMScorerConfig(),
+    progress: bool = True,
+) -> dict:
+    """Evaluate ``agent`` on ``job``'s filter, reusing the per-scene rows of an evaluation of a superset in
+    ``full_out``.
 
     The rows of the scenes ``job`` selects are copied into ``job.out_dir``'s resume log and :func:`evaluate_agent`
     runs on it: scenes the superset lacks are computed, nothing is averaged over a partial set. This is how a curated
@@ -147,7 +193,9 @@ def evaluate_subset(agent: AbstractAgent, full_out: Path, job: EvalJob, config: 
     return evaluate_agent(agent, job, config, progress)
 
 
-def _write_outputs(name: str, job: EvalJob, rows: list[dict], tokens: list[str], config, cache_hash, seconds: float) -> dict:
+def _write_outputs(
+    name: str, job: EvalJob, rows: list[dict], tokens: list[str], config, cache_hash, seconds: float
+) -> dict:
     out = Path(job.out_dir)
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] == "failed"]
@@ -166,19 +214,35 @@ def _write_outputs(name: str, job: EvalJob, rows: list[dict], tokens: list[str],
     for r in ok:
         by_family[fam.get(r["log_name"], "all")].append(r["score"])
     summary = {
-        "agent": name, "prodrive_version": __version__, "mode": config.mode.value, "lstsq_solver": config.lstsq_solver,
-        "data_root": str(job.paths.data_root), "data_split": job.paths.data_split, "metric_cache": str(job.cache_dir),
-        "metric_cache_hash": cache_hash, "metric_cache_verified": job.verify_cache, "expected": len(tokens), "scored": len(ok), "failed": len(failed),
-        "missing": len(missing), "complete": not failed and not missing and len(ok) == len(tokens),
-        "allow_partial": job.allow_partial, "seconds": seconds,
-        "metrics": means, "pdms": means["score"],
+        "agent": name,
+        "prodrive_version": __version__,
+        "mode": config.mode.value,
+        "lstsq_solver": config.lstsq_solver,
+        "data_root": str(job.paths.data_root),
+        "data_split": job.paths.data_split,
+        "metric_cache": str(job.cache_dir),
+        "metric_cache_hash": cache_hash,
+        "metric_cache_verified": job.verify_cache,
+        "expected": len(tokens),
+        "scored": len(ok),
+        "failed": len(failed),
+        "missing": len(missing),
+        "complete": not failed and not missing and len(ok) == len(tokens),
+        "allow_partial": job.allow_partial,
+        "seconds": seconds,
+        "metrics": means,
+        "pdms": means["score"],
         "per_family": {k: {"scenes": len(v), "pdms": float(np.mean(v))} for k, v in sorted(by_family.items())},
-        "failures": [{"token": r["token"], "status": r["status"], "error": r.get("error")} for r in failed + missing][:200],
+        "failures": [{"token": r["token"], "status": r["status"], "error": r.get("error")} for r in failed + missing][
+            :200
+        ],
     }
     atomic_write_text(out / f"{name}.summary.json", json.dumps(summary, indent=1) + "\n")
     if not summary["complete"]:
-        msg = (f"{name}: {len(failed)} failed and {len(missing)} missing of {len(tokens)} scenes "
-               f"(PDMS over the {len(ok)} scored scenes: {means['score']:.4f}); see {out / f'{name}.summary.json'}")
+        msg = (
+            f"{name}: {len(failed)} failed and {len(missing)} missing of {len(tokens)} scenes "
+            f"(PDMS over the {len(ok)} scored scenes: {means['score']:.4f}); see {out / f'{name}.summary.json'}"
+        )
         if not job.allow_partial:
             raise EvaluationIncompleteError(msg + " -- pass --allow-partial to accept a partial evaluation")
         print(f"WARNING: PARTIAL EVALUATION. {msg}")
@@ -190,7 +254,10 @@ def format_table(summaries: list[dict]) -> str:
     lines = [f"{'agent':<20} {'NC':>6} {'DAC':>6} {'TTC':>6} {'C':>6} {'EP':>6} {'PDMS':>6} {'scenes':>7}"]
     for s in summaries:
         m = s["metrics"]
-        lines.append(f"{s['agent']:<20} {100 * m['no_at_fault_collisions']:6.1f} {100 * m['drivable_area_compliance']:6.1f} "
-                     f"{100 * m['time_to_collision_within_bound']:6.1f} {100 * m['comfort']:6.1f} {100 * m['ego_progress']:6.1f} "
-                     f"{100 * m['score']:6.1f} {s['scored']:>4}/{s['expected']}")
+        lines.append(
+            f"{s['agent']:<20} {100 * m['no_at_fault_collisions']:6.1f} {100 * m['drivable_area_compliance']:6.1f} "
+            f"{100 * m['time_to_collision_within_bound']:6.1f} {100 * m['comfort']:6.1f} "
+            f"{100 * m['ego_progress']:6.1f} "
+            f"{100 * m['score']:6.1f} {s['scored']:>4}/{s['expected']}"
+        )
     return "\n".join(lines)

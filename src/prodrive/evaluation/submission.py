@@ -1,4 +1,5 @@
-"""``prodrive submission``: the navtest leaderboard pickle that navsim v1.1's ``run_create_submission_pickle.py`` writes.
+"""``prodrive submission``: the navtest leaderboard pickle that navsim v1.1's ``run_create_submission_pickle.py``
+writes.
 
 The pickle holds a dict ``team_name``, ``authors``, ``email``, ``institution``, ``country / region`` and
 ``predictions``, a one-element list of ``{token: Trajectory}`` over every scene of the split (docs/data.md,
@@ -47,7 +48,9 @@ class NavsimTrajectory:
 _CLASS_PATHS = {NavsimTrajectory: TRAJECTORY_CLASS, NavsimTrajectorySampling: SAMPLING_CLASS}
 
 
-class _SubmissionPickler(pickle._Pickler):  # the Python pickler: its save_global can name classes that are not installed
+class _SubmissionPickler(
+    pickle._Pickler
+):  # the Python pickler: its save_global can name classes that are not installed
     reducer_override = _Numpy1CompatiblePickler.reducer_override
 
     def save_global(self, obj, name=None):
@@ -60,20 +63,44 @@ class _SubmissionPickler(pickle._Pickler):  # the Python pickler: its save_globa
         self.memoize(obj)
 
 
-def submission_bytes(predictions: dict[str, np.ndarray], team_name: str, authors: list[str], email: str, institution: str,
-                     country: str, sampling: TrajectorySampling = TrajectorySampling(num_poses=8, interval_length=0.5)) -> bytes:
+def submission_bytes(
+    predictions: dict[str, np.ndarray],
+    team_name: str,
+    authors: list[str],
+    email: str,
+    institution: str,
+    country: str,
+    sampling: TrajectorySampling = TrajectorySampling(num_poses=8, interval_length=0.5),
+) -> bytes:
     """The pickle of ``predictions`` (token -> (8, 3) ego-frame poses)."""
-    ts = NavsimTrajectorySampling(int(sampling.num_poses), float(sampling.time_horizon), float(sampling.interval_length))
+    ts = NavsimTrajectorySampling(
+        int(sampling.num_poses), float(sampling.time_horizon), float(sampling.interval_length)
+    )
     output = {tok: NavsimTrajectory(np.asarray(p, dtype=np.float32), ts) for tok, p in predictions.items()}
-    submission = {"team_name": team_name, "authors": list(authors), "email": email, "institution": institution,
-                  "country / region": country, "predictions": [output]}
+    submission = {
+        "team_name": team_name,
+        "authors": list(authors),
+        "email": email,
+        "institution": institution,
+        "country / region": country,
+        "predictions": [output],
+    }
     buf = io.BytesIO()
     _SubmissionPickler(buf, protocol=4).dump(submission)
     return buf.getvalue()
 
 
-def create_submission(agent: AbstractAgent, loader: SceneLoader, out: str | Path, team_name: str, authors: list[str],
-                      email: str, institution: str, country: str, progress: bool = True) -> dict:
+def create_submission(
+    agent: AbstractAgent,
+    loader: SceneLoader,
+    out: str | Path,
+    team_name: str,
+    authors: list[str],
+    email: str,
+    institution: str,
+    country: str,
+    progress: bool = True,
+) -> dict:
     """Drive ``agent`` on every scene of ``loader`` and write the submission pickle to ``out`` (atomically).
 
     Raises:
@@ -83,7 +110,9 @@ def create_submission(agent: AbstractAgent, loader: SceneLoader, out: str | Path
     predictions: dict[str, np.ndarray] = {}
     for tok in tqdm(loader.tokens, desc=f"submission {agent.name()}", unit="scene", disable=not progress):
         scene = loader.get_scene_from_token(tok) if agent.requires_scene else None
-        poses = np.asarray(agent.compute_trajectory(loader.get_agent_input_from_token(tok), scene).poses, dtype=np.float64)
+        poses = np.asarray(
+            agent.compute_trajectory(loader.get_agent_input_from_token(tok), scene).poses, dtype=np.float64
+        )
         if poses.shape != (8, 3) or not np.isfinite(poses).all():
             raise ValueError(f"scene {tok}: the agent's trajectory must be 8 x 3 and finite, got shape {poses.shape}")
         predictions[tok] = poses

@@ -14,5 +14,5 @@ from prodrive.geometry.quaternion import quaternion_from_yaw as quaternion_from_
 from prodrive.geometry.quaternion import yaw_from_quaternion as yaw_from_quaternion
 from prodrive.geometry.se2 import absolute_to_relative_poses as absolute_to_relative_poses
 from prodrive.geometry.se2 import relative_to_absolute_poses as relative_to_absolute_poses
-from prodrive.geometry.se2 import transform_points_to_frame as transform_points_to_frame
 from prodrive.geometry.se2 import transform_points_from_frame as transform_points_from_frame
+from prodrive.geometry.se2 import transform_points_to_frame as transform_points_to_frame

@@ -14,7 +14,9 @@ def box_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length: np.nd
     Returns:
         (..., 4, 2) corners FL, RL, RR, FR in the frame of the inputs.
     """
-    x, y, heading, length, width = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (x, y, heading, length, width)))
+    x, y, heading, length, width = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (x, y, heading, length, width))
+    )
     c, s = np.cos(heading), np.sin(heading)
     hl, hw = length / 2.0, width / 2.0
     sign_l = np.array([1.0, -1.0, -1.0, 1.0])

@@ -9,20 +9,6 @@ import numpy as np
 from prodrive.geometry.angles import wrap_angle
 
 
-def path_headings(xy: np.ndarray) -> np.ndarray:
-    """nuPlan discrete-path headings: atan2 to the successor; the last point repeats the previous heading.
-
-    Args:
-        xy: (P, 2) points [m], P >= 2.
-
-    Returns:
-        (P,) headings [rad].
-    """
-    d = np.diff(xy, axis=0)
-    h = np.arctan2(d[:, 1], d[:, 0])
-    return np.concatenate([h, h[-1:]])
-
-
 @dataclass(frozen=True)
 class PolylinePath:
     """A path through ordered (x, y) points with cumulative arc length.

@@ -211,7 +211,9 @@ class MapAPI:
             self._trees[layer] = (STRtree([self._geometry(objs[i]) for i in ids], node_capacity=10), ids)
         return self._trees[layer]
 
-    def query_ids(self, geometry: shapely.Geometry, layer: SemanticMapLayer, predicate: str = "intersects") -> list[str]:
+    def query_ids(
+        self, geometry: shapely.Geometry, layer: SemanticMapLayer, predicate: str = "intersects"
+    ) -> list[str]:
         """Ids of ``layer`` objects whose geometry satisfies ``predicate`` with ``geometry`` (sorted by id)."""
         tree, ids = self._tree(layer)
         if not ids:

@@ -42,7 +42,9 @@ def _column_array(rows: list[dict], name: str, kind: str) -> tuple[np.ndarray, n
 
 
 def write_gpkg(path: str | Path, layers: MapLayers) -> None:
-    """Write a map location to ``path`` (overwrites). All layers of :data:`LAYER_SCHEMAS` are written, empty ones too."""
+    """Write a map location to ``path`` (overwrites). All layers of :data:`LAYER_SCHEMAS` are written, empty ones
+    too.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")

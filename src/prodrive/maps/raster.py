@@ -28,7 +28,9 @@ class BEVRasterConfig:
 def bev_raster_config(bev_map_hw: tuple[int, int]) -> BEVRasterConfig:
     """The raster of a (H, W) BEV map over the front 32 m x +-32 m (H rows forward, W columns across)."""
     h, w = bev_map_hw
-    return BEVRasterConfig(pixel_width=w, pixel_height=h, pixel_size=32.0 / h, centerline_thickness=max(1, round(h / 64)))
+    return BEVRasterConfig(
+        pixel_width=w, pixel_height=h, pixel_size=32.0 / h, centerline_thickness=max(1, round(h / 64))
+    )
 
 
 BEV_CLASSES: tuple[str, ...] = ("background", "road", "walkway", "centerline", "static_object", "vehicle", "pedestrian")
@@ -64,7 +66,12 @@ def bev_semantic_map(
     objs = map_api.get_proximal_map_objects(
         (float(ego_pose[0]), float(ego_pose[1])),
         cfg.radius,
-        [SemanticMapLayer.LANE, SemanticMapLayer.INTERSECTION, SemanticMapLayer.WALKWAYS, SemanticMapLayer.LANE_CONNECTOR],
+        [
+            SemanticMapLayer.LANE,
+            SemanticMapLayer.INTERSECTION,
+            SemanticMapLayer.WALKWAYS,
+            SemanticMapLayer.LANE_CONNECTOR,
+        ],
     )
 
     def fill(polys: list, value: int) -> None:
@@ -84,7 +91,9 @@ def bev_semantic_map(
         if not sel.any():
             continue
         b = boxes[sel]
-        corners = box_corners(b[:, BoxIndex.X], b[:, BoxIndex.Y], b[:, BoxIndex.HEADING], b[:, BoxIndex.LENGTH], b[:, BoxIndex.WIDTH])
+        corners = box_corners(
+            b[:, BoxIndex.X], b[:, BoxIndex.Y], b[:, BoxIndex.HEADING], b[:, BoxIndex.LENGTH], b[:, BoxIndex.WIDTH]
+        )
         for c in corners:
             cv2.fillPoly(canvas, [_to_pixels(c, cfg).reshape(-1, 1, 2)], color=value)
     return canvas.T.astype(np.int64)

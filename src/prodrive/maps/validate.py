@@ -43,7 +43,9 @@ def validate_map_layers(layers: MapLayers) -> list[str]:
         if (r.get("lane_fid") is None) == (r.get("lane_connector_fid") is None):
             problems.append(f"baseline_paths fid {r['fid']}: exactly one of lane_fid/lane_connector_fid must be set")
     lane_bl = Counter(int(r["lane_fid"]) for r in L["baseline_paths"] if r.get("lane_fid") is not None)
-    conn_bl = Counter(int(r["lane_connector_fid"]) for r in L["baseline_paths"] if r.get("lane_connector_fid") is not None)
+    conn_bl = Counter(
+        int(r["lane_connector_fid"]) for r in L["baseline_paths"] if r.get("lane_connector_fid") is not None
+    )
     for f in fids["lanes_polygons"]:
         if lane_bl[f] != 1:
             problems.append(f"lane {f} has {lane_bl[f]} baseline paths (expected 1)")
@@ -81,7 +83,9 @@ def validate_map_layers(layers: MapLayers) -> list[str]:
         for r in L[name]:
             g = r["geometry"]
             if g is None or g.geom_type != schema.geometry_type:
-                problems.append(f"{name} fid {r['fid']}: geometry {None if g is None else g.geom_type} != {schema.geometry_type}")
+                problems.append(
+                    f"{name} fid {r['fid']}: geometry {None if g is None else g.geom_type} != {schema.geometry_type}"
+                )
             elif schema.geometry_type == "Polygon" and not g.is_valid:
                 problems.append(f"{name} fid {r['fid']}: invalid polygon")
             elif schema.geometry_type == "LineString" and name in ("baseline_paths", "boundaries") and g.length <= 0:

@@ -1,6 +1,7 @@
 """Multi-scale deformable attention (Deformable DETR, Zhu et al. 2021) in pure PyTorch via ``grid_sample``.
 
-Used by the Ego Module's spatial cross-attention (ProDrive paper Sec. 3.2; docs/model.md: iPad-style deformable attention into
+Used by the Ego Module's spatial cross-attention (ProDrive paper Sec. 3.2; docs/model.md: iPad-style deformable
+attention into
 multi-view features). :func:`ms_deform_attn` is the vectorised kernel; :func:`ms_deform_attn_reference` a naive
 per-point bilinear version used to test it. No custom CUDA op.
 """
@@ -14,7 +15,9 @@ import torch.nn.functional as F
 from torch import nn
 
 
-def ms_deform_attn(value: torch.Tensor, shapes: list[tuple[int, int]], locations: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+def ms_deform_attn(
+    value: torch.Tensor, shapes: list[tuple[int, int]], locations: torch.Tensor, weights: torch.Tensor
+) -> torch.Tensor:
     """Sample and mix multi-scale features.
 
     Args:
@@ -69,8 +72,16 @@ def ms_deform_attn_reference(value, shapes, locations, weights) -> torch.Tensor:
     return out.reshape(b, q, hd * dh)
 
 
-def init_deformable(offsets: nn.Linear, weights: nn.Linear, value: nn.Linear, output: nn.Linear, heads: int, levels: int,
-                    points: int, ring_scale: bool = True) -> None:
+def init_deformable(
+    offsets: nn.Linear,
+    weights: nn.Linear,
+    value: nn.Linear,
+    output: nn.Linear,
+    heads: int,
+    levels: int,
+    points: int,
+    ring_scale: bool = True,
+) -> None:
     """Deformable DETR's initialisation: zero offset weights with per-head unit directions as bias (scaled by the
     point index when ``ring_scale``, else by 0.5), uniform attention (zeros), Xavier value/output projections."""
     nn.init.zeros_(offsets.weight)
@@ -107,12 +118,26 @@ class MSDeformAttn(nn.Module):
         self._reset_parameters()
 
     def _reset_parameters(self) -> None:
-        init_deformable(self.sampling_offsets, self.attention_weights, self.value_proj, self.output_proj, self.heads, self.levels,
-                        self.points)
+        init_deformable(
+            self.sampling_offsets,
+            self.attention_weights,
+            self.value_proj,
+            self.output_proj,
+            self.heads,
+            self.levels,
+            self.points,
+        )
 
-    def forward(self, query: torch.Tensor, reference: torch.Tensor, value: torch.Tensor, shapes: list[tuple[int, int]],
-                value_mask: torch.Tensor | None = None) -> torch.Tensor:
-        """Args: query (B, Q, D); reference (B, Q, L, 2) normalised (x, y); value (B, S, D); value_mask (B, S) True = pad.
+    def forward(
+        self,
+        query: torch.Tensor,
+        reference: torch.Tensor,
+        value: torch.Tensor,
+        shapes: list[tuple[int, int]],
+        value_mask: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Args: query (B, Q, D); reference (B, Q, L, 2) normalised (x, y); value (B, S, D); value_mask (B, S) True =
+        pad.
 
         Returns:
             (B, Q, D).

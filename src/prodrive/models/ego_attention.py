@@ -12,12 +12,13 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from prodrive.datatypes.vehicle import PACIFICA
 from prodrive.models.deformable import MSDeformAttn, init_deformable, ms_deform_attn
 
 # Pacifica box relative to the rear axle (navsim / nuPlan vehicle parameters)
-REAR_AXLE_TO_CENTER = 1.461  # [m]
-HALF_LENGTH = 5.176 / 2  # [m]
-HALF_WIDTH = 2.297 / 2  # [m]
+REAR_AXLE_TO_CENTER = PACIFICA.rear_axle_to_center  # [m]
+HALF_LENGTH = PACIFICA.half_length  # [m]
+HALF_WIDTH = PACIFICA.half_width  # [m]
 
 
 class TokenGridSelfAttention(nn.Module):
@@ -46,7 +47,9 @@ class TokenGridSelfAttention(nn.Module):
         return self.attn(q, ref, tokens, [self.grid])
 
 
-def box_reference_points(waypoints: torch.Tensor, heights: tuple[float, ...], margin: tuple[float, float]) -> torch.Tensor:
+def box_reference_points(
+    waypoints: torch.Tensor, heights: tuple[float, ...], margin: tuple[float, float]
+) -> torch.Tensor:
     """(B, K, T, 3) rear-axle poses -> (B, K*T, 4 * len(heights), 3) ego-box corners at each height; ego frame [m]."""
     x, y, h = waypoints[..., 0], waypoints[..., 1], waypoints[..., 2]
     c, s = torch.cos(h), torch.sin(h)
@@ -58,13 +61,16 @@ def box_reference_points(waypoints: torch.Tensor, heights: tuple[float, ...], ma
     py = cy[..., None] + dx * s[..., None] + dy * c[..., None]
     z = torch.tensor(heights, dtype=waypoints.dtype, device=waypoints.device)
     nz = len(heights)
-    pts = torch.stack([px[..., None].expand(*px.shape, nz), py[..., None].expand(*py.shape, nz),
-                       z.expand(*px.shape, nz)], -1)  # (B, K, T, 4, Z, 3)
+    pts = torch.stack(
+        [px[..., None].expand(*px.shape, nz), py[..., None].expand(*py.shape, nz), z.expand(*px.shape, nz)], -1
+    )  # (B, K, T, 4, Z, 3)
     b = waypoints.shape[0]
     return pts.reshape(b, -1, 4 * nz, 3)
 
 
-def project_to_cameras(points: torch.Tensor, lidar2img: torch.Tensor, image_hw: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+def project_to_cameras(
+    points: torch.Tensor, lidar2img: torch.Tensor, image_hw: tuple[int, int]
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Project ego-frame points into C cameras.
 
     Args:
@@ -99,11 +105,25 @@ class SpatialCrossAttention(nn.Module):
         self.value_proj = nn.Linear(dim, dim)
         self.output_proj = nn.Linear(dim, dim)
         self.dropout = nn.Dropout(dropout)
-        init_deformable(self.sampling_offsets, self.attention_weights, self.value_proj, self.output_proj, heads, levels, points,
-                        ring_scale=False)  # the samples sit around their own projected reference points
+        init_deformable(
+            self.sampling_offsets,
+            self.attention_weights,
+            self.value_proj,
+            self.output_proj,
+            heads,
+            levels,
+            points,
+            ring_scale=False,
+        )  # the samples sit around their own projected reference points
 
-    def forward(self, tokens: torch.Tensor, value: torch.Tensor, shapes: list[tuple[int, int]], uv: torch.Tensor,
-                valid: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self,
+        tokens: torch.Tensor,
+        value: torch.Tensor,
+        shapes: list[tuple[int, int]],
+        uv: torch.Tensor,
+        valid: torch.Tensor,
+    ) -> torch.Tensor:
         """tokens (B, Q, D); value (B, C, S, D) per camera; uv (B, C, Q, P, 2); valid (B, C, Q, P) -> (B, Q, D)."""
         b, q, d = tokens.shape
         c = value.shape[1]

@@ -21,8 +21,15 @@ class EgoStatusMLP(nn.Module):
         super().__init__()
         self.cfg = cfg
         h = cfg.hidden_dim
-        self.mlp = nn.Sequential(nn.Linear(8, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU(),
-                                 nn.Linear(h, cfg.num_poses * 3))
+        self.mlp = nn.Sequential(
+            nn.Linear(8, h),
+            nn.ReLU(),
+            nn.Linear(h, h),
+            nn.ReLU(),
+            nn.Linear(h, h),
+            nn.ReLU(),
+            nn.Linear(h, cfg.num_poses * 3),
+        )
 
     def forward(self, ego_status: torch.Tensor) -> torch.Tensor:
         """(B, 8) -> (B, T, 3) x, y [m], heading [rad]; ego rear-axle frame."""

@@ -15,7 +15,12 @@ from torch import nn
 
 from prodrive.models.backbones import ResNet, ResNetConfig, load_local_weights
 from prodrive.models.bev_decoder import DetectionHead, EgoBEVHead
-from prodrive.models.ego_attention import SpatialCrossAttention, TokenGridSelfAttention, box_reference_points, project_to_cameras
+from prodrive.models.ego_attention import (
+    SpatialCrossAttention,
+    TokenGridSelfAttention,
+    box_reference_points,
+    project_to_cameras,
+)
 from prodrive.models.grid_mask import GridMask
 from prodrive.models.layers import GridPositionalEncoding, mlp
 from prodrive.models.prodrive_config import ProDriveConfig
@@ -44,11 +49,14 @@ class ImageEncoder(nn.Module):
 
     def __init__(self, cfg: ProDriveConfig) -> None:
         super().__init__()
-        self.backbone = ResNet(ResNetConfig(layers=cfg.ego_backbone_layers, widths=cfg.ego_backbone_widths,
-                                            stem_width=cfg.ego_backbone_widths[0]))
+        self.backbone = ResNet(
+            ResNetConfig(
+                layers=cfg.ego_backbone_layers, widths=cfg.ego_backbone_widths, stem_width=cfg.ego_backbone_widths[0]
+            )
+        )
         if cfg.image_backbone_weights:
             load_local_weights(self.backbone, cfg.image_backbone_weights)
-        chans = cfg.ego_backbone_widths[-cfg.ego_feature_levels:]
+        chans = cfg.ego_backbone_widths[-cfg.ego_feature_levels :]
         self.lateral = nn.ModuleList(nn.Conv2d(c, cfg.d_model, 1) for c in chans)
         self.output = nn.ModuleList(nn.Conv2d(cfg.d_model, cfg.d_model, 3, padding=1) for _ in chans)
         self.grid_mask = GridMask(cfg.grid_mask_prob, cfg.grid_mask_ratio, cfg.grid_mask_mode)  # training only
@@ -59,7 +67,7 @@ class ImageEncoder(nn.Module):
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, list[tuple[int, int]]]:
         """(B, C, 3, H, W) -> value (B, C, S, D) with S = sum of the levels' H_l W_l, and the level shapes."""
         b, c = images.shape[:2]
-        feats = self.backbone.forward_features(self.grid_mask(images.flatten(0, 1)))[-self.levels:]
+        feats = self.backbone.forward_features(self.grid_mask(images.flatten(0, 1)))[-self.levels :]
         out, shapes = [], []
         for i, f in enumerate(feats):
             f = self.output[i](self.lateral[i](f))  # (B*C, D, H_l, W_l)
@@ -77,8 +85,12 @@ class Refiner(nn.Module):
         super().__init__()
         d = cfg.d_model
         self.cfg = cfg
-        self.self_attn = TokenGridSelfAttention(d, cfg.num_heads, (cfg.num_proposals, cfg.num_poses), cfg.self_attn_points, cfg.self_attention)
-        self.cross_attn = SpatialCrossAttention(d, cfg.num_heads, cfg.ego_feature_levels, 4 * len(cfg.cross_attn_heights))
+        self.self_attn = TokenGridSelfAttention(
+            d, cfg.num_heads, (cfg.num_proposals, cfg.num_poses), cfg.self_attn_points, cfg.self_attention
+        )
+        self.cross_attn = SpatialCrossAttention(
+            d, cfg.num_heads, cfg.ego_feature_levels, 4 * len(cfg.cross_attn_heights)
+        )
         self.norm1, self.norm2, self.norm3 = nn.LayerNorm(d), nn.LayerNorm(d), nn.LayerNorm(d)
         self.ffn = nn.Sequential(nn.Linear(d, cfg.ffn_dim), nn.ReLU(inplace=True), nn.Linear(cfg.ffn_dim, d))
 
@@ -107,7 +119,11 @@ class EgoModule(nn.Module):
         self.score = mlp(d, cfg.head_dim, 6)
         self.key_agents = mlp(d, cfg.head_dim, cfg.sim_steps * cfg.num_key_agents * 9)
         self.area = mlp(d, cfg.head_dim, (cfg.sim_steps // t) * 2)
-        self.bev = EgoBEVHead(d, cfg.num_heads, cfg.ffn_dim, (8, 8), cfg.bev_classes, cfg.bev_map_hw) if cfg.ego_bev_head else None
+        self.bev = (
+            EgoBEVHead(d, cfg.num_heads, cfg.ffn_dim, (8, 8), cfg.bev_classes, cfg.bev_map_hw)
+            if cfg.ego_bev_head
+            else None
+        )
         self.det = DetectionHead(d, cfg.num_heads, cfg.ffn_dim, cfg.num_detections) if cfg.ego_detection_head else None
 
     def forward(self, images: torch.Tensor, lidar2img: torch.Tensor, status: torch.Tensor) -> EgoOutput:
@@ -127,7 +143,12 @@ class EgoModule(nn.Module):
         bev = self.bev(tokens) if self.bev is not None else None
         det = self.det(tokens) if self.det is not None else (None, None)
         return EgoOutput(
-            proposals=proposals, tokens=q_plan, score_logits=self.score(feat),
+            proposals=proposals,
+            tokens=q_plan,
+            score_logits=self.score(feat),
             key_agents=self.key_agents(feat).view(b, k, cfg.sim_steps, cfg.num_key_agents, 9),
-            ego_area=self.area(tokens).view(b, k, cfg.sim_steps, 2), bev=bev, det_states=det[0], det_logits=det[1],
+            ego_area=self.area(tokens).view(b, k, cfg.sim_steps, 2),
+            bev=bev,
+            det_states=det[0],
+            det_logits=det[1],
         )

@@ -22,11 +22,15 @@ class GridMask(nn.Module):
     def __init__(self, prob: float = 0.7, ratio: float = 0.5, mode: int = 1) -> None:
         super().__init__()
         if not 0.0 <= prob <= 1.0 or not 0.0 < ratio < 1.0 or mode not in (0, 1):
-            raise ValueError(f"GridMask needs 0 <= prob <= 1, 0 < ratio < 1, mode in (0, 1); got {prob}, {ratio}, {mode}")
+            raise ValueError(
+                f"GridMask needs 0 <= prob <= 1, 0 < ratio < 1, mode in (0, 1); got {prob}, {ratio}, {mode}"
+            )
         self.prob, self.ratio, self.mode = prob, ratio, mode
 
     def mask(self, h: int, w: int, device=None) -> torch.Tensor:
-        """One random (h, w) {0, 1} mask: period d in [2, h), stripes of width l = round(d * ratio) at random offsets."""
+        """One random (h, w) {0, 1} mask: period d in [2, h), stripes of width l = round(d * ratio) at random
+        offsets.
+        """
         hh, ww = int(1.5 * h), int(1.5 * w)  # drawn on a larger canvas and centre-cropped, as the reference
         d = int(torch.randint(2, max(3, h), ()))
         width = min(max(int(d * self.ratio + 0.5), 1), d - 1)

@@ -1,6 +1,7 @@
 """ProDrive: the Ego Module coupled with the Environment Module (paper Sec. 3; docs/model.md).
 
-Coupling (paper Sec. 3.4): the planner's proposals tau^k become action tokens, its tokens Q_plan[k, t_i] are injected into
+Coupling (paper Sec. 3.4): the planner's proposals tau^k become action tokens, its tokens Q_plan[k, t_i] are injected
+into
 the world model (ego-token injection), and the world model's losses flow back into the planner (the proactive
 gradient) unless ``proactive_gradient=False`` ("w/o PG" detaches both). ``world_model=False`` is "w/o WM" (an MLP
 reward predictor on the action token), ``ego_token_injection=False`` is "w/o ET" (WoTE's 1 + h*w sequence).
@@ -58,15 +59,35 @@ class ProDrive(nn.Module):
         self.action = ActionEncoder(d, cfg.num_heads, cfg.wm_ffn, cfg.num_poses, cfg.dropout)
         hw = cfg.bev_hw[0] * cfg.bev_hw[1]
         if cfg.world_model:
-            self.backbone = TransfuserBackbone(TransfuserBackboneConfig(
-                image_hw=cfg.env_image_hw, lidar_pixels=cfg.lidar_pixels, layers=cfg.env_backbone_layers,
-                widths=cfg.env_backbone_widths, image_anchors=cfg.fusion_image_anchors, lidar_anchors=cfg.fusion_lidar_anchors,
-                fusion_layers=cfg.fusion_layers, fusion_heads=cfg.fusion_heads, dropout=cfg.dropout,
-                image_weights=cfg.image_backbone_weights))
+            self.backbone = TransfuserBackbone(
+                TransfuserBackboneConfig(
+                    image_hw=cfg.env_image_hw,
+                    lidar_pixels=cfg.lidar_pixels,
+                    layers=cfg.env_backbone_layers,
+                    widths=cfg.env_backbone_widths,
+                    image_anchors=cfg.fusion_image_anchors,
+                    lidar_anchors=cfg.fusion_lidar_anchors,
+                    fusion_layers=cfg.fusion_layers,
+                    fusion_heads=cfg.fusion_heads,
+                    dropout=cfg.dropout,
+                    image_weights=cfg.image_backbone_weights,
+                )
+            )
             self.bev_proj = nn.Conv2d(self.backbone.out_channels, d, 1)
             self.bev_pos = nn.Embedding(hw, d)
-            self.wm = WorldModel(d, cfg.num_heads, cfg.wm_ffn, cfg.wm_layers, cfg.bev_hw, cfg.wm_iterations, cfg.state_steps,
-                                 cfg.ego_token_injection, cfg.action_splat, cfg.reward_uses_state_tokens, cfg.dropout)
+            self.wm = WorldModel(
+                d,
+                cfg.num_heads,
+                cfg.wm_ffn,
+                cfg.wm_layers,
+                cfg.bev_hw,
+                cfg.wm_iterations,
+                cfg.state_steps,
+                cfg.ego_token_injection,
+                cfg.action_splat,
+                cfg.reward_uses_state_tokens,
+                cfg.dropout,
+            )
             self.bev_decoder = BEVSemanticDecoder(d, cfg.bev_hw, ENV_BEV_CLASSES, cfg.bev_map_hw)  # shared: M_0 and M_f
             self.future_pos = nn.Embedding(hw, d)
         else:
@@ -77,13 +98,17 @@ class ProDrive(nn.Module):
         ego = {id(p) for p in self.ego.parameters()}
         return [p for p in self.parameters() if id(p) not in ego]
 
-    def forward(self, features: dict[str, torch.Tensor], future_index: torch.Tensor | str | None = None,
-                gt_trajectory: torch.Tensor | None = None) -> ProDriveOutput:
+    def forward(
+        self,
+        features: dict[str, torch.Tensor],
+        future_index: torch.Tensor | str | None = None,
+        gt_trajectory: torch.Tensor | None = None,
+    ) -> ProDriveOutput:
         """Args:
-            features: ``ego_images`` (B, C, 3, H, W) in [0, 1]; ``lidar2img`` (B, C, 4, 4); ``ego_status`` (B, 11);
-                ``env_status`` (B, 8); ``env_image`` (B, 3, h, w); ``lidar`` (B, 1, P, P) (the last two only with the WM).
-            future_index: (B,) candidate whose future BEV is decoded, or a rule: "random" (WoTE), "selected",
-                "nearest_gt" (needs ``gt_trajectory`` (B, T, 3)); default random in training, selected at inference.
+        features: ``ego_images`` (B, C, 3, H, W) in [0, 1]; ``lidar2img`` (B, C, 4, 4); ``ego_status`` (B, 11);
+            ``env_status`` (B, 8); ``env_image`` (B, 3, h, w); ``lidar`` (B, 1, P, P) (the last two only with the WM).
+        future_index: (B,) candidate whose future BEV is decoded, or a rule: "random" (WoTE), "selected",
+            "nearest_gt" (needs ``gt_trajectory`` (B, T, 3)); default random in training, selected at inference.
         """
         cfg = self.cfg
         ego = self.ego(features["ego_images"], features["lidar2img"], features["ego_status"])
@@ -94,7 +119,9 @@ class ProDrive(nn.Module):
         bev_cur = bev_fut = None
         if cfg.world_model:
             fused, _ = self.backbone(features["env_image"], features["lidar"])
-            bev = self.bev_proj(pool_to(fused, cfg.bev_hw)).flatten(2).transpose(1, 2) + self.bev_pos.weight[None]  # (B, hw, D)
+            bev = (
+                self.bev_proj(pool_to(fused, cfg.bev_hw)).flatten(2).transpose(1, 2) + self.bev_pos.weight[None]
+            )  # (B, hw, D)
             bev_cur = self.bev_decoder(bev)
             reward = self.wm(bev, actions, q_plan if cfg.ego_token_injection else None, traj, cfg.reward_weights)
         else:

@@ -6,9 +6,9 @@ Every size, switch and ablation of docs/model.md is a field here; the training C
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
+from prodrive.configuration import check_keys
 from prodrive.errors import ConfigError
 
 
@@ -34,7 +34,9 @@ class ProDriveConfig:
     ego_feature_levels: int = 1  # last n ResNet stages fed to the cross-attention
     cross_attn_heights: tuple[float, ...] = (-2.0, 2.0 / 3.0, 10.0 / 3.0, 6.0)  # [m] 4 corners x these = 16 points
     box_margin: tuple[float, float] = (0.25, 0.1)  # [m] added to the half length / half width
-    grid_mask_prob: float = 0.7  # GridMask on the ego camera images in training (iPad: p 0.7, ratio 0.5, mode 1); 0 = off
+    grid_mask_prob: float = (
+        0.7  # GridMask on the ego camera images in training (iPad: p 0.7, ratio 0.5, mode 1); 0 = off
+    )
     grid_mask_ratio: float = 0.5
     grid_mask_mode: int = 1
     # --- ego heads
@@ -64,14 +66,21 @@ class ProDriveConfig:
     proactive_gradient: bool = True  # False = "w/o PG" (detach planner outputs entering the Env Module)
     action_splat: bool = True  # WoTE's splat of the action token into the BEV (docs/model.md)
     reward_uses_state_tokens: bool = True  # reward feature includes the enriched state tokens
-    reward_weights: tuple[float, float, float, float] = (0.1, 0.5, 0.5, 1.0)  # log r_im, log NC, log DAC, log(5TTC+2C+5EP)
+    reward_weights: tuple[float, float, float, float] = (
+        0.1,
+        0.5,
+        0.5,
+        1.0,
+    )  # log r_im, log NC, log DAC, log(5TTC+2C+5EP)
     wo_wm_hidden: int = 1024  # the 256 x 1024 x 1024 x 6 MLP of "w/o WM"
     selection: str = "world_model"  # argmax of R (paper) or "ego_scorer" (iPad's rule)
     image_backbone_weights: str = ""  # local torchvision/timm ResNet checkpoint (never downloaded)
 
     def __post_init__(self) -> None:
         if self.num_poses % self.wm_iterations:
-            raise ConfigError(f"model.num_poses={self.num_poses} must be divisible by model.wm_iterations={self.wm_iterations}")
+            raise ConfigError(
+                f"model.num_poses={self.num_poses} must be divisible by model.wm_iterations={self.wm_iterations}"
+            )
         if self.self_attention not in ("deformable", "mha"):
             raise ConfigError(f"model.self_attention must be 'deformable' or 'mha', got {self.self_attention!r}")
         if self.selection not in ("world_model", "ego_scorer"):
@@ -89,20 +98,60 @@ class ProDriveConfig:
 
 
 _SMALL = dict(
-    num_proposals=16, d_model=64, num_heads=4, ffn_dim=128, head_dim=128, num_stages=2, ego_image_hw=(64, 128),
-    ego_backbone_layers=(1, 1, 1, 1), ego_backbone_widths=(16, 32, 64, 128), ego_feature_levels=1,
+    num_proposals=16,
+    d_model=64,
+    num_heads=4,
+    ffn_dim=128,
+    head_dim=128,
+    num_stages=2,
+    ego_image_hw=(64, 128),
+    ego_backbone_layers=(1, 1, 1, 1),
+    ego_backbone_widths=(16, 32, 64, 128),
+    ego_feature_levels=1,
     cross_attn_heights=(1.0,),
-    env_image_hw=(64, 256), lidar_pixels=128, env_backbone_layers=(1, 1, 1, 1), env_backbone_widths=(16, 32, 64, 128),
-    fusion_image_anchors=(2, 8), fusion_lidar_anchors=(4, 4), fusion_layers=1, bev_hw=(4, 4), wm_layers=2, wm_ffn=128,
-    wo_wm_hidden=256, num_detections=16, bev_map_hw=(32, 64), grid_mask_prob=0.0,
+    env_image_hw=(64, 256),
+    lidar_pixels=128,
+    env_backbone_layers=(1, 1, 1, 1),
+    env_backbone_widths=(16, 32, 64, 128),
+    fusion_image_anchors=(2, 8),
+    fusion_lidar_anchors=(4, 4),
+    fusion_layers=1,
+    bev_hw=(4, 4),
+    wm_layers=2,
+    wm_ffn=128,
+    wo_wm_hidden=256,
+    num_detections=16,
+    bev_map_hw=(32, 64),
+    grid_mask_prob=0.0,
 )
 _CI = dict(
-    num_proposals=8, d_model=32, num_heads=4, ffn_dim=64, head_dim=64, num_stages=1, ego_image_hw=(32, 64),
+    num_proposals=8,
+    d_model=32,
+    num_heads=4,
+    ffn_dim=64,
+    head_dim=64,
+    num_stages=1,
+    ego_image_hw=(32, 64),
     cross_attn_heights=(0.0, 2.0),
-    ego_backbone_layers=(1, 1, 1, 1), ego_backbone_widths=(8, 16, 32, 64), self_attn_points=2,
-    env_image_hw=(32, 128), lidar_pixels=64, env_backbone_layers=(1, 1, 1, 1), env_backbone_widths=(8, 16, 32, 64),
-    fusion_image_anchors=(1, 4), fusion_lidar_anchors=(2, 2), fusion_layers=1, fusion_heads=2, bev_hw=(4, 4),
-    wm_layers=1, wm_ffn=64, wo_wm_hidden=64, num_detections=8, bev_map_hw=(32, 64), dropout=0.0, grid_mask_prob=0.0,
+    ego_backbone_layers=(1, 1, 1, 1),
+    ego_backbone_widths=(8, 16, 32, 64),
+    self_attn_points=2,
+    env_image_hw=(32, 128),
+    lidar_pixels=64,
+    env_backbone_layers=(1, 1, 1, 1),
+    env_backbone_widths=(8, 16, 32, 64),
+    fusion_image_anchors=(1, 4),
+    fusion_lidar_anchors=(2, 2),
+    fusion_layers=1,
+    fusion_heads=2,
+    bev_hw=(4, 4),
+    wm_layers=1,
+    wm_ffn=64,
+    wo_wm_hidden=64,
+    num_detections=8,
+    bev_map_hw=(32, 64),
+    dropout=0.0,
+    grid_mask_prob=0.0,
 )
 PRESETS: dict[str, dict] = {"paper": {}, "small": _SMALL, "ci": _CI}
 
@@ -111,10 +160,7 @@ def prodrive_config(preset: str = "paper", **overrides) -> ProDriveConfig:
     """The preset's config with field overrides; unknown presets or fields raise :class:`ConfigError`."""
     if preset not in PRESETS:
         raise ConfigError(f"unknown ProDrive preset {preset!r}; available: {sorted(PRESETS)}")
-    known = {f.name for f in dataclasses.fields(ProDriveConfig)}
-    bad = sorted(set(overrides) - known)
-    if bad:
-        raise ConfigError(f"unknown ProDrive config field(s) {bad}")
+    check_keys(ProDriveConfig, overrides, "ProDrive config")
     return ProDriveConfig(**{**PRESETS[preset], **overrides})
 
 
@@ -127,10 +173,10 @@ def config_from_dict(values: dict) -> ProDriveConfig:
 
     A saved config without a later field gets the value older runs had (GridMask off), not today's default.
     """
-    known = {f.name for f in dataclasses.fields(ProDriveConfig)}
-    bad = sorted(set(values) - known)
-    if bad:
-        raise ConfigError(f"unknown ProDrive config field(s) {bad}")
+    check_keys(ProDriveConfig, values, "ProDrive config")
     values = {**{k: v for k, v in _ABSENT_MEANS.items() if k not in values}, **values}
-    conv = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v for k, v in values.items()}
+    conv = {
+        k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
+        for k, v in values.items()
+    }
     return ProDriveConfig(**conv)

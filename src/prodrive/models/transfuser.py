@@ -39,7 +39,9 @@ class FusionTransformer(nn.Module):
     def __init__(self, dim: int, heads: int, layers: int, tokens: int, dropout: float) -> None:
         super().__init__()
         self.pos = nn.Parameter(torch.zeros(1, tokens, dim))
-        layer = nn.TransformerEncoderLayer(dim, heads, 4 * dim, dropout, activation="gelu", batch_first=True, norm_first=True)
+        layer = nn.TransformerEncoderLayer(
+            dim, heads, 4 * dim, dropout, activation="gelu", batch_first=True, norm_first=True
+        )
         self.blocks = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
         self.norm = nn.LayerNorm(dim)
 
@@ -57,7 +59,9 @@ class TransfuserBackbone(nn.Module):
         self.image = ResNet(rc)
         if cfg.image_weights:
             load_local_weights(self.image, cfg.image_weights)
-        self.lidar = ResNet(ResNetConfig(layers=cfg.layers, widths=cfg.widths, stem_width=cfg.widths[0], in_channels=cfg.lidar_channels))
+        self.lidar = ResNet(
+            ResNetConfig(layers=cfg.layers, widths=cfg.widths, stem_width=cfg.widths[0], in_channels=cfg.lidar_channels)
+        )
         if cfg.latent:
             self.lidar_latent = nn.Parameter(torch.zeros(1, 1, cfg.lidar_pixels, cfg.lidar_pixels))
             nn.init.normal_(self.lidar_latent, std=0.02)
@@ -65,7 +69,8 @@ class TransfuserBackbone(nn.Module):
         n_lid = cfg.lidar_anchors[0] * cfg.lidar_anchors[1]
         self.fusion = nn.ModuleList(
             FusionTransformer(w, min(cfg.fusion_heads, w // 8) or 1, cfg.fusion_layers, n_img + n_lid, cfg.dropout)
-            for w in cfg.widths)
+            for w in cfg.widths
+        )
         self.out_channels = cfg.widths[-1]
 
     def forward(self, image: torch.Tensor, lidar: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:

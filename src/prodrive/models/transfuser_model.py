@@ -56,24 +56,45 @@ def privileged_raster(bev: torch.Tensor, lidar_pixels: int) -> torch.Tensor:
     """
     onehot = torch.stack([(bev == c) for c in range(1, PRIVILEGED_CHANNELS + 1)], 1).float()  # (B, 6, H, W)
     front = torch.nn.functional.interpolate(onehot, size=(lidar_pixels // 2, lidar_pixels), mode="nearest")
-    out = torch.zeros(bev.shape[0], PRIVILEGED_CHANNELS, lidar_pixels, lidar_pixels, dtype=torch.float32, device=bev.device)
+    out = torch.zeros(
+        bev.shape[0], PRIVILEGED_CHANNELS, lidar_pixels, lidar_pixels, dtype=torch.float32, device=bev.device
+    )
     out[:, :, lidar_pixels // 2 :] = front
     return out
 
 
-def transfuser_config(preset: str = "paper", latent: bool = False, privileged: bool = False, **overrides) -> TransfuserConfig:
+def transfuser_config(
+    preset: str = "paper", latent: bool = False, privileged: bool = False, **overrides
+) -> TransfuserConfig:
     """TransFuser / LTF at the sizes of ProDrive's Env Module in ``preset`` (so both read the same feature cache);
     ``privileged``: the ground-truth BEV replaces the LiDAR input (:func:`privileged_raster`)."""
     if privileged and latent:
         raise ConfigError("a latent TransFuser (LTF) has no LiDAR input to replace with the privileged BEV")
     p: ProDriveConfig = prodrive_config(preset)
-    bb = TransfuserBackboneConfig(image_hw=p.env_image_hw, lidar_pixels=p.lidar_pixels, layers=p.env_backbone_layers,
-                                  widths=p.env_backbone_widths, image_anchors=p.fusion_image_anchors,
-                                  lidar_anchors=p.fusion_lidar_anchors, fusion_layers=p.fusion_layers, fusion_heads=p.fusion_heads,
-                                  dropout=p.dropout, latent=latent, lidar_channels=PRIVILEGED_CHANNELS if privileged else 1)
-    cfg = TransfuserConfig(backbone=bb, d_model=p.d_model, num_heads=p.num_heads, ffn_dim=p.ffn_dim,
-                           decoder_layers=3 if preset == "paper" else 2, num_poses=p.num_poses, num_boxes=p.num_detections,
-                           bev_hw=p.bev_hw, bev_map_hw=p.bev_map_hw)
+    bb = TransfuserBackboneConfig(
+        image_hw=p.env_image_hw,
+        lidar_pixels=p.lidar_pixels,
+        layers=p.env_backbone_layers,
+        widths=p.env_backbone_widths,
+        image_anchors=p.fusion_image_anchors,
+        lidar_anchors=p.fusion_lidar_anchors,
+        fusion_layers=p.fusion_layers,
+        fusion_heads=p.fusion_heads,
+        dropout=p.dropout,
+        latent=latent,
+        lidar_channels=PRIVILEGED_CHANNELS if privileged else 1,
+    )
+    cfg = TransfuserConfig(
+        backbone=bb,
+        d_model=p.d_model,
+        num_heads=p.num_heads,
+        ffn_dim=p.ffn_dim,
+        decoder_layers=3 if preset == "paper" else 2,
+        num_poses=p.num_poses,
+        num_boxes=p.num_detections,
+        bev_hw=p.bev_hw,
+        bev_map_hw=p.bev_map_hw,
+    )
     known = {f.name for f in dataclasses.fields(TransfuserConfig)}
     bad = sorted(set(overrides) - known)
     if bad:
@@ -93,7 +114,9 @@ class TransfuserModel(nn.Module):
         self.status = nn.Linear(8, d)
         self.queries = nn.Embedding(1 + cfg.num_boxes, d)
         self.decoder = decoder(d, cfg.num_heads, cfg.ffn_dim, cfg.decoder_layers, cfg.dropout)
-        self.traj_head = nn.Sequential(nn.Linear(d, cfg.ffn_dim), nn.ReLU(inplace=True), nn.Linear(cfg.ffn_dim, cfg.num_poses * 3))
+        self.traj_head = nn.Sequential(
+            nn.Linear(d, cfg.ffn_dim), nn.ReLU(inplace=True), nn.Linear(cfg.ffn_dim, cfg.num_poses * 3)
+        )
         self.agent_head = nn.Sequential(nn.Linear(d, d), nn.ReLU(inplace=True), nn.Linear(d, 6))
         self.bev_decoder = BEVSemanticDecoder(d, cfg.bev_hw, cfg.bev_classes, cfg.bev_map_hw)
 

@@ -2,7 +2,8 @@
 
 The TransFuser BEV (h*w tokens) is copied per candidate; the action token a^k (trajectory geometry + ego status) is
 splatted into it at the ego origin; then a transformer runs N times over ``[a_i; s_i; B_i] + P_scene`` where s_i is
-the injected ego token of the planner (ProDrive paper Sec. 3.4). The reward feature aggregates all BEV states, action and state
+the injected ego token of the planner (ProDrive paper Sec. 3.4). The reward feature aggregates all BEV states, action
+and state
 tokens; an imitation head and five simulation heads [NC, DAC, EP, TTC, C] give the final score R^k.
 """
 
@@ -28,7 +29,8 @@ class RewardOutput:
 
 
 def final_score(imitation_logits: torch.Tensor, sim_logits: torch.Tensor, weights: tuple[float, ...]) -> torch.Tensor:
-    """R^k = w0 log r_im + w1 log S_NC + w2 log S_DAC + w3 log(5 S_TTC + 2 S_C + 5 S_EP) (WoTE ``weighted_reward_calculation``).
+    """R^k = w0 log r_im + w1 log S_NC + w2 log S_DAC + w3 log(5 S_TTC + 2 S_C + 5 S_EP) (WoTE
+    ``weighted_reward_calculation``).
 
     Computed with log_softmax / logsigmoid (AMP-safe). Shapes: (B, K), (B, K, 5) -> (B, K).
     """
@@ -36,8 +38,12 @@ def final_score(imitation_logits: torch.Tensor, sim_logits: torch.Tensor, weight
     s = sim_logits.float()
     p = torch.sigmoid(s)
     weighted = 5.0 * p[..., 3] + 2.0 * p[..., 4] + 5.0 * p[..., 2]
-    return (weights[0] * log_im + weights[1] * F.logsigmoid(s[..., 0]) + weights[2] * F.logsigmoid(s[..., 1])
-            + weights[3] * torch.log(weighted.clamp(min=1e-6)))
+    return (
+        weights[0] * log_im
+        + weights[1] * F.logsigmoid(s[..., 0])
+        + weights[2] * F.logsigmoid(s[..., 1])
+        + weights[3] * torch.log(weighted.clamp(min=1e-6))
+    )
 
 
 class ActionEncoder(nn.Module):
@@ -85,8 +91,14 @@ class RewardConv(nn.Module):
 
     def __init__(self, in_ch: int, dim: int) -> None:
         super().__init__()
-        self.net = nn.Sequential(nn.Conv2d(in_ch, dim, 3, padding=1), nn.BatchNorm2d(dim), nn.ReLU(inplace=True),
-                                 nn.Conv2d(dim, dim, 3, padding=1), nn.BatchNorm2d(dim), nn.ReLU(inplace=True))
+        self.net = nn.Sequential(
+            nn.Conv2d(in_ch, dim, 3, padding=1),
+            nn.BatchNorm2d(dim),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(dim, dim, 3, padding=1),
+            nn.BatchNorm2d(dim),
+            nn.ReLU(inplace=True),
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x).mean((-1, -2))
@@ -101,8 +113,20 @@ class WorldModel(nn.Module):
         reward_uses_states: include the enriched state tokens in the reward feature.
     """
 
-    def __init__(self, dim: int, heads: int, ffn: int, layers: int, bev_hw: tuple[int, int], iterations: int,
-                 state_steps: list[int], ego_tokens: bool, splat_actions: bool, reward_uses_states: bool, dropout: float) -> None:
+    def __init__(
+        self,
+        dim: int,
+        heads: int,
+        ffn: int,
+        layers: int,
+        bev_hw: tuple[int, int],
+        iterations: int,
+        state_steps: list[int],
+        ego_tokens: bool,
+        splat_actions: bool,
+        reward_uses_states: bool,
+        dropout: float,
+    ) -> None:
         super().__init__()
         self.bev_hw, self.iterations, self.state_steps = bev_hw, iterations, state_steps
         self.ego_tokens, self.splat_actions = ego_tokens, splat_actions
@@ -111,15 +135,25 @@ class WorldModel(nn.Module):
         self.extra = 2 if ego_tokens else 1
         self.scene_pos = nn.Embedding(hw + self.extra, dim)  # P_scene
         self.transformer = encoder(dim, heads, ffn, layers, dropout)
-        self.state_mlp = nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, dim), nn.ReLU(inplace=True), nn.Linear(dim, dim)) if ego_tokens else None
+        self.state_mlp = (
+            nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, dim), nn.ReLU(inplace=True), nn.Linear(dim, dim))
+            if ego_tokens
+            else None
+        )
         self.reward_conv = RewardConv((iterations + 1) * dim, dim)
         n_tok = (iterations + 1) + (iterations if self.reward_uses_states else 0) + 1
         self.reward_mlp = nn.Sequential(nn.Linear(n_tok * dim, dim), nn.ReLU(inplace=True), nn.Linear(dim, dim))
         self.imitation = mlp(dim, dim // 2, 1, layers=1, norm=False)
         self.sim = nn.ModuleList(mlp(dim, dim // 2, 1, layers=1, norm=False) for _ in range(5))
 
-    def forward(self, bev: torch.Tensor, actions: torch.Tensor, plan_tokens: torch.Tensor | None,
-                trajectories: torch.Tensor, weights: tuple[float, ...]) -> RewardOutput:
+    def forward(
+        self,
+        bev: torch.Tensor,
+        actions: torch.Tensor,
+        plan_tokens: torch.Tensor | None,
+        trajectories: torch.Tensor,
+        weights: tuple[float, ...],
+    ) -> RewardOutput:
         """bev (B, h*w, D) B_0; actions (B, K, D) a_0; plan_tokens (B, K, T, D) Q_plan (or None); trajectories
         (B, K, T, 3) for the splat positions (detached here)."""
         b, k, d = actions.shape
@@ -140,7 +174,7 @@ class WorldModel(nn.Module):
             a = out[:, :, 0]
             if self.ego_tokens:
                 states.append(out[:, :, 1])
-            cur_b = out[:, :, self.extra:]
+            cur_b = out[:, :, self.extra :]
             if self.splat_actions:
                 cur_b = splat(cur_b, a, traj_xy[:, :, self.state_steps[i]], self.bev_hw)
             bevs.append(cur_b)
@@ -160,8 +194,13 @@ class MLPRewardPredictor(nn.Module):
 
     def __init__(self, dim: int, hidden: int) -> None:
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(dim, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, hidden), nn.ReLU(inplace=True),
-                                 nn.Linear(hidden, 6))
+        self.net = nn.Sequential(
+            nn.Linear(dim, hidden),
+            nn.ReLU(inplace=True),
+            nn.Linear(hidden, hidden),
+            nn.ReLU(inplace=True),
+            nn.Linear(hidden, 6),
+        )
 
     def forward(self, actions: torch.Tensor, weights: tuple[float, ...]) -> RewardOutput:
         out = self.net(actions)

@@ -6,8 +6,8 @@ The public surface is :func:`score_proposals` (batches of proposals against batc
 
 from prodrive.scoring.config import PDMScorerConfig as PDMScorerConfig
 from prodrive.scoring.config import ScoringMode as ScoringMode
-from prodrive.scoring.scene import ScoringScene as ScoringScene
 from prodrive.scoring.scene import SceneBatch as SceneBatch
+from prodrive.scoring.scene import ScoringScene as ScoringScene
 from prodrive.scoring.score import PDMSubscores as PDMSubscores
 from prodrive.scoring.score import pdm_score as pdm_score
 from prodrive.scoring.score import score_proposals as score_proposals

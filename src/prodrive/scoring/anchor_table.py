@@ -12,7 +12,13 @@ import numpy as np
 
 from prodrive.errors import DataFormatError
 
-METRICS = ("no_at_fault_collisions", "drivable_area_compliance", "ego_progress", "time_to_collision_within_bound", "comfort")
+METRICS = (
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "ego_progress",
+    "time_to_collision_within_bound",
+    "comfort",
+)
 
 
 def load_anchor_table(out_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -14,7 +14,9 @@ ACCEL_TIME_CONSTANT = 0.2  # [s]
 STEERING_TIME_CONSTANT = 0.05  # [s]
 
 
-def propagate(states: torch.Tensor, accel_cmd: torch.Tensor, rate_cmd: torch.Tensor, dt: float, wheel_base: float) -> torch.Tensor:
+def propagate(
+    states: torch.Tensor, accel_cmd: torch.Tensor, rate_cmd: torch.Tensor, dt: float, wheel_base: float
+) -> torch.Tensor:
     """One explicit-Euler step with first-order command filters.
 
     Args:

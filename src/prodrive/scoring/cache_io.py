@@ -37,8 +37,10 @@ def read_cache(path: Path, sha256: str | None = None) -> dict:
     except FileNotFoundError:
         raise
     if sha256 is not None and hashlib.sha256(data).hexdigest() != sha256:
-        raise DataFormatError(f"{path}: changed since prodrive cache-metrics wrote it (its SHA-256 differs from the "
-                              "manifest's); rebuild the cache, or pass --no-verify to use it anyway")
+        raise DataFormatError(
+            f"{path}: changed since prodrive cache-metrics wrote it (its SHA-256 differs from the "
+            "manifest's); rebuild the cache, or pass --no-verify to use it anyway"
+        )
     try:
         return json.loads(gzip.decompress(data).decode("utf-8"))
     except Exception as e:
@@ -49,11 +51,15 @@ def expected_hash(manifest: dict, cache_dir: Path, token: str) -> str:
     """The manifest's SHA-256 of ``token``'s file; a token the manifest does not list is a foreign file."""
     files = manifest.get("files")
     if files is None:
-        raise DataFormatError(f"{Path(cache_dir) / 'manifest.json'}: no per-file hashes (a cache from an older prodrive); "
-                              "rebuild it with prodrive cache-metrics, or pass --no-verify")
+        raise DataFormatError(
+            f"{Path(cache_dir) / 'manifest.json'}: no per-file hashes (a cache from an older prodrive); "
+            "rebuild it with prodrive cache-metrics, or pass --no-verify"
+        )
     if token not in files:
-        raise DataFormatError(f"{cache_file(cache_dir, manifest['tokens'].get(token, '?'), token)}: not listed in the "
-                              "cache's manifest (a foreign file)")
+        raise DataFormatError(
+            f"{cache_file(cache_dir, manifest['tokens'].get(token, '?'), token)}: not listed in the "
+            "cache's manifest (a foreign file)"
+        )
     return files[token]
 
 
@@ -70,6 +76,8 @@ def load_manifest(cache_dir: str | Path, require_complete: bool = True) -> dict:
         raise DataFormatError(f"{path}: no metric-cache manifest (run prodrive cache-metrics first)")
     manifest = json.loads(path.read_text())
     if require_complete and (manifest["counts"].get("failed", 0) or len(manifest["tokens"]) != manifest["expected"]):
-        raise DataFormatError(f"{path}: the metric cache is incomplete ({manifest['counts']}, expected "
-                              f"{manifest['expected']}); nothing is computed from a partial set of scenes")
+        raise DataFormatError(
+            f"{path}: the metric cache is incomplete ({manifest['counts']}, expected "
+            f"{manifest['expected']}); nothing is computed from a partial set of scenes"
+        )
     return manifest

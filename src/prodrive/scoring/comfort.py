@@ -33,7 +33,9 @@ def _sg_matrix(n: int, window: int, poly: int, deriv: int, delta: float) -> np.n
 
 
 def _apply(x: torch.Tensor, window: int, poly: int, deriv: int = 0, delta: float = 1.0) -> torch.Tensor:
-    m = torch.as_tensor(_sg_matrix(x.shape[-1], min(window, x.shape[-1]), poly, deriv, delta), dtype=x.dtype, device=x.device)
+    m = torch.as_tensor(
+        _sg_matrix(x.shape[-1], min(window, x.shape[-1]), poly, deriv, delta), dtype=x.dtype, device=x.device
+    )
     return x @ m.T
 
 
@@ -71,12 +73,3 @@ def comfort_terms(states: torch.Tensor) -> dict[str, torch.Tensor]:
         "yaw_rate": _round8(_apply(heading, 5, 2, 1, dx)),
     }
     return {k: ((v > BOUNDS[k][0]) & (v < BOUNDS[k][1])).all(-1) for k, v in values.items()}
-
-
-def is_comfortable(states: torch.Tensor) -> torch.Tensor:
-    """(...,) bool: all six comfort terms pass."""
-    terms = comfort_terms(states)
-    out = terms[COMFORT_TERMS[0]]
-    for k in COMFORT_TERMS[1:]:
-        out = out & terms[k]
-    return out

@@ -5,6 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum, IntEnum
 
+from prodrive.datatypes.vehicle import PACIFICA as PACIFICA  # noqa: F401 (the scorer's default ego)
+from prodrive.datatypes.vehicle import VehicleParameters as VehicleParameters
+
 
 class ScoringMode(str, Enum):
     """``navsim``: reproduce navsim v1.1 to float64 round-off, quirks included.
@@ -38,35 +41,6 @@ class PDMScorerConfig:
             raise ValueError(f"lstsq_solver must be 'cholesky' or 'pinv', got {self.lstsq_solver!r}")
 
 
-@dataclass(frozen=True)
-class VehicleParameters:
-    """nuPlan ``get_pacifica_parameters()``; derived quantities computed as nuPlan does."""
-
-    width: float = 2.297  # [m]
-    front_length: float = 4.049  # [m] rear axle to front bumper
-    rear_length: float = 1.127  # [m] rear axle to rear bumper
-    wheel_base: float = 3.089  # [m]
-    cog_position_from_rear_axle: float = 1.67  # [m]
-    height: float = 1.777  # [m]
-
-    @property
-    def length(self) -> float:
-        return self.front_length + self.rear_length
-
-    @property
-    def half_length(self) -> float:
-        return self.length / 2.0
-
-    @property
-    def half_width(self) -> float:
-        return self.width / 2.0
-
-    @property
-    def rear_axle_to_center(self) -> float:
-        return abs(self.half_length - self.rear_length)
-
-
-PACIFICA = VehicleParameters()
 NUM_POSES = 40  # simulated steps (4 s at 0.1 s)
 INTERVAL = 0.1  # [s] proposal sampling
 SIM_DT = 100_000 * 1e-6  # [s] nuPlan TimePoint difference of 0.1 s, as the simulator sees it

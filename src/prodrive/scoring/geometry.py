@@ -119,12 +119,6 @@ def convex_intersects_dense(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return ~(separated & ~zero).any(-1)
 
 
-def segment_intersects_polygon(p0: torch.Tensor, p1: torch.Tensor, poly: torch.Tensor) -> torch.Tensor:
-    """Whether segment p0-p1 (..., 2) intersects convex polygon (..., V, 2) (boundary included)."""
-    seg = torch.stack([p0, p1], dim=-2)
-    return convex_intersects(seg, poly)
-
-
 def quad_centroid(poly: torch.Tensor) -> torch.Tensor:
     """Area centroid of (..., V, 2) simple polygons with GEOS's ``Centroid`` arithmetic (triangle fan from vertex 0).
 
@@ -136,7 +130,9 @@ def quad_centroid(poly: torch.Tensor) -> torch.Tensor:
     p1, p2 = ring[..., :-1, :], ring[..., 1:, :]
     cx = base[..., 0] + p1[..., 0] + p2[..., 0]
     cy = base[..., 1] + p1[..., 1] + p2[..., 1]
-    a2 = (p1[..., 0] - base[..., 0]) * (p2[..., 1] - base[..., 1]) - (p2[..., 0] - base[..., 0]) * (p1[..., 1] - base[..., 1])
+    a2 = (p1[..., 0] - base[..., 0]) * (p2[..., 1] - base[..., 1]) - (p2[..., 0] - base[..., 0]) * (
+        p1[..., 1] - base[..., 1]
+    )
     # GEOS weighs by a sign from the ring orientation; it cancels in the ratio, so accumulate in ring order
     area2 = ring_signed_area2(poly)
     sign = torch.where(area2 > 0, -torch.ones_like(area2), torch.ones_like(area2))[..., None]  # CCW rings: negative
@@ -213,10 +209,14 @@ def is_agent_behind(ego_pose: torch.Tensor, agent_xy: torch.Tensor, angle_tolera
 
 
 def corner_box(poly: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Axis-aligned bounds (..., 2) min and max of (..., 4, 2) quadrilaterals (elementwise: faster than ``amin(-2)``)."""
+    """Axis-aligned bounds (..., 2) min and max of (..., 4, 2) quadrilaterals (elementwise: faster than
+    ``amin(-2)``).
+    """
     c = [poly[..., i, :] for i in range(4)]
-    return (torch.minimum(torch.minimum(c[0], c[1]), torch.minimum(c[2], c[3])),
-            torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3])))
+    return (
+        torch.minimum(torch.minimum(c[0], c[1]), torch.minimum(c[2], c[3])),
+        torch.maximum(torch.maximum(c[0], c[1]), torch.maximum(c[2], c[3])),
+    )
 
 
 def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -260,13 +260,20 @@ def _chunk_bounds(lo: torch.Tensor, hi: torch.Tensor, dim: int, chunk: int) -> t
         shape[dim] = pad
         lo = torch.cat([lo, torch.full(shape, torch.inf, dtype=lo.dtype, device=lo.device)], dim)
         hi = torch.cat([hi, torch.full(shape, -torch.inf, dtype=hi.dtype, device=hi.device)], dim)
-    shape = lo.shape[:dim] + (lo.shape[dim] // chunk, chunk) + lo.shape[dim + 1:]
+    shape = lo.shape[:dim] + (lo.shape[dim] // chunk, chunk) + lo.shape[dim + 1 :]
     return lo.reshape(shape).amin(dim + 1), hi.reshape(shape).amax(dim + 1)
 
 
-def first_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Tensor | None = None,
-                   ego_box: tuple | None = None, obj_box: tuple | None = None, step_mask: torch.Tensor | None = None,
-                   chunk: int = 8) -> tuple[torch.Tensor, torch.Tensor]:
+def first_contacts(
+    ego,
+    obj: torch.Tensor,
+    valid: torch.Tensor,
+    frames: torch.Tensor | None = None,
+    ego_box: tuple | None = None,
+    obj_box: tuple | None = None,
+    step_mask: torch.Tensor | None = None,
+    chunk: int = 8,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Per (scene, proposal, object): whether the ego polygon ever intersects the object, and the first step it does.
 
     navsim's NC and TTC put an object on a permanent ignore list at its first contact, so only the first contact of
@@ -309,7 +316,9 @@ def first_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Te
         emax = torch.where(step_mask[..., None], emax, torch.full_like(emax, -torch.inf))
     ecmin, ecmax = _chunk_bounds(emin, emax, 2, chunk)  # (B, K, C, 2) swept per chunk
     ocmin, ocmax = _chunk_bounds(omin, omax, 1, chunk)  # (B, C, A, 2)
-    swept = ((ecmax[:, :, :, None] >= ocmin[:, None]) & (ocmax[:, None] >= ecmin[:, :, :, None])).all(-1)  # (B, K, C, A)
+    swept = ((ecmax[:, :, :, None] >= ocmin[:, None]) & (ocmax[:, None] >= ecmin[:, :, :, None])).all(
+        -1
+    )  # (B, K, C, A)
     bi, ki, ci, ai = torch.nonzero(swept, as_tuple=True)  # time-ordered per (b, k, a): chunks ascend within a triple
     if len(bi) == 0:
         return has, first
@@ -322,7 +331,9 @@ def first_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Te
     for d in range(2):
         ex_lo, ex_hi = emin[..., d].reshape(-1), emax[..., d].reshape(-1)
         ob_lo, ob_hi = omin[..., d].reshape(-1), omax[..., d].reshape(-1)
-        overlap &= (ex_hi.index_select(0, ie) >= ob_lo.index_select(0, io)) & (ob_hi.index_select(0, io) >= ex_lo.index_select(0, ie))
+        overlap &= (ex_hi.index_select(0, ie) >= ob_lo.index_select(0, io)) & (
+            ob_hi.index_select(0, io) >= ex_lo.index_select(0, ie)
+        )
     pi, si = torch.nonzero(overlap.view(-1, chunk), as_tuple=True)
     bc, kc, tc, ac = bi[pi], ki[pi], ti[pi, si], ai[pi]  # candidate pairs (P,)
     if len(bc) == 0:
@@ -344,12 +355,14 @@ def first_contacts(ego, obj: torch.Tensor, valid: torch.Tensor, frames: torch.Te
     lo, width, num_ranks = 0, 1, len(rank_end)
     while lo < num_ranks:
         start = 0 if lo == 0 else int(rank_end[lo - 1])
-        sel = by_rank[start:int(rank_end[min(lo + width, num_ranks) - 1])]
+        sel = by_rank[start : int(rank_end[min(lo + width, num_ranks) - 1])]
         sel = sel[~done[triple[sel]]]
         if len(sel):
             polys = ego(bc[sel], kc[sel], tc[sel]) if callable(ego) else ego[bc[sel], kc[sel], tc[sel]]  # (P, 4, 2)
             fr = tc[sel] if frames is None else frames[tc[sel]]
-            hit = sat_intersects(polys, obj_flat.index_select(0, (bc[sel] * n_frames + fr) * a_n + ac[sel]).view(-1, 4, 2))
+            hit = sat_intersects(
+                polys, obj_flat.index_select(0, (bc[sel] * n_frames + fr) * a_n + ac[sel]).view(-1, 4, 2)
+            )
             hs = sel[hit]
             if len(hs):
                 win = torch.full((b * k * a_n,), big, dtype=torch.long, device=emin.device)

@@ -16,10 +16,19 @@ from prodrive.errors import DataFormatError
 from prodrive.scoring.config import NUM_OBS_FRAMES, MapType
 from prodrive.scoring.scene import ScoringScene
 
-REQUIRED = ("ego_state_array", "pdm_closed_states_10hz", "centerline", "route_lane_ids", "drivable_area_map", "observation_10hz")
+REQUIRED = (
+    "ego_state_array",
+    "pdm_closed_states_10hz",
+    "centerline",
+    "route_lane_ids",
+    "drivable_area_map",
+    "observation_10hz",
+)
 
 
-def scene_from_interchange(block: dict[str, Any], source: str = "<dict>", device: str | torch.device = "cpu") -> ScoringScene:
+def scene_from_interchange(
+    block: dict[str, Any], source: str = "<dict>", device: str | torch.device = "cpu"
+) -> ScoringScene:
     """Build a :class:`ScoringScene` from a ``metric_cache`` block (docs/scoring.md).
 
     Raises:
@@ -46,13 +55,21 @@ def scene_from_interchange(block: dict[str, Any], source: str = "<dict>", device
     for entry in block["drivable_area_map"]:
         typ = str(entry["type"]).upper()
         if typ not in MapType.__members__:
-            raise DataFormatError(f"{source}: drivable_area_map type {entry['type']!r} unknown; expected {list(MapType.__members__)}")
+            raise DataFormatError(
+                f"{source}: drivable_area_map type {entry['type']!r} unknown; expected {list(MapType.__members__)}"
+            )
         rings = [entry["polygon"]] + list(entry.get("holes", []))
         polygons.append((str(entry["token"]), typ, rings))
     try:
         return ScoringScene.build(
-            ego_state=ego, time_us=int(block.get("time_us", 0)), pdm_closed_reference=pdm[:, :3], centerline=cl,
-            polygons=polygons, route_lane_ids=block["route_lane_ids"], observation=obs, device=device,
+            ego_state=ego,
+            time_us=int(block.get("time_us", 0)),
+            pdm_closed_reference=pdm[:, :3],
+            centerline=cl,
+            polygons=polygons,
+            route_lane_ids=block["route_lane_ids"],
+            observation=obs,
+            device=device,
         )
     except (KeyError, ValueError) as e:
         raise DataFormatError(f"{source}: {e}") from None
@@ -84,19 +101,30 @@ def interchange_from_scene(scene: ScoringScene, pdm_closed_states: np.ndarray | 
         frame = []
         for a, tok in enumerate(scene.obs_tokens):
             if valid[f, a]:
-                frame.append({
-                    "token": tok, "type": "vehicle" if float(scene.obs_collision_score[a]) == 0.0 else "generic_object",
-                    "polygon": corners[f, a].tolist(), "is_agent_instance": bool(scene.obs_is_agent[a]),
-                    "unique_velocity": [0.0, 0.0] if stopped[a] else [1.0, 0.0], "unique_heading": 0.0,
-                })
+                frame.append(
+                    {
+                        "token": tok,
+                        "type": "vehicle" if float(scene.obs_collision_score[a]) == 0.0 else "generic_object",
+                        "polygon": corners[f, a].tolist(),
+                        "is_agent_instance": bool(scene.obs_is_agent[a]),
+                        "unique_velocity": [0.0, 0.0] if stopped[a] else [1.0, 0.0],
+                        "unique_heading": 0.0,
+                    }
+                )
         obs.append(frame)
     return {
-        "time_us": int(scene.time_us), "ego_state_array": scene.ego_state.cpu().numpy().tolist(),
-        "pdm_closed_states_10hz": pdm.tolist(), "centerline": np.concatenate([cl, heading[:, None]], 1).tolist(),
+        "time_us": int(scene.time_us),
+        "ego_state_array": scene.ego_state.cpu().numpy().tolist(),
+        "pdm_closed_states_10hz": pdm.tolist(),
+        "centerline": np.concatenate([cl, heading[:, None]], 1).tolist(),
         "route_lane_ids": list(scene.route_lane_ids),
         "drivable_area_map": [
-            {"token": tok, "type": MapType(int(t)).name, "polygon": np.asarray(rings[0]).tolist(),
-             **({"holes": [np.asarray(h).tolist() for h in rings[1:]]} if len(rings) > 1 else {})}
+            {
+                "token": tok,
+                "type": MapType(int(t)).name,
+                "polygon": np.asarray(rings[0]).tolist(),
+                **({"holes": [np.asarray(h).tolist() for h in rings[1:]]} if len(rings) > 1 else {}),
+            }
             for tok, t, rings in zip(scene.map_tokens, scene.map_types.tolist(), scene.map_rings)
         ],
         "observation_10hz": obs,

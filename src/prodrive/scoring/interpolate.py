@@ -16,8 +16,9 @@ import torch
 from prodrive.scoring.geometry import principal_value
 
 
-def sample_times_us(time_us: int, num_poses: int = 8, interval: float = 0.5, horizon_poses: int = 40,
-                    horizon_interval: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+def sample_times_us(
+    time_us: int, num_poses: int = 8, interval: float = 0.5, horizon_poses: int = 40, horizon_interval: float = 0.1
+) -> tuple[np.ndarray, np.ndarray]:
     """Knot times of the agent trajectory (with the initial state) and the clipped 10 Hz grid, both int64 [us].
 
     Returns:
@@ -52,7 +53,9 @@ def _bracket(x: np.ndarray, x_new: np.ndarray) -> tuple[np.ndarray, ...]:
     return hi - 1, hi, xf[hi - 1], xf[hi], x_new.astype(np.float64)
 
 
-def _lerp(y_lo: torch.Tensor, y_hi: torch.Tensor, x_lo: torch.Tensor, x_hi: torch.Tensor, x_new: torch.Tensor) -> torch.Tensor:
+def _lerp(
+    y_lo: torch.Tensor, y_hi: torch.Tensor, x_lo: torch.Tensor, x_hi: torch.Tensor, x_new: torch.Tensor
+) -> torch.Tensor:
     """scipy ``interp1d(kind='linear')`` arithmetic: slope = dy / dx, then slope * (x - x_lo) + y_lo."""
     return (y_hi - y_lo) / (x_hi - x_lo) * (x_new - x_lo) + y_lo
 
@@ -97,12 +100,15 @@ def reference_poses(poses_ego: torch.Tensor, ego_state: torch.Tensor, time_us: l
     brackets = [_bracket(*sample_times_us(int(t), num_poses=n)) for t in time_us]  # plain numpy, a few us each
     dev, dt = poses_ego.device, poses_ego.dtype
     lo, hi = (torch.as_tensor(np.stack([br[i] for br in brackets]), device=dev) for i in (0, 1))  # (B, 41)
-    x_lo, x_hi, x_new = (torch.as_tensor(np.stack([br[i] for br in brackets]), dtype=dt, device=dev)[:, None, :, None]
-                         for i in (2, 3, 4))  # (B, 1, 41, 1)
+    x_lo, x_hi, x_new = (
+        torch.as_tensor(np.stack([br[i] for br in brackets]), dtype=dt, device=dev)[:, None, :, None] for i in (2, 3, 4)
+    )  # (B, 1, 41, 1)
     origin = ego_state[:, None, :3].expand(b, k, 3)
     absolute = relative_to_absolute(origin, poses_ego)  # (B, K, 8, 3)
     states = torch.cat([origin[..., None, :], absolute], dim=-2)  # (B, K, 9, 3)
-    values = torch.cat([states[..., :2], np_unwrap(states[..., 2], dim=-1)[..., None]], dim=-1)  # x, y, unwrapped heading
+    values = torch.cat(
+        [states[..., :2], np_unwrap(states[..., 2], dim=-1)[..., None]], dim=-1
+    )  # x, y, unwrapped heading
 
     def pick(i: torch.Tensor) -> torch.Tensor:  # (B, K, 41, 3) knot values at per-scene indices
         return values.gather(-2, i[:, None, :, None].expand(b, k, i.shape[-1], 3))

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from shapely.geometry import Point
 
 from prodrive.scoring.config import PACIFICA, PDMScorerConfig
 from prodrive.scoring.interpolate import resample_states
@@ -26,7 +25,14 @@ from prodrive.scoring.pdm_closed import (
     unroll_proposals,
 )
 from prodrive.scoring.road_graph import RoadGraph
-from prodrive.scoring.route import centerline_points, correct_route, drivable_area, route_lane_dict, starting_lane, tokens_intersecting
+from prodrive.scoring.route import (
+    centerline_points,
+    correct_route,
+    drivable_area,
+    route_lane_dict,
+    starting_lane,
+    tokens_intersecting,
+)
 from prodrive.scoring.scene import ScoringScene
 from prodrive.scoring.simulate import simulate
 
@@ -62,16 +68,35 @@ def _forecast_scene(world: ForecastWorld, polygons, route_ids, centerline_xy, eg
         frame = []
         for tok in keep:
             o = world.objects[tok]
-            frame.append({"token": tok, "type": "vehicle" if o.is_agent else "generic_object",
-                          "polygon": np.asarray(world.polygon(t, tok).exterior.coords)[:4].tolist(),
-                          "is_agent_instance": o.is_agent, "unique_velocity": [o.speed, 0.0] if o.is_agent else None})
+            frame.append(
+                {
+                    "token": tok,
+                    "type": "vehicle" if o.is_agent else "generic_object",
+                    "polygon": np.asarray(world.polygon(t, tok).exterior.coords)[:4].tolist(),
+                    "is_agent_instance": o.is_agent,
+                    "unique_velocity": [o.speed, 0.0] if o.is_agent else None,
+                }
+            )
         obs.append(frame)
-    return ScoringScene.build(ego_state=ego.state_array, time_us=ego.time_us, pdm_closed_reference=np.zeros((41, 3)),
-                              centerline=centerline_xy, polygons=polygons, route_lane_ids=route_ids, observation=obs)
+    return ScoringScene.build(
+        ego_state=ego.state_array,
+        time_us=ego.time_us,
+        pdm_closed_reference=np.zeros((41, 3)),
+        centerline=centerline_xy,
+        polygons=polygons,
+        route_lane_ids=route_ids,
+        observation=obs,
+    )
 
 
-def build_metric_cache(ego: EgoInput, frames: list[list[TrackedBox]], graph: RoadGraph, route_roadblock_ids: list[str],
-                       traffic_lights: list[tuple[str, bool]], config: PDMScorerConfig = PDMScorerConfig()) -> tuple[ScoringScene, dict]:
+def build_metric_cache(
+    ego: EgoInput,
+    frames: list[list[TrackedBox]],
+    graph: RoadGraph,
+    route_roadblock_ids: list[str],
+    traffic_lights: list[tuple[str, bool]],
+    config: PDMScorerConfig = PDMScorerConfig(),
+) -> tuple[ScoringScene, dict]:
     """Run route correction, PDM-Closed and the GT interpolation for one scene.
 
     Args:
@@ -89,7 +114,10 @@ def build_metric_cache(ego: EgoInput, frames: list[list[TrackedBox]], graph: Roa
     if not lanes:
         raise ValueError("the route has no lanes (route roadblock ids not on the map?)")
     drivable = drivable_area(graph, ego.center, 100.0)
-    polygons = [(tok, typ, [np.asarray(p.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in p.interiors]) for tok, typ, p in drivable]
+    polygons = [
+        (tok, typ, [np.asarray(p.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in p.interiors])
+        for tok, typ, p in drivable
+    ]
     ego_poly = footprint(rear)
     lane = starting_lane(rear, ego.center, ego_poly, lanes, tokens_intersecting(drivable, rear))
     cl_states = centerline_points(lane, graph, route_ids, lanes)
@@ -100,8 +128,10 @@ def build_metric_cache(ego: EgoInput, frames: list[list[TrackedBox]], graph: Roa
     fscene = _forecast_scene(world, polygons, list(lanes), centerline.states[:, :2], ego)
     from prodrive.scoring.scene import SceneBatch
 
-    ref = torch.as_tensor(states[:, : 41, :3], dtype=torch.float64)
-    sim = simulate(ref, torch.as_tensor(ego.state_array, dtype=torch.float64)[None], config.mode, PACIFICA, config.lstsq_solver)
+    ref = torch.as_tensor(states[:, :41, :3], dtype=torch.float64)
+    sim = simulate(
+        ref, torch.as_tensor(ego.state_array, dtype=torch.float64)[None], config.mode, PACIFICA, config.lstsq_solver
+    )
     best, _ = select_proposal(sim, SceneBatch.collate([fscene]), config)
     traj = extend_best(ctx, world, best)  # (51, 11) path poses, velocities 0
     knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
@@ -110,18 +140,32 @@ def build_metric_cache(ego: EgoInput, frames: list[list[TrackedBox]], graph: Roa
     pdm_states[:, :3] = pdm_ref
     observation = interpolate_gt(frames)
     block = {
-        "time_us": int(ego.time_us), "ego_state_array": ego.state_array.tolist(), "pdm_closed_states_10hz": pdm_states.tolist(),
-        "centerline": centerline.states.tolist(), "route_lane_ids": list(lanes),
-        "drivable_area_map": [{"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in polygons],
+        "time_us": int(ego.time_us),
+        "ego_state_array": ego.state_array.tolist(),
+        "pdm_closed_states_10hz": pdm_states.tolist(),
+        "centerline": centerline.states.tolist(),
+        "route_lane_ids": list(lanes),
+        "drivable_area_map": [
+            {"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in polygons
+        ],
         "observation_10hz": observation,
         "pdm_closed": {"proposal": int(best), "route_roadblock_ids": route_ids, "starting_lane": lane.id},
     }
-    scene = ScoringScene.build(ego_state=ego.state_array, time_us=ego.time_us, pdm_closed_reference=pdm_ref,
-                               centerline=centerline.states[:, :2], polygons=polygons, route_lane_ids=list(lanes), observation=observation)
+    scene = ScoringScene.build(
+        ego_state=ego.state_array,
+        time_us=ego.time_us,
+        pdm_closed_reference=pdm_ref,
+        centerline=centerline.states[:, :2],
+        polygons=polygons,
+        route_lane_ids=list(lanes),
+        observation=observation,
+    )
     return scene, block
 
 
-def golden_scene_inputs(data: dict) -> tuple[EgoInput, list[list[TrackedBox]], RoadGraph, list[str], list[tuple[str, bool]]]:
+def golden_scene_inputs(
+    data: dict,
+) -> tuple[EgoInput, list[list[TrackedBox]], RoadGraph, list[str], list[tuple[str, bool]]]:
     """The inputs of :func:`build_metric_cache` from a golden ``scenes/<name>.json``."""
     e = data["ego"]
     ego = EgoInput(e["x"], e["y"], e["heading"], e["vx"], e["vy"], e["ax"], e["ay"], int(e.get("time_us", 0)))
@@ -130,10 +174,19 @@ def golden_scene_inputs(data: dict) -> tuple[EgoInput, list[list[TrackedBox]], R
         for f, st in enumerate(a["states"][:11]):
             if st is None:
                 continue
-            frames[f].append(TrackedBox(str(a["token"]), str(a["type"]), st[0], st[1], st[2], a["length"], a["width"], a["height"], st[3], st[4]))
+            frames[f].append(
+                TrackedBox(
+                    str(a["token"]),
+                    str(a["type"]),
+                    st[0],
+                    st[1],
+                    st[2],
+                    a["length"],
+                    a["width"],
+                    a["height"],
+                    st[3],
+                    st[4],
+                )
+            )
     lights = [(str(t["lane_connector_id"]), bool(t["red"])) for t in data.get("traffic_lights", [])]
     return ego, frames, RoadGraph.from_golden_map(data["map"]), [str(r) for r in data["route_roadblock_ids"]], lights
-
-
-def point(x: float, y: float) -> Point:
-    return Point(x, y)

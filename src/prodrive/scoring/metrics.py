@@ -15,8 +15,14 @@ import torch
 import torch.nn.functional as F
 
 from prodrive.scoring.config import BBCoordsIndex, EgoAreaIndex, MapType, PDMScorerConfig, StateIndex
-from prodrive.scoring.geometry import (convex_intersects, corner_box, first_contacts, is_agent_ahead, is_agent_behind,
-                                       project_on_linestring)
+from prodrive.scoring.geometry import (
+    convex_intersects,
+    corner_box,
+    first_contacts,
+    is_agent_ahead,
+    is_agent_behind,
+    project_on_linestring,
+)
 from prodrive.scoring.scene import SceneBatch
 
 TTC_OFFSETS = (0, 3, 6, 9)  # [steps of 0.1 s], hard-coded in navsim
@@ -42,7 +48,9 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
         areas (B, N, T, 3) bool (``EgoAreaIndex``), rear_axle_in_intersection (B, N, T) bool.
     """
     b, n, t = coords.shape[:3]
-    pts = torch.cat([coords, states[..., None, : StateIndex.HEADING]], dim=-2)  # (B, N, T, 6, 2): corners, centre, rear axle
+    pts = torch.cat(
+        [coords, states[..., None, : StateIndex.HEADING]], dim=-2
+    )  # (B, N, T, 6, 2): corners, centre, rear axle
     types = batch.map_types  # (B, M), -1 = padding
     lanes, drivable = _isin(types, LANE_TYPES), _isin(types, DRIVABLE_TYPES)
     is_inter, on_route = types == int(MapType.INTERSECTION), batch.map_on_route
@@ -57,13 +65,18 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     rear_inter = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
     for i, idx in enumerate(batch.polygon_indices):
         mi = idx.num_polygons
-        centre = (float(states[i, 0, 0, StateIndex.X]), float(states[i, 0, 0, StateIndex.Y]))  # the grid's window: ego start
+        centre = (
+            float(states[i, 0, 0, StateIndex.X]),
+            float(states[i, 0, 0, StateIndex.Y]),
+        )  # the grid's window: ego start
         qi, pi = idx.contains_pairs(pts[i].reshape(-1, 2), group_mask=groups[i, :, :mi], grid_center=centre)
         si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6
         corner = slot < 4
         lane_hit = corner & lanes[i, pi]
         # each (state, corner, lane) hit is listed once, so summing distinct bits is an OR
-        corner_lanes[i].view(-1).index_put_((si[lane_hit] * m + pi[lane_hit],), (1 << slot[lane_hit]).to(torch.uint8), accumulate=True)
+        corner_lanes[i].view(-1).index_put_(
+            (si[lane_hit] * m + pi[lane_hit],), (1 << slot[lane_hit]).to(torch.uint8), accumulate=True
+        )
         drv = corner & drivable[i, pi]
         corner_drivable[i, si[drv], slot[drv]] = True
         center_route[i, si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
@@ -93,7 +106,9 @@ def no_at_fault_collisions(coords, states, areas, batch: SceneBatch) -> tuple[to
     b, n, t = coords.shape[:3]
     obj = batch.obs_corners  # (B, 51, A, 4, 2)
     # (B, N, A) the first contact decides (ignore lists are permanent)
-    has, first = first_contacts(coords[..., :4, :], obj, _object_validity(batch), obj_box=(batch.obs_box_min, batch.obs_box_max))
+    has, first = first_contacts(
+        coords[..., :4, :], obj, _object_validity(batch), obj_box=(batch.obs_box_min, batch.obs_box_max)
+    )
     # classify only the (scene, proposal, object) triples that touch: (P,) each
     bi, ni, ai = torch.nonzero(has, as_tuple=True)
     fi = first[bi, ni, ai]
@@ -130,7 +145,9 @@ def drivable_area_compliance(areas: torch.Tensor) -> torch.Tensor:
     return (~areas[..., EgoAreaIndex.NON_DRIVABLE_AREA].any(-1)).to(torch.float64)
 
 
-def driving_direction_compliance(coords: torch.Tensor, areas: torch.Tensor, config: PDMScorerConfig, interval: float) -> torch.Tensor:
+def driving_direction_compliance(
+    coords: torch.Tensor, areas: torch.Tensor, config: PDMScorerConfig, interval: float
+) -> torch.Tensor:
     """(..., T, 5, 2) coords, (..., T, 3) areas -> (...,) DDC in {0, 0.5, 1}.
 
     The largest centre distance driven against traffic within any window of ``driving_direction_horizon``.
@@ -144,8 +161,11 @@ def driving_direction_compliance(coords: torch.Tensor, areas: torch.Tensor, conf
     sums = F.pad(step, (horizon, 0)).unfold(-1, horizon + 1, 1).sum(-1)  # (..., T) sum of steps max(0, i - h) .. i
     m = sums.amax(-1)
     one, half, zero = torch.ones_like(m), torch.full_like(m, 0.5), torch.zeros_like(m)
-    return torch.where(m < config.driving_direction_compliance_threshold, one,
-                       torch.where(m < config.driving_direction_violation_threshold, half, zero))
+    return torch.where(
+        m < config.driving_direction_compliance_threshold,
+        one,
+        torch.where(m < config.driving_direction_violation_threshold, half, zero),
+    )
 
 
 def ego_progress_raw(coords: torch.Tensor, centerline: torch.Tensor) -> torch.Tensor:
@@ -157,20 +177,25 @@ def ego_progress_raw(coords: torch.Tensor, centerline: torch.Tensor) -> torch.Te
     """
     b, n = coords.shape[:2]
     # every proposal starts from the same initial state, so the start is projected once per scene
-    c = torch.cat([coords[:, :1, 0, BBCoordsIndex.CENTER], coords[:, :, -1, BBCoordsIndex.CENTER]], dim=1)  # (B, 1 + N, 2)
+    c = torch.cat(
+        [coords[:, :1, 0, BBCoordsIndex.CENTER], coords[:, :, -1, BBCoordsIndex.CENTER]], dim=1
+    )  # (B, 1 + N, 2)
     s = project_on_linestring(c, centerline)  # (B, 1 + N)
     return torch.clamp(s[:, 1:] - s[:, :1], min=0.0)
 
 
-def time_to_collision(coords, states, areas, in_intersection, batch: SceneBatch, config: PDMScorerConfig,
-                      interval: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def time_to_collision(
+    coords, states, areas, in_intersection, batch: SceneBatch, config: PDMScorerConfig, interval: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """TTC in {0, 1} per proposal, the first violating step and that object's index (-1 if none); (B, N) each."""
     b, n, t = coords.shape[:3]
     speed = torch.hypot(states[..., StateIndex.VELOCITY_X], states[..., StateIndex.VELOCITY_Y])  # (B, N, T)
-    dxy = torch.stack([torch.cos(states[..., StateIndex.HEADING]) * speed, torch.sin(states[..., StateIndex.HEADING]) * speed], -1)
+    dxy = torch.stack(
+        [torch.cos(states[..., StateIndex.HEADING]) * speed, torch.sin(states[..., StateIndex.HEADING]) * speed], -1
+    )
     ego = coords[..., :4, :]
     rear = states[..., :3]
-    fault_area = (areas[..., EgoAreaIndex.MULTIPLE_LANES] | areas[..., EgoAreaIndex.NON_DRIVABLE_AREA] | in_intersection)
+    fault_area = areas[..., EgoAreaIndex.MULTIPLE_LANES] | areas[..., EgoAreaIndex.NON_DRIVABLE_AREA] | in_intersection
     n_off = len(TTC_OFFSETS)
     offs = torch.as_tensor(TTC_OFFSETS, device=coords.device)
     dts = torch.as_tensor([float(o) * interval for o in TTC_OFFSETS], dtype=coords.dtype, device=coords.device)
@@ -180,7 +205,9 @@ def time_to_collision(coords, states, areas, in_intersection, batch: SceneBatch,
 
     def projected(bi: torch.Tensor, ki: torch.Tensor, ti: torch.Tensor) -> torch.Tensor:
         row = (bi * n + ki) * t + torch.div(ti, n_off, rounding_mode="floor")
-        return ego_flat.index_select(0, row) + dxy_flat.index_select(0, row)[:, None, :] * dts[ti % n_off][:, None, None]
+        return (
+            ego_flat.index_select(0, row) + dxy_flat.index_select(0, row)[:, None, :] * dts[ti % n_off][:, None, None]
+        )
 
     frames = (torch.arange(t, device=coords.device)[:, None] + offs[None]).reshape(-1)  # (T*4,)
     # bounds of the projected boxes = the ego bounds shifted (rounding is monotone, so this is exact)
@@ -189,9 +216,15 @@ def time_to_collision(coords, states, areas, in_intersection, batch: SceneBatch,
     pmin, pmax = (e[..., None, :] + shift for e in (emin, emax))
     # only steps where the ego moves can violate; (B, N, A) first contact at step index t * 4 + offset
     moving = (speed >= config.stopped_speed_threshold)[..., None].expand(b, n, t, n_off).reshape(b, n, t * n_off)
-    has, first = first_contacts(projected, batch.obs_corners, _object_validity(batch), frames,
-                                ego_box=(pmin.reshape(b, n, t * n_off, 2), pmax.reshape(b, n, t * n_off, 2)),
-                                obj_box=(batch.obs_box_min, batch.obs_box_max), step_mask=moving)
+    has, first = first_contacts(
+        projected,
+        batch.obs_corners,
+        _object_validity(batch),
+        frames,
+        ego_box=(pmin.reshape(b, n, t * n_off, 2), pmax.reshape(b, n, t * n_off, 2)),
+        obj_box=(batch.obs_box_min, batch.obs_box_max),
+        step_mask=moving,
+    )
     step = torch.div(first, n_off, rounding_mode="floor")  # (B, N, A)
     bi, ni, ai = torch.nonzero(has, as_tuple=True)  # triples with a contact while moving: (P,) each
     fi, si = first[bi, ni, ai], step[bi, ni, ai]

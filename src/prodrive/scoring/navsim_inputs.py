@@ -35,8 +35,20 @@ def frame_boxes_global(scene: Scene, idx: int) -> list[TrackedBox]:
         if name in AGENT_TYPES:
             v = ann.velocity_3d[i]
             vx, vy = float(v[0] * c - v[1] * s), float(v[0] * s + v[1] * c)
-        out.append(TrackedBox(ann.track_tokens[i], name, gx, gy, gh, float(b[BoxIndex.LENGTH]), float(b[BoxIndex.WIDTH]),
-                              float(b[BoxIndex.HEIGHT]), vx, vy))
+        out.append(
+            TrackedBox(
+                ann.track_tokens[i],
+                name,
+                gx,
+                gy,
+                gh,
+                float(b[BoxIndex.LENGTH]),
+                float(b[BoxIndex.WIDTH]),
+                float(b[BoxIndex.HEIGHT]),
+                vx,
+                vy,
+            )
+        )
     return out
 
 
@@ -66,8 +78,16 @@ def metric_cache_inputs(scene: Scene):
         raise ValueError(f"scene {scene.scene_metadata.initial_token}: metric caching needs 10 future frames")
     fr = scene.frames[cur]
     es = fr.ego_status
-    ego = EgoInput(float(es.ego_pose[0]), float(es.ego_pose[1]), float(es.ego_pose[2]), float(es.ego_velocity[0]),
-                   float(es.ego_velocity[1]), float(es.ego_acceleration[0]), float(es.ego_acceleration[1]), int(fr.timestamp))
+    ego = EgoInput(
+        float(es.ego_pose[0]),
+        float(es.ego_pose[1]),
+        float(es.ego_pose[2]),
+        float(es.ego_velocity[0]),
+        float(es.ego_velocity[1]),
+        float(es.ego_acceleration[0]),
+        float(es.ego_acceleration[1]),
+        int(fr.timestamp),
+    )
     frames = [frame_boxes_global(scene, cur + k) for k in range(11)]
     lights = [(str(cid), bool(red)) for cid, red in fr.traffic_lights]
     return ego, frames, road_graph(scene.map_api), [str(r) for r in fr.roadblock_ids], lights

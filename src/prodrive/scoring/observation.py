@@ -41,7 +41,12 @@ class TrackedBox:
 def box_corners(x: float, y: float, heading: float, length: float, width: float) -> list[list[float]]:
     """nuPlan ``OrientedBox.all_corners`` (FL, RL, RR, FR) with nuPlan's arithmetic."""
     out = []
-    for lon, lat in ((length / 2.0, width / 2.0), (-length / 2.0, width / 2.0), (-length / 2.0, -width / 2.0), (length / 2.0, -width / 2.0)):
+    for lon, lat in (
+        (length / 2.0, width / 2.0),
+        (-length / 2.0, width / 2.0),
+        (-length / 2.0, -width / 2.0),
+        (length / 2.0, -width / 2.0),
+    ):
         dx = (lat * np.cos(heading + HALF_PI)) + (lon * np.cos(heading))
         dy = (lat * np.sin(heading + HALF_PI)) + (lon * np.sin(heading))
         out.append([x + dx, y + dy])
@@ -85,7 +90,13 @@ def interpolate_gt(frames: list[list[TrackedBox]]) -> list[list[dict]]:
         for tok, (time, vals, fn) in interps.items():
             ob = first[tok]
             if time[0] == time[-1]:
-                x, y, h, vx, vy = ob.x, ob.y, ob.heading, (ob.vx if ob.is_agent else 0.0), (ob.vy if ob.is_agent else 0.0)
+                x, y, h, vx, vy = (
+                    ob.x,
+                    ob.y,
+                    ob.heading,
+                    (ob.vx if ob.is_agent else 0.0),
+                    (ob.vy if ob.is_agent else 0.0),
+                )
             elif time[0] <= t <= time[-1]:
                 s = fn(t)
                 x, y, h, vx, vy = s[0], s[1], np.arctan2(np.sin(s[2]), np.cos(s[2])), s[3], s[4]
@@ -93,10 +104,16 @@ def interpolate_gt(frames: list[list[TrackedBox]]) -> list[list[dict]]:
                 continue
             if tok not in unique:
                 unique[tok] = {"velocity": [float(vx), float(vy)] if ob.is_agent else None, "heading": float(h)}
-            frame.append({
-                "token": tok, "type": ob.category, "polygon": box_corners(x, y, h, ob.length, ob.width),
-                "is_agent_instance": ob.is_agent, "unique_velocity": unique[tok]["velocity"], "unique_heading": unique[tok]["heading"],
-            })
+            frame.append(
+                {
+                    "token": tok,
+                    "type": ob.category,
+                    "polygon": box_corners(x, y, h, ob.length, ob.width),
+                    "is_agent_instance": ob.is_agent,
+                    "unique_velocity": unique[tok]["velocity"],
+                    "unique_heading": unique[tok]["heading"],
+                }
+            )
         frames_out.append(frame)
     return frames_out
 
@@ -130,10 +147,21 @@ def forecast_objects(objects: list[TrackedBox], ego_center: np.ndarray, radius: 
             forward = np.abs(np.arctan2(np.sin(ob.heading - vel_angle), np.cos(ob.heading - vel_angle))) < np.pi / 2
             h = ob.heading if forward else np.arctan2(np.sin(ob.heading + np.pi), np.cos(ob.heading + np.pi))
             speed = float(np.hypot(ob.vx, ob.vy))
-            dyn[ob.category].append(ForecastObject(ob.token, corners, np.array([np.cos(h) * speed, np.sin(h) * speed]), True, speed,
-                                                     ob.heading, np.array([ob.x, ob.y])))
+            dyn[ob.category].append(
+                ForecastObject(
+                    ob.token,
+                    corners,
+                    np.array([np.cos(h) * speed, np.sin(h) * speed]),
+                    True,
+                    speed,
+                    ob.heading,
+                    np.array([ob.x, ob.y]),
+                )
+            )
         else:
-            static.append(ForecastObject(ob.token, corners, np.zeros(2), False, 0.0, ob.heading, np.array([ob.x, ob.y])))
+            static.append(
+                ForecastObject(ob.token, corners, np.zeros(2), False, 0.0, ob.heading, np.array([ob.x, ob.y]))
+            )
 
     def nearest(items, cap):
         if not items:

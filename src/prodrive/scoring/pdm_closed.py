@@ -69,7 +69,11 @@ class DiscretePath:
 
     def parallel(self, offset: float) -> "DiscretePath":
         theta = self.raw[:, 2] + np.pi / 2
-        return DiscretePath(np.stack([self.raw[:, 0] + np.cos(theta) * offset, self.raw[:, 1] + np.sin(theta) * offset, self.raw[:, 2]], 1))
+        return DiscretePath(
+            np.stack(
+                [self.raw[:, 0] + np.cos(theta) * offset, self.raw[:, 1] + np.sin(theta) * offset, self.raw[:, 2]], 1
+            )
+        )
 
 
 def footprint(rear: np.ndarray) -> Polygon:
@@ -90,7 +94,9 @@ class ForecastWorld:
     collided: list[str]
 
     @classmethod
-    def build(cls, objects: list[ForecastObject], red_lights: list[tuple[str, Polygon]], ego_polygon: Polygon) -> "ForecastWorld":
+    def build(
+        cls, objects: list[ForecastObject], red_lights: list[tuple[str, Polygon]], ego_polygon: Polygon
+    ) -> "ForecastWorld":
         tokens = [o.token for o in objects] + [t for t, _ in red_lights]
         polys = []
         for sample in np.arange(0, TRAJECTORY_POSES + 2, 2):
@@ -120,8 +126,9 @@ def _leading_velocity(ego_heading: float, ob: ForecastObject | None) -> float:
     return float(np.cos(rel) * ob.speed - np.sin(rel) * 0.0 + 0.0)
 
 
-def unroll_proposals(rear: np.ndarray, vx: float, centerline: DiscretePath, speed_limit: float | None,
-                     world: ForecastWorld) -> tuple[np.ndarray, list[DiscretePath], dict]:
+def unroll_proposals(
+    rear: np.ndarray, vx: float, centerline: DiscretePath, speed_limit: float | None, world: ForecastWorld
+) -> tuple[np.ndarray, list[DiscretePath], dict]:
     """IDM unrolling of the 15 proposals to 4 s. Returns states (15, 51, 11) (x, y, heading filled up to t = 40)."""
     paths = [centerline] + [centerline.parallel(o) for o in LATERAL_OFFSETS]
     fr = np.asarray(SPEED_LIMIT_FRACTIONS)
@@ -223,8 +230,22 @@ def select_proposal(states_sim: torch.Tensor, batch, config: PDMScorerConfig) ->
     return int(torch.argmax(scores)), scores
 
 
-def red_light_polygons(traffic_lights: list[tuple[str, bool]], route_lanes: dict[str, GraphLane]) -> list[tuple[str, Polygon]]:
-    return [(f"{RED_LIGHT}_{cid}", route_lanes[str(cid)].polygon) for cid, red in traffic_lights if red and str(cid) in route_lanes]
+def red_light_polygons(
+    traffic_lights: list[tuple[str, bool]], route_lanes: dict[str, GraphLane]
+) -> list[tuple[str, Polygon]]:
+    return [
+        (f"{RED_LIGHT}_{cid}", route_lanes[str(cid)].polygon)
+        for cid, red in traffic_lights
+        if red and str(cid) in route_lanes
+    ]
 
 
-__all__ = ["AGENT_TYPES", "DiscretePath", "ForecastWorld", "extend_best", "footprint", "red_light_polygons", "select_proposal", "unroll_proposals"]
+__all__ = [
+    "DiscretePath",
+    "ForecastWorld",
+    "extend_best",
+    "footprint",
+    "red_light_polygons",
+    "select_proposal",
+    "unroll_proposals",
+]

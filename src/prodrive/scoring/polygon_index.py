@@ -15,13 +15,14 @@ cells go through the slab test. Both paths give the same bits.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-GRID_MARGIN = 1e-6  # [m] a cell is "pure" only if every edge stays this far from it (float error is ~1e-9 m at UTM scale)
+GRID_MARGIN = (
+    1e-6  # [m] a cell is "pure" only if every edge stays this far from it (float error is ~1e-9 m at UTM scale)
+)
 GRID_CELL = 0.5  # [m] cell side
 GRID_RADIUS = 64.0  # [m] half-side of the grid's window around the ego (points outside it take the slab test)
 GRID_BUILD_QUERIES = 60_000  # queries a polygon index must have answered (all calls) before its grid is built (~25 ms)
@@ -46,7 +47,9 @@ class CellGrid:
     polys: torch.Tensor
     state: torch.Tensor
 
-    def lookup(self, px: torch.Tensor, py: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def lookup(
+        self, px: torch.Tensor, py: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(Q,) points -> whether each lies in the window (Q,), and the entries of their cells as a sparse list:
         point index, polygon id and state (1 inside, 2 boundary), (E,) each."""
         ix = torch.floor((px - self.origin[0]) / self.cell).long()
@@ -147,12 +150,23 @@ class PolygonIndex:
             if len(slabs[j]):
                 gslab[j, : len(gy)] = np.searchsorted(slabs[j], gy, side="right") - 1
         t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)  # noqa: E731
-        return cls(bbox=t(np.asarray(bboxes).reshape(m, 4)), slab_y=t(slab_y), slab_edges=torch.as_tensor(slab_e, device=device),
-                   horiz_edges=torch.as_tensor(horiz_e, device=device), horiz_y=t(horiz_y), edges=t(edges),
-                   num_slabs=[len(sl) for sl in slabs], slab_width=[max(1, max((len(x) for x in sets), default=1)) for sets in slab_sets],
-                   global_y=t(gy if len(gy) else np.array([np.inf])), global_slab=torch.as_tensor(gslab, device=device),
-                   edge_owner=torch.as_tensor(np.repeat(np.arange(m), [len(np.asarray(e).reshape(-1, 2, 2)) for e in polygon_edges]),
-                                              dtype=torch.long, device=device))
+        return cls(
+            bbox=t(np.asarray(bboxes).reshape(m, 4)),
+            slab_y=t(slab_y),
+            slab_edges=torch.as_tensor(slab_e, device=device),
+            horiz_edges=torch.as_tensor(horiz_e, device=device),
+            horiz_y=t(horiz_y),
+            edges=t(edges),
+            num_slabs=[len(sl) for sl in slabs],
+            slab_width=[max(1, max((len(x) for x in sets), default=1)) for sets in slab_sets],
+            global_y=t(gy if len(gy) else np.array([np.inf])),
+            global_slab=torch.as_tensor(gslab, device=device),
+            edge_owner=torch.as_tensor(
+                np.repeat(np.arange(m), [len(np.asarray(e).reshape(-1, 2, 2)) for e in polygon_edges]),
+                dtype=torch.long,
+                device=device,
+            ),
+        )
 
     def grid(self, center: tuple[float, float]) -> CellGrid:
         """The (cached) :class:`CellGrid` of the window of half-side ``GRID_RADIUS`` around ``center`` (first call)."""
@@ -210,7 +224,9 @@ class PolygonIndex:
         heads = np.nonzero(run_start)[0]
         centre = origin + (np.stack([cell[heads] // ny, cell[heads] % ny], 1) + 0.5) * side
         t = lambda v: torch.as_tensor(v, dtype=dtype, device=dev)  # noqa: E731
-        head_in = self._exact_pairs(t(centre[:, 0]), t(centre[:, 1]), torch.as_tensor(poly[heads], device=dev)).cpu().numpy()
+        head_in = (
+            self._exact_pairs(t(centre[:, 0]), t(centre[:, 1]), torch.as_tensor(poly[heads], device=dev)).cpu().numpy()
+        )
         inside = head_in[run]
         cells = np.concatenate([boundary // m, cell[inside]])
         polys = np.concatenate([boundary % m, poly[inside]])
@@ -219,20 +235,40 @@ class PolygonIndex:
         count = np.bincount(cells, minlength=nx * ny)
         start = np.zeros(nx * ny + 1, dtype=np.int32)
         start[1:] = np.cumsum(count)
-        return CellGrid(origin=t(origin), cell=side, nx=nx, ny=ny, start=torch.as_tensor(start, device=dev),
-                        polys=torch.as_tensor(polys[order].astype(np.int16), device=dev),
-                        state=torch.as_tensor(state[order], device=dev))
+        return CellGrid(
+            origin=t(origin),
+            cell=side,
+            nx=nx,
+            ny=ny,
+            start=torch.as_tensor(start, device=dev),
+            polys=torch.as_tensor(polys[order].astype(np.int16), device=dev),
+            state=torch.as_tensor(state[order], device=dev),
+        )
 
-    def contains(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None, group_mask: torch.Tensor | None = None,
-                 use_grid: bool | None = None, grid_center: tuple[float, float] | None = None) -> torch.Tensor:
-        """(Q, 2) points -> (Q, M) bool, strict interior (boundary points are outside); :meth:`contains_pairs` densified."""
+    def contains(
+        self,
+        points: torch.Tensor,
+        polygon_mask: torch.Tensor | None = None,
+        group_mask: torch.Tensor | None = None,
+        use_grid: bool | None = None,
+        grid_center: tuple[float, float] | None = None,
+    ) -> torch.Tensor:
+        """(Q, 2) points -> (Q, M) bool, strict interior (boundary points are outside); :meth:`contains_pairs`
+        densified.
+        """
         out = torch.zeros((points.shape[0], self.num_polygons), dtype=torch.bool, device=points.device)
         qi, mi = self.contains_pairs(points, polygon_mask, group_mask, use_grid, grid_center)
         out[qi, mi] = True
         return out
 
-    def contains_pairs(self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None, group_mask: torch.Tensor | None = None,
-                       use_grid: bool | None = None, grid_center: tuple[float, float] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def contains_pairs(
+        self,
+        points: torch.Tensor,
+        polygon_mask: torch.Tensor | None = None,
+        group_mask: torch.Tensor | None = None,
+        use_grid: bool | None = None,
+        grid_center: tuple[float, float] | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The (point, polygon) pairs with the point strictly inside (boundary points are outside), as (P,) indices.
 
         ``polygon_mask`` (M,) or (Q, M) restricts the test to some (point, polygon) pairs (the others are never hits);
@@ -250,7 +286,12 @@ class PolygonIndex:
             use_grid = "_grid" in self.__dict__ or self.__dict__["_queries"] >= GRID_BUILD_QUERIES
         if grid_center is None or not use_grid:
             bb = self.bbox
-            inb = (px[:, None] >= bb[:, 0]) & (px[:, None] <= bb[:, 2]) & (py[:, None] >= bb[:, 1]) & (py[:, None] <= bb[:, 3])
+            inb = (
+                (px[:, None] >= bb[:, 0])
+                & (px[:, None] <= bb[:, 2])
+                & (py[:, None] >= bb[:, 1])
+                & (py[:, None] <= bb[:, 3])
+            )
             if polygon_mask is not None:
                 inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
             if group_mask is not None:
@@ -286,7 +327,9 @@ class PolygonIndex:
         bb = self.bbox[mi]
         inb = (x >= bb[:, 0]) & (x <= bb[:, 2]) & (y >= bb[:, 1]) & (y <= bb[:, 3])
         # the slab of every pair: one search in the global y table, one gather of the local slab
-        uq = torch.searchsorted(self.global_y, y.contiguous(), right=True) - 1  # (P,) global slab, -1 below all vertices
+        uq = (
+            torch.searchsorted(self.global_y, y.contiguous(), right=True) - 1
+        )  # (P,) global slab, -1 below all vertices
         sj = torch.where(uq >= 0, self.global_slab[mi, uq.clamp(min=0)].long(), torch.full_like(uq, -1))  # (P,)
         valid = (sj >= 0) & inb
         sc = sj.clamp(min=0)
@@ -308,7 +351,9 @@ class PolygonIndex:
         """Edge endpoint coordinates as four contiguous (G + 1,) columns; the last row is a dummy for id -1."""
         cols = self.__dict__.get("_cols")
         if cols is None:
-            e = torch.cat([self.edges.reshape(-1, 4), torch.zeros((1, 4), dtype=self.edges.dtype, device=self.edges.device)])
+            e = torch.cat(
+                [self.edges.reshape(-1, 4), torch.zeros((1, 4), dtype=self.edges.dtype, device=self.edges.device)]
+            )
             cols = tuple(e[:, i].contiguous() for i in range(4))
             self.__dict__["_cols"] = cols
         return cols
@@ -320,7 +365,9 @@ class PolygonIndex:
         ax, ay, bx, by = (torch.index_select(c, 0, flat).reshape(ids.shape) for c in self._endpoints())
         return ax, ay, bx, by, valid
 
-    def _crossings_and_on(self, ids: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _crossings_and_on(
+        self, ids: torch.Tensor, x: torch.Tensor, y: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per point: the number of ray crossings to +x among ``ids`` (P, S) and whether it lies on one of them.
 
         Works on the (S, P) transpose: with the long axis innermost the elementwise kernels vectorise (an inner axis
@@ -333,7 +380,10 @@ class PolygonIndex:
             if 0 < n_narrow < len(ids):
                 crossings = torch.empty(len(ids), dtype=torch.long, device=ids.device)
                 on = torch.empty(len(ids), dtype=torch.bool, device=ids.device)
-                for sel, cols in ((torch.nonzero(narrow, as_tuple=True)[0], 2), (torch.nonzero(~narrow, as_tuple=True)[0], ids.shape[1])):
+                for sel, cols in (
+                    (torch.nonzero(narrow, as_tuple=True)[0], 2),
+                    (torch.nonzero(~narrow, as_tuple=True)[0], ids.shape[1]),
+                ):
                     crossings[sel], on[sel] = self._crossings_and_on(ids[sel, :cols], x[sel], y[sel])
                 return crossings, on
             if n_narrow == len(ids):
@@ -352,8 +402,12 @@ class PolygonIndex:
         dx = bx - ax if dx is None else dx
         dy = by - ay if dy is None else dy
         cross = dx * (yy - ay) - dy * (xx - ax)
-        box = ((xx >= torch.minimum(ax, bx)) & (xx <= torch.maximum(ax, bx))
-               & (yy >= torch.minimum(ay, by)) & (yy <= torch.maximum(ay, by)))
+        box = (
+            (xx >= torch.minimum(ax, bx))
+            & (xx <= torch.maximum(ax, bx))
+            & (yy >= torch.minimum(ay, by))
+            & (yy <= torch.maximum(ay, by))
+        )
         return ((cross == 0) & box & valid).any(0)
 
     def _on_edges(self, ids: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:

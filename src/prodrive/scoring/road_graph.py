@@ -64,8 +64,12 @@ class RoadGraph:
         self._rb = [b for b in self.blocks.values() if not b.is_connector]
         self._rbc = [b for b in self.blocks.values() if b.is_connector]
         self._trees = {}
-        for name, geoms in (("rb", [b.polygon for b in self._rb]), ("rbc", [b.polygon for b in self._rbc]),
-                            ("inter", [p for _, p in self.intersections]), ("car", [p for _, p in self.carparks])):
+        for name, geoms in (
+            ("rb", [b.polygon for b in self._rb]),
+            ("rbc", [b.polygon for b in self._rbc]),
+            ("inter", [p for _, p in self.intersections]),
+            ("car", [p for _, p in self.carparks]),
+        ):
             self._trees[name] = STRtree(geoms) if geoms else None
 
     def _query(self, name: str, geom) -> list[int]:
@@ -79,7 +83,10 @@ class RoadGraph:
 
     def proximal_areas(self, point: tuple[float, float], radius: float) -> tuple[list, list]:
         patch = shapely.box(point[0] - radius, point[1] - radius, point[0] + radius, point[1] + radius)
-        return ([self.intersections[i] for i in self._query("inter", patch)], [self.carparks[i] for i in self._query("car", patch)])
+        return (
+            [self.intersections[i] for i in self._query("inter", patch)],
+            [self.carparks[i] for i in self._query("car", patch)],
+        )
 
     def nearest_block(self, point: tuple[float, float], connector: bool) -> GraphBlock | None:
         items = self._rbc if connector else self._rb
@@ -97,13 +104,26 @@ class RoadGraph:
         lanes = {}
         for obj in list(api.lanes.values()) + list(api.lane_connectors.values()):
             sl = obj.speed_limit_mps
-            lanes[obj.id] = GraphLane(obj.id, obj.roadblock_id, obj.polygon, obj.baseline, discrete_headings(obj.baseline),
-                                      None if not np.isfinite(sl) else float(sl), list(obj.incoming_ids), list(obj.outgoing_ids), obj.is_connector)
+            lanes[obj.id] = GraphLane(
+                obj.id,
+                obj.roadblock_id,
+                obj.polygon,
+                obj.baseline,
+                discrete_headings(obj.baseline),
+                None if not np.isfinite(sl) else float(sl),
+                list(obj.incoming_ids),
+                list(obj.outgoing_ids),
+                obj.is_connector,
+            )
         blocks = {}
         for b in sorted(api.roadblocks.values(), key=lambda b: int(b.id)):
-            blocks[b.id] = GraphBlock(b.id, b.polygon, list(b.interior_ids), list(b.incoming_ids), list(b.outgoing_ids), False)
+            blocks[b.id] = GraphBlock(
+                b.id, b.polygon, list(b.interior_ids), list(b.incoming_ids), list(b.outgoing_ids), False
+            )
         for b in sorted(api.roadblock_connectors.values(), key=lambda b: int(b.id)):
-            blocks[b.id] = GraphBlock(b.id, b.polygon, list(b.interior_ids), list(b.incoming_ids), list(b.outgoing_ids), True)
+            blocks[b.id] = GraphBlock(
+                b.id, b.polygon, list(b.interior_ids), list(b.incoming_ids), list(b.outgoing_ids), True
+            )
         inter = sorted(api.polygons[SemanticMapLayer.INTERSECTION].items(), key=lambda kv: int(kv[0]))
         car = sorted(api.polygons[SemanticMapLayer.CARPARK_AREA].items(), key=lambda kv: int(kv[0]))
         return cls(lanes, blocks, list(inter), list(car))
@@ -118,12 +138,26 @@ class RoadGraph:
             for ln in rb["lanes"]:
                 xy = np.asarray(ln["centerline"], dtype=np.float64)[:, :2]
                 sl = ln.get("speed_limit_mps")
-                lanes[ln["id"]] = GraphLane(str(ln["id"]), str(rb["id"]), Polygon(ln["polygon"]), xy, discrete_headings(xy),
-                                            None if sl is None or not np.isfinite(float(sl)) else float(sl),
-                                            [str(x) for x in ln.get("incoming", [])], [str(x) for x in ln.get("outgoing", [])], conn)
+                lanes[ln["id"]] = GraphLane(
+                    str(ln["id"]),
+                    str(rb["id"]),
+                    Polygon(ln["polygon"]),
+                    xy,
+                    discrete_headings(xy),
+                    None if sl is None or not np.isfinite(float(sl)) else float(sl),
+                    [str(x) for x in ln.get("incoming", [])],
+                    [str(x) for x in ln.get("outgoing", [])],
+                    conn,
+                )
                 ids.append(str(ln["id"]))
-            blocks[str(rb["id"])] = GraphBlock(str(rb["id"]), Polygon(rb["polygon"]), ids, [str(x) for x in rb.get("incoming", [])],
-                                               [str(x) for x in rb.get("outgoing", [])], conn)
+            blocks[str(rb["id"])] = GraphBlock(
+                str(rb["id"]),
+                Polygon(rb["polygon"]),
+                ids,
+                [str(x) for x in rb.get("incoming", [])],
+                [str(x) for x in rb.get("outgoing", [])],
+                conn,
+            )
         inter = [(str(x["id"]), Polygon(x["polygon"])) for x in m.get("intersections", [])]
         car = [(str(x["id"]), Polygon(x["polygon"])) for x in m.get("carparks", [])]
         return cls(lanes, blocks, inter, car)

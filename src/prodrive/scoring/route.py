@@ -19,8 +19,13 @@ def _normalize(a):
     return np.arctan2(np.sin(a), np.cos(a))
 
 
-def roadblock_candidates(pose: np.ndarray, graph: RoadGraph, route_ids: list[str], heading_thresh: float = np.pi / 4,
-                         displacement_thresh: float = 3.0) -> tuple[GraphBlock, list[GraphBlock]]:
+def roadblock_candidates(
+    pose: np.ndarray,
+    graph: RoadGraph,
+    route_ids: list[str],
+    heading_thresh: float = np.pi / 4,
+    displacement_thresh: float = 3.0,
+) -> tuple[GraphBlock, list[GraphBlock]]:
     """navsim ``get_current_roadblock_candidates``: the most promising roadblock at the rear axle and its candidates."""
     rb, rbc = graph.proximal_blocks((pose[0], pose[1]), 1.0)
     cands = rb + rbc
@@ -55,7 +60,9 @@ def roadblock_candidates(pose: np.ndarray, graph: RoadGraph, route_ids: list[str
     return cands[int(np.argmin(disp_all))], cands
 
 
-def bfs_roadblocks(graph: RoadGraph, start_id: str, targets: list[str], max_depth: int, forward: bool) -> tuple[list[str], bool]:
+def bfs_roadblocks(
+    graph: RoadGraph, start_id: str, targets: list[str], max_depth: int, forward: bool
+) -> tuple[list[str], bool]:
     """navsim ``BreadthFirstSearchRoadBlock.search``: (path ids, found)."""
     start = graph.blocks[start_id]
     queue = deque([start, None])
@@ -74,7 +81,7 @@ def bfs_roadblocks(graph: RoadGraph, start_id: str, targets: list[str], max_dept
         if cur.id in targets and depth <= max_depth:
             end, end_depth, found = cur, depth, True
             break
-        for nid in (cur.outgoing if forward else cur.incoming):
+        for nid in cur.outgoing if forward else cur.incoming:
             nxt = graph.blocks.get(nid)
             if nxt is None:
                 continue
@@ -150,8 +157,13 @@ def route_lane_dict(graph: RoadGraph, route_ids: list[str]) -> dict[str, GraphLa
     return out
 
 
-def starting_lane(rear: np.ndarray, center: np.ndarray, footprint, route_lanes: dict[str, GraphLane],
-                  drivable_tokens_at_rear: list[str]) -> GraphLane:
+def starting_lane(
+    rear: np.ndarray,
+    center: np.ndarray,
+    footprint,
+    route_lanes: dict[str, GraphLane],
+    drivable_tokens_at_rear: list[str],
+) -> GraphLane:
     """navsim ``_get_starting_lane``: lowest heading error among on-route lanes at the rear axle, else fallbacks."""
     lanes, errs = [], []
     for tok in drivable_tokens_at_rear:
@@ -173,7 +185,9 @@ def starting_lane(rear: np.ndarray, center: np.ndarray, footprint, route_lanes: 
     return best
 
 
-def dijkstra_lanes(start: GraphLane, graph: RoadGraph, candidate_ids: list[str], target_block: str) -> tuple[list[GraphLane], bool]:
+def dijkstra_lanes(
+    start: GraphLane, graph: RoadGraph, candidate_ids: list[str], target_block: str
+) -> tuple[list[GraphLane], bool]:
     """navsim ``Dijkstra.search`` on the lane graph restricted to route lanes (edge cost = baseline length)."""
     queue, frontier, dist, depth = [start], [start.id], [1], [1]
     parent: dict[str, GraphLane | None] = {start.id: None}
@@ -222,8 +236,9 @@ def dijkstra_lanes(start: GraphLane, graph: RoadGraph, candidate_ids: list[str],
     return path, found
 
 
-def centerline_points(lane: GraphLane, graph: RoadGraph, route_ids: list[str], route_lanes: dict[str, GraphLane],
-                      search_depth: int = 30) -> np.ndarray:
+def centerline_points(
+    lane: GraphLane, graph: RoadGraph, route_ids: list[str], route_lanes: dict[str, GraphLane], search_depth: int = 30
+) -> np.ndarray:
     """(N, 3) x, y, heading of the concatenated baselines of the Dijkstra lane sequence (joints kept)."""
     start_idx = int(np.argmax(np.array(route_ids) == lane.roadblock_id))
     window = route_ids[start_idx : start_idx + search_depth]

@@ -90,13 +90,30 @@ class ScoringScene:
         return self
 
     def to(self, device: torch.device | str) -> "ScoringScene":
-        kw = {f.name: (getattr(self, f.name).to(device) if isinstance(getattr(self, f.name), torch.Tensor) else getattr(self, f.name))
-              for f in fields(self)}
+        kw = {
+            f.name: (
+                getattr(self, f.name).to(device)
+                if isinstance(getattr(self, f.name), torch.Tensor)
+                else getattr(self, f.name)
+            )
+            for f in fields(self)
+        }
         return ScoringScene(**kw)
 
     @classmethod
-    def build(cls, *, ego_state, time_us, pdm_closed_reference, centerline, polygons, route_lane_ids, observation,
-              dtype=torch.float64, device="cpu") -> "ScoringScene":
+    def build(
+        cls,
+        *,
+        ego_state,
+        time_us,
+        pdm_closed_reference,
+        centerline,
+        polygons,
+        route_lane_ids,
+        observation,
+        dtype=torch.float64,
+        device="cpu",
+    ) -> "ScoringScene":
         """Build from plain data.
 
         Args:
@@ -106,7 +123,9 @@ class ScoringScene:
         """
         t = lambda a: torch.as_tensor(np.asarray(a, dtype=np.float64), dtype=dtype, device=device)  # noqa: E731
         if len(observation) != NUM_OBS_FRAMES:
-            raise ValueError(f"the observation must have {NUM_OBS_FRAMES} frames (0.0 ... 5.0 s), got {len(observation)}")
+            raise ValueError(
+                f"the observation must have {NUM_OBS_FRAMES} frames (0.0 ... 5.0 s), got {len(observation)}"
+            )
         route = set(str(r) for r in route_lane_ids)
         tokens: list[str] = []
         info: dict[str, dict] = {}
@@ -141,13 +160,21 @@ class ScoringScene:
             map_tokens.append(str(tok))
             on_route.append(mt in (MapType.LANE, MapType.LANE_CONNECTOR) and str(tok) in route)
         return cls(
-            ego_state=t(ego_state), time_us=int(time_us), pdm_closed_reference=t(np.asarray(pdm_closed_reference)[:, :3]),
-            centerline=t(np.asarray(centerline)[:, :2]), map_rings=rings,
-            map_types=torch.as_tensor(types, dtype=torch.long, device=device), map_tokens=map_tokens,
+            ego_state=t(ego_state),
+            time_us=int(time_us),
+            pdm_closed_reference=t(np.asarray(pdm_closed_reference)[:, :3]),
+            centerline=t(np.asarray(centerline)[:, :2]),
+            map_rings=rings,
+            map_types=torch.as_tensor(types, dtype=torch.long, device=device),
+            map_tokens=map_tokens,
             map_on_route=torch.as_tensor(on_route, dtype=torch.bool, device=device),
-            obs_corners=t(corners), obs_valid=torch.as_tensor(valid, device=device), obs_tokens=tokens,
-            obs_is_agent=torch.as_tensor(is_agent, device=device), obs_stopped=torch.as_tensor(stopped, device=device),
-            obs_collision_score=t(score), obs_red_light=torch.as_tensor([RED_LIGHT_TOKEN in k for k in tokens], dtype=torch.bool, device=device),
+            obs_corners=t(corners),
+            obs_valid=torch.as_tensor(valid, device=device),
+            obs_tokens=tokens,
+            obs_is_agent=torch.as_tensor(is_agent, device=device),
+            obs_stopped=torch.as_tensor(stopped, device=device),
+            obs_collision_score=t(score),
+            obs_red_light=torch.as_tensor([RED_LIGHT_TOKEN in k for k in tokens], dtype=torch.bool, device=device),
             route_lane_ids=[str(r) for r in route_lane_ids],
         )
 
@@ -225,10 +252,21 @@ class SceneBatch:
             score[i, :na] = s.obs_collision_score
         box_min, box_max = corner_box(corners)
         return cls(
-            ego_state=torch.stack([s.ego_state for s in scenes]), time_us=[s.time_us for s in scenes],
-            pdm_closed_reference=torch.stack([s.pdm_closed_reference for s in scenes]), centerline=cl,
-            map_types=types, map_on_route=route, obs_corners=corners, obs_valid=valid, obs_is_agent=is_agent,
-            obs_stopped=stopped, obs_red_light=red, obs_collision_score=score, obs_tokens=[s.obs_tokens for s in scenes],
+            ego_state=torch.stack([s.ego_state for s in scenes]),
+            time_us=[s.time_us for s in scenes],
+            pdm_closed_reference=torch.stack([s.pdm_closed_reference for s in scenes]),
+            centerline=cl,
+            map_types=types,
+            map_on_route=route,
+            obs_corners=corners,
+            obs_valid=valid,
+            obs_is_agent=is_agent,
+            obs_stopped=stopped,
+            obs_red_light=red,
+            obs_collision_score=score,
+            obs_tokens=[s.obs_tokens for s in scenes],
             polygon_indices=[s.polygon_index() for s in scenes],
-            obs_centroids=centroids, obs_box_min=box_min, obs_box_max=box_max,
+            obs_centroids=centroids,
+            obs_box_min=box_min,
+            obs_box_max=box_max,
         )

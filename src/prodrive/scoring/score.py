@@ -12,8 +12,8 @@ from prodrive.scoring.config import INTERVAL, PACIFICA, PDMScorerConfig, Vehicle
 from prodrive.scoring.geometry import ego_coords
 from prodrive.scoring.interpolate import reference_poses
 from prodrive.scoring.metrics import (
-    driving_direction_compliance,
     drivable_area_compliance,
+    driving_direction_compliance,
     ego_areas,
     ego_progress_raw,
     no_at_fault_collisions,
@@ -22,8 +22,15 @@ from prodrive.scoring.metrics import (
 from prodrive.scoring.scene import SceneBatch, ScoringScene
 from prodrive.scoring.simulate import simulate
 
-RESULT_FIELDS = ("no_at_fault_collisions", "drivable_area_compliance", "driving_direction_compliance",
-                 "time_to_collision_within_bound", "ego_progress", "comfort", "score")
+RESULT_FIELDS = (
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "driving_direction_compliance",
+    "time_to_collision_within_bound",
+    "ego_progress",
+    "comfort",
+    "score",
+)
 
 
 @dataclass
@@ -74,15 +81,27 @@ def batch_metrics(states: torch.Tensor, batch: SceneBatch, config: PDMScorerConf
     terms = comfort_terms(states)
     comfort = torch.stack([terms[k] for k in COMFORT_TERMS], -1).all(-1)
     return {
-        "nc": nc, "dac": drivable_area_compliance(areas), "ddc": driving_direction_compliance(coords, areas, config, INTERVAL),
-        "ttc": ttc, "comfort": comfort.to(states.dtype), "progress": ego_progress_raw(coords, batch.centerline),
-        "areas": areas, "c_t": c_t, "c_a": c_a, "t_t": t_t, "t_a": t_a, "terms": terms,
+        "nc": nc,
+        "dac": drivable_area_compliance(areas),
+        "ddc": driving_direction_compliance(coords, areas, config, INTERVAL),
+        "ttc": ttc,
+        "comfort": comfort.to(states.dtype),
+        "progress": ego_progress_raw(coords, batch.centerline),
+        "areas": areas,
+        "c_t": c_t,
+        "c_a": c_a,
+        "t_t": t_t,
+        "t_a": t_a,
+        "terms": terms,
     }
 
 
 def score_proposals(
-    proposals: torch.Tensor, batch: SceneBatch, config: PDMScorerConfig = PDMScorerConfig(),
-    vehicle: VehicleParameters = PACIFICA, keep_states: bool = False,
+    proposals: torch.Tensor,
+    batch: SceneBatch,
+    config: PDMScorerConfig = PDMScorerConfig(),
+    vehicle: VehicleParameters = PACIFICA,
+    keep_states: bool = False,
 ) -> PDMSubscores:
     """Score K proposals per scene exactly as K separate navsim ``pdm_score`` calls would.
 
@@ -100,34 +119,56 @@ def score_proposals(
         raise ValueError("proposals contain NaN or inf")
     proposals = proposals.to(dtype=batch.ego_state.dtype, device=batch.device)
     # index 0 of every scene = the PDM-Closed reference, then one batched closed-loop simulation and metric pass
-    refs = torch.cat([batch.pdm_closed_reference[:, None],
-                      reference_poses(proposals, batch.ego_state, batch.time_us)], dim=1)  # (B, K + 1, 41, 3)
-    states = simulate(refs, batch.ego_state[:, None, :], config.mode, vehicle, config.lstsq_solver)  # (B, K + 1, 41, 11)
+    refs = torch.cat(
+        [batch.pdm_closed_reference[:, None], reference_poses(proposals, batch.ego_state, batch.time_us)], dim=1
+    )  # (B, K + 1, 41, 3)
+    states = simulate(
+        refs, batch.ego_state[:, None, :], config.mode, vehicle, config.lstsq_solver
+    )  # (B, K + 1, 41, 11)
     m = batch_metrics(states, batch, config, vehicle)
     multi = m["nc"] * m["dac"]
     raw = m["progress"] * multi
     pair_max = torch.maximum(raw[:, :1], raw[:, 1:])  # navsim normalises each proposal against PDM-Closed only
-    ep = torch.where(pair_max > config.progress_distance_threshold, raw[:, 1:] / torch.where(pair_max > 0, pair_max, torch.ones_like(pair_max)),
-                     (multi[:, 1:] != 0).to(raw.dtype))
+    ep = torch.where(
+        pair_max > config.progress_distance_threshold,
+        raw[:, 1:] / torch.where(pair_max > 0, pair_max, torch.ones_like(pair_max)),
+        (multi[:, 1:] != 0).to(raw.dtype),
+    )
     weights = (config.progress_weight, config.ttc_weight, config.comfortable_weight, config.driving_direction_weight)
-    weighted = (weights[0] * ep + weights[1] * m["ttc"][:, 1:] + weights[2] * m["comfort"][:, 1:]
-                + weights[3] * m["ddc"][:, 1:]) / sum(weights)
+    weighted = (
+        weights[0] * ep + weights[1] * m["ttc"][:, 1:] + weights[2] * m["comfort"][:, 1:] + weights[3] * m["ddc"][:, 1:]
+    ) / sum(weights)
     return PDMSubscores(
-        no_at_fault_collisions=m["nc"][:, 1:], drivable_area_compliance=m["dac"][:, 1:],
-        driving_direction_compliance=m["ddc"][:, 1:], time_to_collision_within_bound=m["ttc"][:, 1:],
-        ego_progress=ep, comfort=m["comfort"][:, 1:], score=multi[:, 1:] * weighted,
-        progress_raw=m["progress"][:, 1:], multiplicative=multi[:, 1:],
-        collision_time_idx=m["c_t"][:, 1:], collision_agent_idx=m["c_a"][:, 1:],
-        ttc_time_idx=m["t_t"][:, 1:], ttc_agent_idx=m["t_a"][:, 1:], ego_areas=m["areas"][:, 1:],
+        no_at_fault_collisions=m["nc"][:, 1:],
+        drivable_area_compliance=m["dac"][:, 1:],
+        driving_direction_compliance=m["ddc"][:, 1:],
+        time_to_collision_within_bound=m["ttc"][:, 1:],
+        ego_progress=ep,
+        comfort=m["comfort"][:, 1:],
+        score=multi[:, 1:] * weighted,
+        progress_raw=m["progress"][:, 1:],
+        multiplicative=multi[:, 1:],
+        collision_time_idx=m["c_t"][:, 1:],
+        collision_agent_idx=m["c_a"][:, 1:],
+        ttc_time_idx=m["t_t"][:, 1:],
+        ttc_agent_idx=m["t_a"][:, 1:],
+        ego_areas=m["areas"][:, 1:],
         comfort_terms={n: m["terms"][n][:, 1:] for n in COMFORT_TERMS},
-        pdm_closed={"no_at_fault_collisions": m["nc"][:, 0], "drivable_area_compliance": m["dac"][:, 0],
-                    "progress_raw": m["progress"][:, 0], "time_to_collision_within_bound": m["ttc"][:, 0],
-                    "comfort": m["comfort"][:, 0], "states": states[:, 0] if keep_states else None},
+        pdm_closed={
+            "no_at_fault_collisions": m["nc"][:, 0],
+            "drivable_area_compliance": m["dac"][:, 0],
+            "progress_raw": m["progress"][:, 0],
+            "time_to_collision_within_bound": m["ttc"][:, 0],
+            "comfort": m["comfort"][:, 0],
+            "states": states[:, 0] if keep_states else None,
+        },
         simulated_states=states[:, 1:] if keep_states else None,
     )
 
 
-def pdm_score(poses: torch.Tensor, scene: ScoringScene, config: PDMScorerConfig = PDMScorerConfig()) -> dict[str, float]:
+def pdm_score(
+    poses: torch.Tensor, scene: ScoringScene, config: PDMScorerConfig = PDMScorerConfig()
+) -> dict[str, float]:
     """One (8, 3) ego-frame trajectory against one scene: navsim's PDMResults as a dict of floats."""
     res = score_proposals(torch.as_tensor(poses)[None, None], SceneBatch.collate([scene]), config)
     return res.result(0, 0)

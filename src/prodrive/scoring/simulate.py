@@ -27,10 +27,29 @@ from prodrive.scoring.tracker import (
 )
 
 
-def _fused_rollout_py(init: torch.Tensor, ref_all: torch.Tensor, v_ref_all: torch.Tensor, kappa_all: torch.Tensor,
-                      b2_before: torch.Tensor, dt: float, sim_dt: float, wheel_base: float, horizon: int, q_lon: float,
-                      r_lon: float, q0: float, q1: float, q2: float, r_lat: float, stop_v: float, stop_gain: float,
-                      tau_a: float, tau_s: float, max_steer: float, pi: float) -> torch.Tensor:
+def _fused_rollout_py(
+    init: torch.Tensor,
+    ref_all: torch.Tensor,
+    v_ref_all: torch.Tensor,
+    kappa_all: torch.Tensor,
+    b2_before: torch.Tensor,
+    dt: float,
+    sim_dt: float,
+    wheel_base: float,
+    horizon: int,
+    q_lon: float,
+    r_lon: float,
+    q0: float,
+    q1: float,
+    q2: float,
+    r_lat: float,
+    stop_v: float,
+    stop_gain: float,
+    tau_a: float,
+    tau_s: float,
+    max_steer: float,
+    pi: float,
+) -> torch.Tensor:
     """All 40 tracker + bicycle steps; the state is kept as separate (N,) tensors so a step costs few kernels."""
     x, y, h = init[:, 0], init[:, 1], init[:, 2]
     v, ax, steer, omega = init[:, 3], init[:, 5], init[:, 7], init[:, 9]
@@ -89,8 +108,11 @@ def _fused_rollout_py(init: torch.Tensor, ref_all: torch.Tensor, v_ref_all: torc
         steer_new = torch.clamp(steer + new_rate * sim_dt, -max_steer, max_steer)
         omega_new = v_new * torch.tan(steer_new) / wheel_base
         omega_rate = (omega_new - omega) / sim_dt
-        rows.append(torch.stack([x_new, y_new, h_new, v_new, zeros, new_accel, zeros, steer_new, new_rate, omega_new,
-                                 omega_rate], dim=1))
+        rows.append(
+            torch.stack(
+                [x_new, y_new, h_new, v_new, zeros, new_accel, zeros, steer_new, new_rate, omega_new, omega_rate], dim=1
+            )
+        )
         x, y, h, v, ax, steer, omega = x_new, y_new, h_new, v_new, new_accel, steer_new, omega_new
     return torch.stack(rows, dim=1)
 
@@ -100,8 +122,14 @@ with warnings.catch_warnings():  # torch 2.13 flags TorchScript as deprecated; i
     _fused_rollout = torch.jit.script(_fused_rollout_py)
 
 
-def simulate(reference: torch.Tensor, initial_state: torch.Tensor, mode: ScoringMode = ScoringMode.NAVSIM,
-             vehicle: VehicleParameters = PACIFICA, solver: str = "cholesky", fused: bool = True) -> torch.Tensor:
+def simulate(
+    reference: torch.Tensor,
+    initial_state: torch.Tensor,
+    mode: ScoringMode = ScoringMode.NAVSIM,
+    vehicle: VehicleParameters = PACIFICA,
+    solver: str = "cholesky",
+    fused: bool = True,
+) -> torch.Tensor:
     """Track reference poses with the batch LQR + kinematic bicycle for 40 steps of 0.1 s.
 
     Args:
@@ -121,14 +149,35 @@ def simulate(reference: torch.Tensor, initial_state: torch.Tensor, mode: Scoring
         num = tracker.velocity.shape[1]
         steps = torch.arange(NUM_POSES, device=ref.device)
         ref_idx = torch.clamp(steps + TRACKING_HORIZON, max=num - 1)  # (40,)
-        window = torch.minimum(steps[:, None] + torch.arange(TRACKING_HORIZON, device=ref.device)[None], ref_idx[:, None])
+        window = torch.minimum(
+            steps[:, None] + torch.arange(TRACKING_HORIZON, device=ref.device)[None], ref_idx[:, None]
+        )
         kappa_all = tracker.curvature[:, window]  # (N, 40, 10)
         v_ref_all = tracker.velocity[:, ref_idx]  # (N, 40)
         b2_before = torch.arange(TRACKING_HORIZON, dtype=ref.dtype, device=ref.device) * INTERVAL
-        states = _fused_rollout(init, ref[:, :NUM_POSES + 1], v_ref_all, kappa_all, b2_before, INTERVAL, SIM_DT,
-                                vehicle.wheel_base, TRACKING_HORIZON, Q_LONGITUDINAL, R_LONGITUDINAL, Q_LATERAL[0],
-                                Q_LATERAL[1], Q_LATERAL[2], R_LATERAL, STOPPING_VELOCITY, STOPPING_GAIN,
-                                ACCEL_TIME_CONSTANT, STEERING_TIME_CONSTANT, MAX_STEERING_ANGLE, math.pi)
+        states = _fused_rollout(
+            init,
+            ref[:, : NUM_POSES + 1],
+            v_ref_all,
+            kappa_all,
+            b2_before,
+            INTERVAL,
+            SIM_DT,
+            vehicle.wheel_base,
+            TRACKING_HORIZON,
+            Q_LONGITUDINAL,
+            R_LONGITUDINAL,
+            Q_LATERAL[0],
+            Q_LATERAL[1],
+            Q_LATERAL[2],
+            R_LATERAL,
+            STOPPING_VELOCITY,
+            STOPPING_GAIN,
+            ACCEL_TIME_CONSTANT,
+            STEERING_TIME_CONSTANT,
+            MAX_STEERING_ANGLE,
+            math.pi,
+        )
         return states.reshape(batch + (NUM_POSES + 1, initial_state.shape[-1]))
     else:
         for i in range(NUM_POSES):

@@ -9,6 +9,7 @@ first-difference matrix and a linear solve.
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass
 
 import torch
@@ -48,8 +49,20 @@ def _solve_spd(mat: torch.Tensor, rhs: torch.Tensor, solver: str) -> torch.Tenso
     if solver == "pinv":
         return torch.einsum("bij,bj->bi", torch.linalg.pinv(mat, rtol=1e-15, hermitian=True), rhs)
     chol, info = torch.linalg.cholesky_ex(mat)
-    if bool((info != 0).any()):
-        return torch.einsum("bij,bj->bi", torch.linalg.pinv(mat, rtol=1e-15, hermitian=True), rhs)
+    if bool(
+        (info != 0).any()
+    ):  # cannot happen for finite poses (the regularisers); reported, then solved as navsim does
+        bad = int((info != 0).sum())
+        warnings.warn(
+            f"{bad} of {len(info)} velocity/curvature fits are not positive definite (non-finite or degenerate "
+            "reference poses?); solving them with the pseudo-inverse",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        out = torch.cholesky_solve(rhs[..., None], chol)[..., 0]
+        sel = info != 0
+        out[sel] = torch.einsum("bij,bj->bi", torch.linalg.pinv(mat[sel], rtol=1e-15, hermitian=True), rhs[sel])
+        return out
     return torch.cholesky_solve(rhs[..., None], chol)[..., 0]
 
 
@@ -59,7 +72,9 @@ def _profile(initial: torch.Tensor, derivatives: torch.Tensor, dt: float) -> tor
     return initial[..., None] + torch.cat([torch.zeros_like(c[..., :1]), c], dim=-1)
 
 
-def velocity_curvature_profiles(poses: torch.Tensor, dt: float, mode: ScoringMode, solver: str = "cholesky") -> tuple[torch.Tensor, torch.Tensor]:
+def velocity_curvature_profiles(
+    poses: torch.Tensor, dt: float, mode: ScoringMode, solver: str = "cholesky"
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Velocity and curvature profiles of reference poses.
 
     Args:
@@ -167,7 +182,9 @@ class LQRTracker:
     wheel_base: float
 
     @classmethod
-    def fit(cls, poses: torch.Tensor, dt: float, wheel_base: float, mode: ScoringMode, solver: str = "cholesky") -> "LQRTracker":
+    def fit(
+        cls, poses: torch.Tensor, dt: float, wheel_base: float, mode: ScoringMode, solver: str = "cholesky"
+    ) -> "LQRTracker":
         v, k = velocity_curvature_profiles(poses, dt, mode, solver)
         return cls(poses, v, k, dt, wheel_base)
 

@@ -27,8 +27,10 @@ def collect_futures(loader: SceneLoader, num_poses: int = 8, progress: bool = Tr
     for i, tok in enumerate(tqdm(loader.tokens, desc="collecting futures", unit="scene", disable=not progress)):
         poses = loader.get_scene_from_token(tok).get_future_trajectory(num_poses).poses
         if poses.shape != (num_poses, 3) or not np.isfinite(poses).all():
-            raise ValueError(f"scene {tok} ({loader.source_of(tok)}): future trajectory has shape {poses.shape} "
-                             f"or non-finite values; expected ({num_poses}, 3)")
+            raise ValueError(
+                f"scene {tok} ({loader.source_of(tok)}): future trajectory has shape {poses.shape} "
+                f"or non-finite values; expected ({num_poses}, 3)"
+            )
         out[i] = poses
     return out
 

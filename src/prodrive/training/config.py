@@ -11,6 +11,7 @@ import dataclasses
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from prodrive.configuration import check_keys, coerce
 from prodrive.errors import ConfigError
 from prodrive.models.prodrive_config import ProDriveConfig, config_from_dict, prodrive_config
 
@@ -90,36 +91,52 @@ class ModelConfig:
     agent: str = "ego_status_mlp"
     preset: str = "paper"  # prodrive / transfuser / ltf sizes: paper, small, ci
     hidden_dim: int = 512  # ego_status_mlp
-    transfuser_input: str = "lidar"  # transfuser: lidar, or privileged (the ground-truth BEV; a perception-free ceiling)
+    transfuser_input: str = (
+        "lidar"  # transfuser: lidar, or privileged (the ground-truth BEV; a perception-free ceiling)
+    )
     prodrive: ProDriveConfig = field(default_factory=ProDriveConfig)
 
 
 @dataclass(frozen=True)
 class ExperimentConfig:
+    """Everything one ``prodrive train`` run uses; checked by :func:`validate` whenever one is built."""
+
     data: DataConfig = field(default_factory=DataConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     loss: LossConfig = field(default_factory=LossConfig)
 
+    def __post_init__(self) -> None:
+        validate(self)
 
-def _coerce(value: str, like: Any, key: str) -> Any:
-    if isinstance(like, bool):
-        if value.lower() in ("true", "1", "yes"):
-            return True
-        if value.lower() in ("false", "0", "no"):
-            return False
-        raise ConfigError(f"{key}: expected a boolean, got {value!r}")
-    if isinstance(like, tuple):
-        items = [v for v in value.strip("()[] ").split(",") if v.strip()]
-        kind = type(like[0]) if like else str
-        try:
-            return tuple(kind(v.strip()) for v in items)
-        except ValueError:
-            raise ConfigError(f"{key}: expected a comma-separated list of {kind.__name__}, got {value!r}") from None
-    try:
-        return type(like)(value) if like is not None else value
-    except ValueError:
-        raise ConfigError(f"{key}: expected {type(like).__name__}, got {value!r}") from None
+
+#: model fields that only some agents have (overriding them for another agent is an error)
+_APPLIES_TO = {
+    "hidden_dim": ("ego_status_mlp",),
+    "transfuser_input": ("transfuser",),
+    "preset": ("prodrive", "transfuser", "ltf"),
+}
+CHOICES = {
+    ("model", "transfuser_input"): ("lidar", "privileged"),
+    ("loss", "sim_target"): ("online", "anchor"),
+    ("loss", "future_proposal"): ("random", "selected", "nearest_gt"),
+    ("loss", "align_norm"): ("minmax", "pdms"),
+    ("train", "logger"): ("csv", "tensorboard"),
+}
+
+
+def validate(cfg: ExperimentConfig) -> None:
+    """Every cross-field and value check of an experiment config (the model's own are ProDriveConfig's)."""
+    if cfg.model.agent not in AGENTS:
+        raise ConfigError(f"unknown model {cfg.model.agent!r}; trainable agents: {list(AGENTS)}")
+    for (section, name), allowed in CHOICES.items():
+        value = getattr(getattr(cfg, section), name)
+        if value not in allowed:
+            raise ConfigError(f"{section}.{name} must be one of {list(allowed)}, got {value!r}")
+    if cfg.model.transfuser_input == "privileged" and cfg.model.agent != "transfuser":
+        raise ConfigError(
+            f"model.transfuser_input=privileged applies to model=transfuser only, not {cfg.model.agent!r}"
+        )
 
 
 def apply_overrides(cfg: ExperimentConfig, overrides: list[str]) -> ExperimentConfig:
@@ -136,6 +153,7 @@ def apply_overrides(cfg: ExperimentConfig, overrides: list[str]) -> ExperimentCo
     pairs.sort(key=lambda kv: 0 if kv[0] in ("model", "model.agent") else 1 if kv[0] == "model.preset" else 2)
     pd_fields = {f.name for f in fields(ProDriveConfig)}
     pd_over: dict[str, Any] = {}
+    agent = next((v for k, v in pairs if k in ("model", "model.agent")), cfg.model.agent)
     for key, value in pairs:
         if key == "model":
             key = "model.agent"
@@ -147,27 +165,27 @@ def apply_overrides(cfg: ExperimentConfig, overrides: list[str]) -> ExperimentCo
         sub = getattr(cfg, section)
         known = {f.name for f in fields(sub)} - {"prodrive"}
         if section == "model" and name not in known and name in pd_fields:
-            pd_over[name] = _coerce(value, getattr(cfg.model.prodrive, name), key)
+            if agent != "prodrive":
+                raise ConfigError(f"{key} is a ProDrive field; it does not apply to model={agent}")
+            pd_over[name] = coerce(value, getattr(cfg.model.prodrive, name), key)
             continue
         if name not in known:
             extra = " (and the ProDrive fields, see prodrive_config.py)" if section == "model" else ""
             raise ConfigError(f"unknown config key {key!r}; {section} has {sorted(known)}{extra}")
-        sub = dataclasses.replace(sub, **{name: _coerce(value, getattr(sub, name), key)})
+        if section == "model" and agent not in _APPLIES_TO.get(name, (agent,)):
+            raise ConfigError(f"{key} applies to model={' / '.join(_APPLIES_TO[name])} only, not {agent}")
+        if key == "model.agent" and value not in AGENTS:
+            raise ConfigError(f"unknown model {value!r}; trainable agents: {list(AGENTS)}")
+        sub = dataclasses.replace(sub, **{name: coerce(value, getattr(sub, name), key)})
         cfg = dataclasses.replace(cfg, **{section: sub})
-        if key == "model.agent" and cfg.model.agent not in AGENTS:
-            raise ConfigError(f"unknown model {cfg.model.agent!r}; trainable agents: {list(AGENTS)}")
         if key == "model.preset":
-            cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, prodrive=prodrive_config(cfg.model.preset)))
+            cfg = dataclasses.replace(
+                cfg, model=dataclasses.replace(cfg.model, prodrive=prodrive_config(cfg.model.preset))
+            )
     if pd_over:
-        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, prodrive=dataclasses.replace(cfg.model.prodrive, **pd_over)))
-    if cfg.model.transfuser_input not in ("lidar", "privileged"):
-        raise ConfigError(f"model.transfuser_input must be 'lidar' or 'privileged', got {cfg.model.transfuser_input!r}")
-    if cfg.model.transfuser_input == "privileged" and cfg.model.agent != "transfuser":
-        raise ConfigError(f"model.transfuser_input=privileged applies to model=transfuser only, not {cfg.model.agent!r}")
-    if cfg.loss.sim_target not in ("online", "anchor"):
-        raise ConfigError(f"loss.sim_target must be 'online' or 'anchor', got {cfg.loss.sim_target!r}")
-    if cfg.loss.future_proposal not in ("random", "selected", "nearest_gt"):
-        raise ConfigError(f"loss.future_proposal must be random, selected or nearest_gt, got {cfg.loss.future_proposal!r}")
+        cfg = dataclasses.replace(
+            cfg, model=dataclasses.replace(cfg.model, prodrive=dataclasses.replace(cfg.model.prodrive, **pd_over))
+        )
     return cfg
 
 
@@ -179,10 +197,7 @@ def from_dict(d: dict) -> ExperimentConfig:
     """Inverse of :func:`to_dict` (checkpoints and ``config.json``); unknown keys are errors."""
 
     def build(cls, values: dict):
-        known = {f.name: f for f in fields(cls)}
-        bad = sorted(set(values) - set(known))
-        if bad:
-            raise ConfigError(f"unknown {cls.__name__} key(s) {bad}")
+        check_keys(cls, values, cls.__name__)
         kw = {}
         for name, v in values.items():
             like = getattr(cls(), name) if name != "prodrive" else None

@@ -80,15 +80,34 @@ def train_ego_mlp(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path, pro
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "config.json").write_text(json.dumps(to_dict(cfg), indent=1) + "\n")
     train_tok, val_tok = split_logs(loader, cfg.data.val_fraction)
-    train_dl = DataLoader(EgoStatusDataset(loader, train_tok), batch_size=cfg.train.batch_size, shuffle=True, num_workers=cfg.train.num_workers)
-    val_dl = DataLoader(EgoStatusDataset(loader, val_tok), batch_size=cfg.train.batch_size, num_workers=cfg.train.num_workers) if val_tok else None
+    train_dl = DataLoader(
+        EgoStatusDataset(loader, train_tok),
+        batch_size=cfg.train.batch_size,
+        shuffle=True,
+        num_workers=cfg.train.num_workers,
+    )
+    val_dl = (
+        DataLoader(
+            EgoStatusDataset(loader, val_tok), batch_size=cfg.train.batch_size, num_workers=cfg.train.num_workers
+        )
+        if val_tok
+        else None
+    )
     module = EgoMLPModule(cfg.model.hidden_dim, cfg.train.lr, to_dict(cfg))
     ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=out_dir / "checkpoints", save_last=True, every_n_epochs=1)
     trainer = L.Trainer(
-        max_epochs=cfg.train.max_epochs, accelerator=cfg.train.accelerator, devices=cfg.train.devices, strategy=cfg.train.strategy,
-        precision=cfg.train.precision, gradient_clip_val=cfg.train.gradient_clip_val or None, default_root_dir=out_dir,
-        logger=L.pytorch.loggers.CSVLogger(out_dir, name="logs"), callbacks=[ckpt], enable_progress_bar=progress,
-        enable_model_summary=False, num_sanity_val_steps=0,
+        max_epochs=cfg.train.max_epochs,
+        accelerator=cfg.train.accelerator,
+        devices=cfg.train.devices,
+        strategy=cfg.train.strategy,
+        precision=cfg.train.precision,
+        gradient_clip_val=cfg.train.gradient_clip_val or None,
+        default_root_dir=out_dir,
+        logger=L.pytorch.loggers.CSVLogger(out_dir, name="logs"),
+        callbacks=[ckpt],
+        enable_progress_bar=progress,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
     )
     last = out_dir / "checkpoints" / "last.ckpt"
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)

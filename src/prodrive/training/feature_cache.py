@@ -52,9 +52,15 @@ class FeatureBuilderConfig:
 
     @classmethod
     def from_model(cls, cfg: ProDriveConfig) -> "FeatureBuilderConfig":
-        return cls(ego_cameras=tuple(cfg.ego_cameras), ego_image_hw=tuple(cfg.ego_image_hw), env_image_hw=tuple(cfg.env_image_hw),
-                   lidar_pixels=cfg.lidar_pixels, bev_map_hw=tuple(cfg.bev_map_hw), num_poses=cfg.num_poses,
-                   num_boxes=cfg.num_detections)
+        return cls(
+            ego_cameras=tuple(cfg.ego_cameras),
+            ego_image_hw=tuple(cfg.ego_image_hw),
+            env_image_hw=tuple(cfg.env_image_hw),
+            lidar_pixels=cfg.lidar_pixels,
+            bev_map_hw=tuple(cfg.bev_map_hw),
+            num_poses=cfg.num_poses,
+            num_boxes=cfg.num_detections,
+        )
 
     @property
     def key(self) -> str:
@@ -67,8 +73,9 @@ class FeatureBuilderConfig:
 
     @property
     def transfuser(self) -> TransfuserFeatureConfig:
-        return TransfuserFeatureConfig(camera_width=self.env_image_hw[1], camera_height=self.env_image_hw[0],
-                                       lidar_pixels=self.lidar_pixels)
+        return TransfuserFeatureConfig(
+            camera_width=self.env_image_hw[1], camera_height=self.env_image_hw[0], lidar_pixels=self.lidar_pixels
+        )
 
 
 def build_sample(scene, cfg: FeatureBuilderConfig) -> dict[str, np.ndarray]:
@@ -77,7 +84,8 @@ def build_sample(scene, cfg: FeatureBuilderConfig) -> dict[str, np.ndarray]:
     return {
         **model_inputs(scene.get_agent_input(), cfg.ego_cameras, cfg.ego_image_hw, cfg.transfuser),
         "trajectory": trajectory_target(scene, cfg.num_poses).numpy(),  # (T, 3) ego frame
-        "agent_states": states.numpy(), "agent_labels": labels.numpy(),  # (N, 5), (N,)
+        "agent_states": states.numpy(),
+        "agent_labels": labels.numpy(),  # (N, 5), (N,)
         "bev": bev_semantic_target(scene, cfg.raster).numpy().astype(np.int8),  # (H, W)
         "bev_future": future_bev_target(scene, cfg.raster, cfg.num_poses).numpy().astype(np.int8),  # (H, W)
     }
@@ -103,23 +111,44 @@ def _cache_log(args) -> list[dict]:
             atomic_write_bytes(path, buf.getvalue())
             rows.append({"token": tok, "log_name": log, "status": "ok"})
         except Exception as e:  # recorded by token, never dropped
-            rows.append({"token": tok, "log_name": log, "status": "failed", "error": f"{type(e).__name__}: {e}",
-                         "traceback": traceback.format_exc(limit=3)})
+            rows.append(
+                {
+                    "token": tok,
+                    "log_name": log,
+                    "status": "failed",
+                    "error": f"{type(e).__name__}: {e}",
+                    "traceback": traceback.format_exc(limit=3),
+                }
+            )
     return rows
 
 
-def build_feature_cache(loader: SceneLoader, cache_root: str | Path, cfg: FeatureBuilderConfig, tokens: list[str] | None = None,
-                        workers: int | None = None, progress: bool = True) -> Path:
+def build_feature_cache(
+    loader: SceneLoader,
+    cache_root: str | Path,
+    cfg: FeatureBuilderConfig,
+    tokens: list[str] | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> Path:
     """Build (or resume) the cache of ``tokens`` (default all of the loader's); returns ``<cache_root>/<key>``.
 
     The loader must have maps (``maps_root``); sensors of the current frame are requested here.
     """
     root = Path(cache_root) / cfg.key
     root.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(root / "builder.json", json.dumps({"format": FEATURE_CACHE_FORMAT, "config": dataclasses.asdict(cfg)}, indent=1) + "\n")
+    atomic_write_text(
+        root / "builder.json",
+        json.dumps({"format": FEATURE_CACHE_FORMAT, "config": dataclasses.asdict(cfg)}, indent=1) + "\n",
+    )
     cur = loader.scene_filter.num_history_frames - 1
-    loader = SceneLoader(loader.navsim_log_path, loader.sensor_blobs_path, loader.scene_filter,
-                         SensorConfig.build_all_sensors([cur]), loader.maps_root)
+    loader = SceneLoader(
+        loader.navsim_log_path,
+        loader.sensor_blobs_path,
+        loader.scene_filter,
+        SensorConfig.build_all_sensors([cur]),
+        loader.maps_root,
+    )
     wanted = set(loader.tokens if tokens is None else tokens)
     per_log = {log: [t for t in toks if t in wanted] for log, toks in loader.get_tokens_list_per_log().items()}
     tasks = [(loader, root, cfg, log, toks) for log, toks in sorted(per_log.items()) if toks]
@@ -132,19 +161,31 @@ def build_feature_cache(loader: SceneLoader, cache_root: str | Path, cfg: Featur
     old = root / "manifest.json"
     if old.is_file():  # runs on other token subsets share the cache: keep what they listed
         try:
-            known = {t: log for t, log in json.loads(old.read_text())["tokens"].items() if _sample_path(root, log, t).is_file()}
+            known = {
+                t: log
+                for t, log in json.loads(old.read_text())["tokens"].items()
+                if _sample_path(root, log, t).is_file()
+            }
         except (ValueError, KeyError):
             known = {}
     known.update({r["token"]: r["log_name"] for r in rows if r["status"] != "failed"})
-    manifest = {"format": FEATURE_CACHE_FORMAT, "prodrive_version": __version__, "key": cfg.key, "expected": len(wanted),
-                "counts": counts, "seconds": time.perf_counter() - t0,
-                "failed": [{k: r[k] for k in ("token", "log_name", "error")} for r in rows if r["status"] == "failed"],
-                "tokens": known}
+    manifest = {
+        "format": FEATURE_CACHE_FORMAT,
+        "prodrive_version": __version__,
+        "key": cfg.key,
+        "expected": len(wanted),
+        "counts": counts,
+        "seconds": time.perf_counter() - t0,
+        "failed": [{k: r[k] for k in ("token", "log_name", "error")} for r in rows if r["status"] == "failed"],
+        "tokens": known,
+    }
     atomic_write_text(root / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     if counts["failed"]:
         first = manifest["failed"][0]
-        raise DataFormatError(f"feature cache {root}: {counts['failed']} scene(s) failed, e.g. {first['token']} "
-                              f"({first['log_name']}): {first['error']} (see manifest.json)")
+        raise DataFormatError(
+            f"feature cache {root}: {counts['failed']} scene(s) failed, e.g. {first['token']} "
+            f"({first['log_name']}): {first['error']} (see manifest.json)"
+        )
     return root
 
 
@@ -159,7 +200,9 @@ class FeatureCacheDataset(Dataset):
         index = json.loads(manifest_path.read_text())["tokens"]
         missing = [t for t in tokens if t not in index]
         if missing:
-            raise DataFormatError(f"{self.root}: {len(missing)} token(s) are not in the feature cache, e.g. {missing[0]}")
+            raise DataFormatError(
+                f"{self.root}: {len(missing)} token(s) are not in the feature cache, e.g. {missing[0]}"
+            )
         self.items = [(index[t], t) for t in tokens]
 
     def __len__(self) -> int:

@@ -14,7 +14,9 @@ class TermLoggingModule(L.LightningModule):
     def _step(self, batch, stage: str) -> torch.Tensor:
         raise NotImplementedError
 
-    def log_terms(self, stage: str, total: torch.Tensor, terms: dict, metrics: dict | None = None, batch_size: int = 1) -> None:
+    def log_terms(
+        self, stage: str, total: torch.Tensor, terms: dict, metrics: dict | None = None, batch_size: int = 1
+    ) -> None:
         """``<stage>/loss``, ``<stage>/loss_<term>`` for every term and ``<stage>/<metric>``; per step in training,
         per epoch (synchronised across DDP ranks) in validation."""
         on_step = stage == "train"

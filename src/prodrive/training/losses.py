@@ -15,10 +15,13 @@ def pose_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return (a - b).abs().sum(-1).mean(-1)
 
 
-def trajectory_loss(proposals: list[torch.Tensor], gt: torch.Tensor, gamma: float = 0.1, lambda_div: float = 0.1) -> tuple[torch.Tensor, torch.Tensor]:
+def trajectory_loss(
+    proposals: list[torch.Tensor], gt: torch.Tensor, gamma: float = 0.1, lambda_div: float = 0.1
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Winner-takes-all L1 over K per stage plus the diversity hinge, accumulated as ``loss = gamma * loss + stage``.
 
-    (iPad ``pad_loss`` / ``diversity_loss``; paper L_traj.) Returns (the combined loss, the last stage's diversity term).
+    (iPad ``pad_loss`` / ``diversity_loss``; paper L_traj.) Returns (the combined loss, the last stage's diversity
+    term).
 
     Args:
         proposals: L x (B, K, T, 3). gt: (B, T, 3).
@@ -33,14 +36,20 @@ def trajectory_loss(proposals: list[torch.Tensor], gt: torch.Tensor, gamma: floa
 
 
 def diversity_loss(tau: torch.Tensor) -> torch.Tensor:
-    """-min(1, closest pair distance) averaged over B (iPad: zero entries, i.e. the diagonal, replaced by 1). (B, K, T, 3)."""
+    """-min(1, closest pair distance) averaged over B (iPad: zero entries, i.e. the diagonal, replaced by 1). (B, K,
+    T, 3).
+    """
     d = pose_distance(tau[:, :, None], tau[:, None])  # (B, K, K)
     d = torch.where(d == 0, torch.ones_like(d), d)
     return -d.flatten(1).min(-1).values.clamp(max=1.0).mean()
 
 
-def score_loss(logits: torch.Tensor, pdms: torch.Tensor, subscores: torch.Tensor | None = None, sub_weight: float = 0.0) -> torch.Tensor:
-    """BCE of the PDMS logit (last of 6) against the continuous PDMS, plus optional sub-score BCE. (B, K, 6), (B, K), (B, K, 5)."""
+def score_loss(
+    logits: torch.Tensor, pdms: torch.Tensor, subscores: torch.Tensor | None = None, sub_weight: float = 0.0
+) -> torch.Tensor:
+    """BCE of the PDMS logit (last of 6) against the continuous PDMS, plus optional sub-score BCE. (B, K, 6), (B,
+    K), (B, K, 5).
+    """
     loss = F.binary_cross_entropy_with_logits(logits[..., -1], pdms)
     if sub_weight and subscores is not None:
         loss = loss + sub_weight * F.binary_cross_entropy_with_logits(logits[..., :5], subscores)
@@ -48,7 +57,9 @@ def score_loss(logits: torch.Tensor, pdms: torch.Tensor, subscores: torch.Tensor
 
 
 def key_agent_loss(pred: torch.Tensor, corners: torch.Tensor, valid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(validity BCE, corner L1 on valid entries). pred (B, K, S, A, 9); corners (B, K, S, A, 4, 2); valid (B, K, S, A)."""
+    """(validity BCE, corner L1 on valid entries). pred (B, K, S, A, 9); corners (B, K, S, A, 4, 2); valid (B, K, S,
+    A).
+    """
     bce = F.binary_cross_entropy_with_logits(pred[..., 8], valid.to(pred.dtype))
     m = valid[..., None, None].to(pred.dtype)
     l1 = ((pred[..., :8].reshape(corners.shape) - corners).abs() * m).sum() / (m.sum() * 8).clamp(min=1.0)
@@ -72,8 +83,14 @@ def focal_loss(logits: torch.Tensor, target: torch.Tensor, alpha: float = 0.5, g
     return (alpha * (1 - pt) ** gamma * ce).mean()
 
 
-def detection_loss(states: torch.Tensor, logits: torch.Tensor, gt_states: torch.Tensor, gt_valid: torch.Tensor,
-                   box_weight: float = 1.0, cls_weight: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+def detection_loss(
+    states: torch.Tensor,
+    logits: torch.Tensor,
+    gt_states: torch.Tensor,
+    gt_valid: torch.Tensor,
+    box_weight: float = 1.0,
+    cls_weight: float = 1.0,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """TransFuser's Hungarian agent loss: (class BCE, box L1 of the matched pairs).
 
     Cost = box_weight * L1(states) + cls_weight * (-sigmoid(logit)); unmatched predictions are negatives.
@@ -83,7 +100,10 @@ def detection_loss(states: torch.Tensor, logits: torch.Tensor, gt_states: torch.
     labels = torch.zeros_like(logits)
     box_losses = []
     with torch.no_grad():
-        cost_all = (box_weight * torch.cdist(states.float(), gt_states.float(), p=1) - cls_weight * logits.sigmoid().float()[..., None]).cpu()
+        cost_all = (
+            box_weight * torch.cdist(states.float(), gt_states.float(), p=1)
+            - cls_weight * logits.sigmoid().float()[..., None]
+        ).cpu()
     for i in range(b):
         g = torch.nonzero(gt_valid[i], as_tuple=True)[0]
         if len(g) == 0:
@@ -109,7 +129,9 @@ def sim_loss(sim_logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return F.binary_cross_entropy_with_logits(sim_logits, target, reduction="none").mean((0, 1)).sum()
 
 
-def normalised_reward(score: torch.Tensor, sim_logits: torch.Tensor, mode: str = "minmax", eps: float = 1e-6) -> torch.Tensor:
+def normalised_reward(
+    score: torch.Tensor, sim_logits: torch.Tensor, mode: str = "minmax", eps: float = 1e-6
+) -> torch.Tensor:
     """The world model's score mapped to [0, 1] and detached (the teacher of L_align).
 
     ``minmax``: per-sample min-max of R^k over K. ``pdms``: S_NC S_DAC (5 S_TTC + 2 S_C + 5 S_EP) / 12 of the sim heads.
@@ -130,8 +152,15 @@ def align_loss(ego_pdms_logit: torch.Tensor, target: torch.Tensor) -> torch.Tens
     return ((torch.sigmoid(ego_pdms_logit) - target) ** 2).mean()
 
 
-def draw_ego_boxes(canvas: torch.Tensor, poses: torch.Tensor, value: int, pixel_size: float,
-                   length: float = 4.0, width: float = 2.0, centre_offset: float = 0.0) -> torch.Tensor:
+def draw_ego_boxes(
+    canvas: torch.Tensor,
+    poses: torch.Tensor,
+    value: int,
+    pixel_size: float,
+    length: float = 4.0,
+    width: float = 2.0,
+    centre_offset: float = 0.0,
+) -> torch.Tensor:
     """Paint an oriented box per sample into BEV canvases (docs/model.md, on the proposals' device).
 
     Pixel (r, c) has its centre at x = (r + 0.5) * pixel_size, y = (c + 0.5 - W / 2) * pixel_size (TransFuser's grid).
@@ -152,4 +181,3 @@ def draw_ego_boxes(canvas: torch.Tensor, poses: torch.Tensor, value: int, pixel_
     across = -dx * s[:, None, None] + dy * c[:, None, None]
     inside = (along.abs() <= length / 2) & (across.abs() <= width / 2)
     return torch.where(inside, torch.full_like(canvas, value), canvas)
-

@@ -20,11 +20,19 @@ from prodrive.scoring.config import EgoAreaIndex
 from prodrive.scoring.interchange import scene_from_interchange
 from prodrive.scoring.scene import ScoringScene
 
-SUBSCORES = ("no_at_fault_collisions", "drivable_area_compliance", "ego_progress", "time_to_collision_within_bound", "comfort")
+SUBSCORES = (
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "ego_progress",
+    "time_to_collision_within_bound",
+    "comfort",
+)
 
 
 class MetricCacheStore:
-    """Loads the :class:`ScoringScene` of a token from a complete metric cache, keeping the last ``capacity`` in memory."""
+    """Loads the :class:`ScoringScene` of a token from a complete metric cache, keeping the last ``capacity`` in
+    memory.
+    """
 
     def __init__(self, cache_dir: str | Path, capacity: int = 1024, verify: bool = True) -> None:
         self.dir = Path(cache_dir)
@@ -44,7 +52,9 @@ class MetricCacheStore:
         if token not in self.index:
             raise KeyError(f"token {token} is not in the metric cache {self.dir}")
         path = self.dir / self.index[token] / f"{token}.json.gz"
-        scene = scene_from_interchange(read_verified(self.dir, self.manifest, self.index[token], token, self.verify), source=str(path))
+        scene = scene_from_interchange(
+            read_verified(self.dir, self.manifest, self.index[token], token, self.verify), source=str(path)
+        )
         self._lru[token] = scene
         if len(self._lru) > self.capacity:
             self._lru.popitem(last=False)
@@ -62,8 +72,12 @@ def _to_ego_frame(corners: torch.Tensor, ego: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def online_targets(proposals: torch.Tensor, scenes: list[ScoringScene], config: PDMScorerConfig = PDMScorerConfig(),
-                   sim_steps: int = 40) -> dict[str, torch.Tensor]:
+def online_targets(
+    proposals: torch.Tensor,
+    scenes: list[ScoringScene],
+    config: PDMScorerConfig = PDMScorerConfig(),
+    sim_steps: int = 40,
+) -> dict[str, torch.Tensor]:
     """Score (B, K, T, 3) ego-frame proposals against B scenes; targets on the proposals' device (float32).
 
     Returns:
@@ -89,8 +103,11 @@ def online_targets(proposals: torch.Tensor, scenes: list[ScoringScene], config: 
         key_v.append(v)
     area = res.ego_areas[:, :, 1 : sim_steps + 1][..., [EgoAreaIndex.NON_DRIVABLE_AREA, EgoAreaIndex.ONCOMING_TRAFFIC]]
     out = {
-        "pdms": res.score, "subscores": torch.stack([getattr(res, n) for n in SUBSCORES], -1), "area": area,
-        "key_corners": torch.stack(key_c, 3), "key_valid": torch.stack(key_v, 3),
+        "pdms": res.score,
+        "subscores": torch.stack([getattr(res, n) for n in SUBSCORES], -1),
+        "area": area,
+        "key_corners": torch.stack(key_c, 3),
+        "key_valid": torch.stack(key_v, 3),
     }
     return {n: (v.to(dev, torch.float32) if v.is_floating_point() else v.to(dev)) for n, v in out.items()}
 
@@ -114,7 +131,9 @@ class AnchorTargets:
         missing = [t for t in tokens if t not in self.table]
         if missing:
             raise KeyError(f"{len(missing)} token(s) have no anchor-table row, e.g. {missing[0]}")
-        d = torch.cdist(proposals.detach().flatten(2).float().cpu(), self.anchors.flatten(1)[None].expand(len(tokens), -1, -1))
+        d = torch.cdist(
+            proposals.detach().flatten(2).float().cpu(), self.anchors.flatten(1)[None].expand(len(tokens), -1, -1)
+        )
         idx = d.argmin(-1)  # (B, K)
         rows = torch.stack([torch.from_numpy(self.table[t][0]) for t in tokens])  # (B, 5, N)
         return torch.gather(rows, 2, idx[:, None].expand(-1, 5, -1)).transpose(1, 2).to(proposals.device)

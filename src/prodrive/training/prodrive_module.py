@@ -57,18 +57,23 @@ class ProDriveModule(TermLoggingModule):
         terms["traj"], div = Ls.trajectory_loss(out.ego.proposals, gt, lw.gamma, lw.lambda_div)
         tg = online_targets(traj, [self.store.get(t) for t in tokens], sim_steps=cfg.sim_steps)
         terms["score"] = Ls.score_loss(out.ego.score_logits, tg["pdms"], tg["subscores"], lw.sub)
-        terms["key_valid"], terms["key_state"] = Ls.key_agent_loss(out.ego.key_agents, tg["key_corners"], tg["key_valid"])
+        terms["key_valid"], terms["key_state"] = Ls.key_agent_loss(
+            out.ego.key_agents, tg["key_corners"], tg["key_valid"]
+        )
         terms["area"] = Ls.area_loss(out.ego.ego_area, tg["area"])
         if out.ego.bev is not None:
             terms["ego_bev"] = Ls.bev_ce_loss(out.ego.bev, targets["bev"])
         if out.ego.det_states is not None:
-            terms["det_cls"], terms["det_box"] = Ls.detection_loss(out.ego.det_states, out.ego.det_logits,
-                                                                    targets["agent_states"], targets["agent_labels"])
+            terms["det_cls"], terms["det_box"] = Ls.detection_loss(
+                out.ego.det_states, out.ego.det_logits, targets["agent_states"], targets["agent_labels"]
+            )
         r = out.reward
         terms["im"] = Ls.imitation_loss(r.imitation_logits, traj, gt)
         sim_t = tg["subscores"] if lw.sim_target == "online" else self.anchor_targets(traj, tokens)
         terms["sim"] = Ls.sim_loss(r.sim_logits, sim_t)
-        terms["align"] = Ls.align_loss(out.ego.score_logits[..., -1], Ls.normalised_reward(r.score, r.sim_logits, lw.align_norm))
+        terms["align"] = Ls.align_loss(
+            out.ego.score_logits[..., -1], Ls.normalised_reward(r.score, r.sim_logits, lw.align_norm)
+        )
         if out.bev_current is not None:
             px = 32.0 / cfg.bev_map_hw[0]
             zero = torch.zeros(gt.shape[0], 3, device=gt.device)
@@ -78,9 +83,21 @@ class ProDriveModule(TermLoggingModule):
             pose = traj[bi, out.future_index, -1].detach()
             fut_t = Ls.draw_ego_boxes(targets["bev_future"], pose, EGO_CLASS, px)
             terms["bev_fut"] = Ls.focal_loss(out.bev_future, fut_t, lw.focal_alpha, lw.focal_gamma)
-        weights = {"traj": lw.traj, "score": lw.final, "key_valid": lw.valid, "key_state": lw.state, "area": lw.area,
-                   "ego_bev": lw.bev, "det_cls": lw.det_cls, "det_box": lw.det_box, "im": lw.im, "sim": lw.sim,
-                   "align": lw.align, "bev_cur": lw.cur, "bev_fut": lw.fut}
+        weights = {
+            "traj": lw.traj,
+            "score": lw.final,
+            "key_valid": lw.valid,
+            "key_state": lw.state,
+            "area": lw.area,
+            "ego_bev": lw.bev,
+            "det_cls": lw.det_cls,
+            "det_box": lw.det_box,
+            "im": lw.im,
+            "sim": lw.sim,
+            "align": lw.align,
+            "bev_cur": lw.cur,
+            "bev_fut": lw.fut,
+        }
         total = sum(weights[k] * v for k, v in terms.items())
         bi = torch.arange(traj.shape[0], device=traj.device)
         metrics = {
@@ -101,8 +118,12 @@ class ProDriveModule(TermLoggingModule):
         return total
 
     def configure_optimizers(self):
-        opt = torch.optim.Adam([{"params": list(self.model.ego.parameters()), "lr": self.cfg.train.lr, "name": "ego"},
-                                {"params": self.model.env_parameters(), "lr": self.cfg.train.lr_env, "name": "env"}])
+        opt = torch.optim.Adam(
+            [
+                {"params": list(self.model.ego.parameters()), "lr": self.cfg.train.lr, "name": "ego"},
+                {"params": self.model.env_parameters(), "lr": self.cfg.train.lr_env, "name": "env"},
+            ]
+        )
         if self.cfg.train.warmup_steps <= 0:
             return opt
         w = self.cfg.train.warmup_steps

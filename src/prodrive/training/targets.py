@@ -38,7 +38,9 @@ def bev_semantic_target(scene: Scene, cfg: BEVRasterConfig = BEVRasterConfig()) 
     if scene.map_api is None:
         raise ValueError("the BEV semantic target needs the scene's map (load scenes with maps_root)")
     fr = scene.current_frame
-    return torch.from_numpy(bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names, cfg))
+    return torch.from_numpy(
+        bev_semantic_map(scene.map_api, fr.ego_status.ego_pose, fr.annotations.boxes, fr.annotations.names, cfg)
+    )
 
 
 def future_bev_target(scene: Scene, cfg: BEVRasterConfig = BEVRasterConfig(), num_poses: int = 8) -> torch.Tensor:

@@ -1,4 +1,5 @@
-"""``prodrive train``: one entry point for every trainable agent (ProDrive and its ablations, TransFuser, LTF, EgoStatusMLP).
+"""``prodrive train``: one entry point for every trainable agent (ProDrive and its ablations, TransFuser, LTF,
+EgoStatusMLP).
 
 Writes under the run folder: ``config.json`` (the resolved config), ``checkpoints/`` (every epoch + ``last.ckpt``;
 a rerun resumes from ``last.ckpt``), CSV or TensorBoard logs, and ``train_summary.json``.
@@ -25,24 +26,36 @@ from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDa
 
 def _trainer(cfg: ExperimentConfig, out_dir: Path, callbacks: list) -> L.Trainer:
     t = cfg.train
-    if t.logger not in ("csv", "tensorboard"):
-        raise ConfigError(f"train.logger must be 'csv' or 'tensorboard', got {t.logger!r}")
     if t.logger == "tensorboard":
         try:
             import tensorboard  # noqa: F401
         except ImportError:
-            raise ConfigError("train.logger=tensorboard needs the tensorboard package (pip install tensorboard); "
-                              "the default train.logger=csv needs nothing") from None
+            raise ConfigError(
+                "train.logger=tensorboard needs the tensorboard package (pip install tensorboard); "
+                "the default train.logger=csv needs nothing"
+            ) from None
         logger = L.pytorch.loggers.TensorBoardLogger(out_dir, name="logs")
     else:
         logger = L.pytorch.loggers.CSVLogger(out_dir, name="logs")
     max_time = datetime.timedelta(minutes=t.max_time_minutes) if t.max_time_minutes > 0 else None
     devices = int(t.devices) if t.devices.isdigit() else t.devices
     return L.Trainer(
-        max_epochs=t.max_epochs, max_time=max_time, accelerator=t.accelerator, devices=devices, num_nodes=t.num_nodes,
-        strategy=t.strategy, precision=t.precision, gradient_clip_val=t.gradient_clip_val or None, default_root_dir=out_dir,
-        logger=logger, callbacks=callbacks, enable_progress_bar=t.progress, enable_model_summary=False,
-        num_sanity_val_steps=0, log_every_n_steps=t.log_every_n_steps, deterministic=False,
+        max_epochs=t.max_epochs,
+        max_time=max_time,
+        accelerator=t.accelerator,
+        devices=devices,
+        num_nodes=t.num_nodes,
+        strategy=t.strategy,
+        precision=t.precision,
+        gradient_clip_val=t.gradient_clip_val or None,
+        default_root_dir=out_dir,
+        logger=logger,
+        callbacks=callbacks,
+        enable_progress_bar=t.progress,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+        log_every_n_steps=t.log_every_n_steps,
+        deterministic=False,
     )
 
 
@@ -56,26 +69,41 @@ def prodrive_datasets(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path,
         val_tok = val_tok[: max(1, cfg.data.limit_scenes // 8)]
     if cfg.model.agent == "prodrive":
         if not cfg.data.metric_cache:
-            raise ConfigError("ProDrive training needs data.metric_cache=<metric cache of the training split> (prodrive cache-metrics)")
+            raise ConfigError(
+                "ProDrive training needs data.metric_cache=<metric cache of the training split> (prodrive "
+                "cache-metrics)"
+            )
         store = MetricCacheStore(cfg.data.metric_cache, verify=cfg.data.verify_metric_cache)
         missing = [t for t in train_tok + val_tok if t not in store]
         if missing:
-            raise DataFormatError(f"{len(missing)} training scene(s) are not in the metric cache {cfg.data.metric_cache}, "
-                                  f"e.g. {missing[0]}")
+            raise DataFormatError(
+                f"{len(missing)} training scene(s) are not in the metric cache {cfg.data.metric_cache}, "
+                f"e.g. {missing[0]}"
+            )
         if cfg.loss.sim_target == "anchor":
             from prodrive.training.pdm_targets import AnchorTargets
 
             table = AnchorTargets(cfg.data.anchors, cfg.data.anchor_table).table
             absent = [t for t in train_tok + val_tok if t not in table]
             if absent:
-                raise DataFormatError(f"{len(absent)} training scene(s) have no row in the anchor table {cfg.data.anchor_table}, "
-                                      f"e.g. {absent[0]}")
+                raise DataFormatError(
+                    f"{len(absent)} training scene(s) have no row in the anchor table {cfg.data.anchor_table}, "
+                    f"e.g. {absent[0]}"
+                )
     if loader.maps_root is None:
         raise ConfigError("ProDrive training needs the maps (BEV targets): pass --maps-root or use the NAVSIM layout")
     # TransFuser / LTF read the cache of ProDrive's preset sizes (one cache serves all agents of a preset)
-    builder = FeatureBuilderConfig.from_model(cfg.model.prodrive if cfg.model.agent == "prodrive" else prodrive_config(cfg.model.preset))
-    root = build_feature_cache(loader, cfg.data.feature_cache or out_dir / "feature_cache", builder, train_tok + val_tok,
-                               workers=workers, progress=cfg.train.progress)
+    builder = FeatureBuilderConfig.from_model(
+        cfg.model.prodrive if cfg.model.agent == "prodrive" else prodrive_config(cfg.model.preset)
+    )
+    root = build_feature_cache(
+        loader,
+        cfg.data.feature_cache or out_dir / "feature_cache",
+        builder,
+        train_tok + val_tok,
+        workers=workers,
+        progress=cfg.train.progress,
+    )
     return FeatureCacheDataset(root, train_tok), (FeatureCacheDataset(root, val_tok) if val_tok else None)
 
 
@@ -99,15 +127,36 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     (out_dir / "config.json").write_text(json.dumps(to_dict(cfg), indent=1) + "\n")
     train_ds, val_ds = prodrive_datasets(loader, cfg, out_dir, workers)
     t = cfg.train
-    train_dl = DataLoader(train_ds, batch_size=t.batch_size, shuffle=True, num_workers=t.num_workers, collate_fn=collate, drop_last=len(train_ds) > t.batch_size)
-    val_dl = DataLoader(val_ds, batch_size=t.batch_size, num_workers=t.num_workers, collate_fn=collate) if val_ds else None
+    train_dl = DataLoader(
+        train_ds,
+        batch_size=t.batch_size,
+        shuffle=True,
+        num_workers=t.num_workers,
+        collate_fn=collate,
+        drop_last=len(train_ds) > t.batch_size,
+    )
+    val_dl = (
+        DataLoader(val_ds, batch_size=t.batch_size, num_workers=t.num_workers, collate_fn=collate) if val_ds else None
+    )
     module = ProDriveModule(to_dict(cfg)) if cfg.model.agent == "prodrive" else TransfuserModule(to_dict(cfg))
-    ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=out_dir / "checkpoints", save_last=True, every_n_epochs=1, save_top_k=-1,
-                                               filename="epoch{epoch:03d}", auto_insert_metric_name=False)
+    ckpt = L.pytorch.callbacks.ModelCheckpoint(
+        dirpath=out_dir / "checkpoints",
+        save_last=True,
+        every_n_epochs=1,
+        save_top_k=-1,
+        filename="epoch{epoch:03d}",
+        auto_insert_metric_name=False,
+    )
     callbacks = [ckpt]
     if t.checkpoint_every_n_steps > 0:  # survive a kill in the middle of a long epoch
-        callbacks.append(L.pytorch.callbacks.ModelCheckpoint(dirpath=out_dir / "checkpoints", save_last=True, save_top_k=0,
-                                                             every_n_train_steps=t.checkpoint_every_n_steps))
+        callbacks.append(
+            L.pytorch.callbacks.ModelCheckpoint(
+                dirpath=out_dir / "checkpoints",
+                save_last=True,
+                save_top_k=0,
+                every_n_train_steps=t.checkpoint_every_n_steps,
+            )
+        )
     trainer = _trainer(cfg, out_dir, callbacks)
     last = out_dir / "checkpoints" / "last.ckpt"
     t0 = time.perf_counter()
@@ -118,9 +167,15 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
     trainer.save_checkpoint(last, weights_only=False)  # full state, also after a max_time stop; all ranks call it
     if trainer.is_global_zero:
-        summary = {"agent": cfg.model.agent, "epochs_done": trainer.current_epoch, "global_step": trainer.global_step,
-                   "seconds": time.perf_counter() - t0, "train_scenes": len(train_ds), "val_scenes": len(val_ds) if val_ds else 0,
-                   "parameters": sum(p.numel() for p in module.parameters()),
-                   "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()}}
+        summary = {
+            "agent": cfg.model.agent,
+            "epochs_done": trainer.current_epoch,
+            "global_step": trainer.global_step,
+            "seconds": time.perf_counter() - t0,
+            "train_scenes": len(train_ds),
+            "val_scenes": len(val_ds) if val_ds else 0,
+            "parameters": sum(p.numel() for p in module.parameters()),
+            "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()},
+        }
         (out_dir / "train_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return last

@@ -21,8 +21,9 @@ class TransfuserModule(TermLoggingModule):
         self.save_hyperparameters()
         self.cfg: ExperimentConfig = from_dict(config)
         self.privileged = self.cfg.model.transfuser_input == "privileged"
-        self.model = TransfuserModel(transfuser_config(self.cfg.model.preset, latent=self.cfg.model.agent == "ltf",
-                                                       privileged=self.privileged))
+        self.model = TransfuserModel(
+            transfuser_config(self.cfg.model.preset, latent=self.cfg.model.agent == "ltf", privileged=self.privileged)
+        )
 
     def forward(self, features: dict) -> dict:
         return self.model(features)
@@ -34,11 +35,16 @@ class TransfuserModule(TermLoggingModule):
         out = self(feats)
         lw = self.cfg.loss
         terms = {"traj": F.l1_loss(out["trajectory"], targets["trajectory"])}
-        terms["agent_class"], terms["agent_box"] = Ls.detection_loss(out["agent_states"], out["agent_logits"],
-                                                                     targets["agent_states"], targets["agent_labels"])
+        terms["agent_class"], terms["agent_box"] = Ls.detection_loss(
+            out["agent_states"], out["agent_logits"], targets["agent_states"], targets["agent_labels"]
+        )
         terms["bev"] = Ls.bev_ce_loss(out["bev"], targets["bev"])
-        total = (lw.tf_trajectory * terms["traj"] + lw.tf_agent_class * terms["agent_class"] + lw.tf_agent_box * terms["agent_box"]
-                 + lw.tf_bev * terms["bev"])
+        total = (
+            lw.tf_trajectory * terms["traj"]
+            + lw.tf_agent_class * terms["agent_class"]
+            + lw.tf_agent_box * terms["agent_box"]
+            + lw.tf_bev * terms["bev"]
+        )
         self.log_terms(stage, total, terms, batch_size=len(tokens))
         return total
 

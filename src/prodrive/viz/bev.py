@@ -10,6 +10,7 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Polygon as MplPolygon
 
 from prodrive.datatypes.enums import BoxIndex
+from prodrive.datatypes.vehicle import PACIFICA
 from prodrive.geometry.boxes import box_corners
 from prodrive.geometry.se2 import transform_points_to_frame
 from prodrive.maps.api import MapAPI
@@ -24,8 +25,13 @@ MAP_STYLE = {
     SemanticMapLayer.STOP_LINE: ("#ff9090", "#d04040"),
 }
 AGENT_STYLE = {
-    "vehicle": "#1f77b4", "pedestrian": "#d62728", "bicycle": "#9467bd", "traffic_cone": "#ff7f0e",
-    "barrier": "#8c564b", "czone_sign": "#e377c2", "generic_object": "#7f7f7f",
+    "vehicle": "#1f77b4",
+    "pedestrian": "#d62728",
+    "bicycle": "#9467bd",
+    "traffic_cone": "#ff7f0e",
+    "barrier": "#8c564b",
+    "czone_sign": "#e377c2",
+    "generic_object": "#7f7f7f",
 }
 EGO_COLOR = "#2ca02c"
 
@@ -62,10 +68,18 @@ def add_boxes(ax: Axes, boxes: np.ndarray, names: list[str], alpha: float = 0.9)
     boxes = np.asarray(boxes).reshape(-1, 7)
     if not len(boxes):
         return
-    corners = box_corners(boxes[:, BoxIndex.X], boxes[:, BoxIndex.Y], boxes[:, BoxIndex.HEADING], boxes[:, BoxIndex.LENGTH], boxes[:, BoxIndex.WIDTH])
+    corners = box_corners(
+        boxes[:, BoxIndex.X],
+        boxes[:, BoxIndex.Y],
+        boxes[:, BoxIndex.HEADING],
+        boxes[:, BoxIndex.LENGTH],
+        boxes[:, BoxIndex.WIDTH],
+    )
     for c, b, n in zip(corners, boxes, names):
         color = AGENT_STYLE.get(n, "#333333")
-        ax.add_patch(MplPolygon(_xy_to_plot(c), closed=True, facecolor=color, edgecolor="k", lw=0.6, alpha=alpha, zorder=4))
+        ax.add_patch(
+            MplPolygon(_xy_to_plot(c), closed=True, facecolor=color, edgecolor="k", lw=0.6, alpha=alpha, zorder=4)
+        )
         tip = b[:2] + 0.5 * b[BoxIndex.LENGTH] * np.array([np.cos(b[BoxIndex.HEADING]), np.sin(b[BoxIndex.HEADING])])
         seg = _xy_to_plot(np.stack([b[:2], tip]))
         ax.plot(seg[:, 0], seg[:, 1], color="k", lw=0.8, zorder=5)
@@ -73,7 +87,7 @@ def add_boxes(ax: Axes, boxes: np.ndarray, names: list[str], alpha: float = 0.9)
 
 def add_ego(ax: Axes) -> None:
     """The Pacifica footprint at the origin (rear axle)."""
-    c = box_corners(1.461, 0.0, 0.0, 5.176, 2.297)
+    c = box_corners(PACIFICA.rear_axle_to_center, 0.0, 0.0, PACIFICA.length, PACIFICA.width)
     ax.add_patch(MplPolygon(_xy_to_plot(c), closed=True, facecolor=EGO_COLOR, edgecolor="k", lw=0.8, zorder=6))
 
 

@@ -14,13 +14,19 @@ from prodrive.datatypes.sensors import SensorConfig
 from prodrive.viz.scene import save_scene_png
 
 
-def save_family_pictures(data_root: Path, out_dir: Path, split: str = "synthetic_train", dpi: int = 90,
-                         per_family: bool = False) -> list[Path]:
+def save_family_pictures(
+    data_root: Path, out_dir: Path, split: str = "synthetic_train", dpi: int = 90, per_family: bool = False
+) -> list[Path]:
     """For each family in ``world.json``, render the middle scene of its first log; returns the written files."""
     manifest = json.loads((data_root / "world.json").read_text())
     paths, filter_yaml = data_paths(data_root, split)
-    loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(filter_yaml),
-                         SensorConfig.build_all_sensors([3]), maps_root=paths.maps_root)
+    loader = SceneLoader(
+        paths.navsim_logs,
+        paths.sensor_blobs,
+        load_scene_filter(filter_yaml),
+        SensorConfig.build_all_sensors([3]),
+        maps_root=paths.maps_root,
+    )
     per_log = loader.get_tokens_list_per_log()
     written, seen = [], set()
     for name, info in sorted(manifest["logs"].items()):

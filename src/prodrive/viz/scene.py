@@ -8,19 +8,27 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from prodrive.datatypes.scene import Scene  # noqa: E402
 from prodrive.viz.bev import add_boxes, add_ego, add_lidar, add_map, add_trajectory, setup_bev_ax  # noqa: E402
 
 # navsim plot_cameras_frame layout: L0 F0 R0 / L1 BEV R1 / L2 B0 R2
-CAMERA_GRID = {(0, 0): "cam_l0", (0, 1): "cam_f0", (0, 2): "cam_r0", (1, 0): "cam_l1", (1, 2): "cam_r1",
-               (2, 0): "cam_l2", (2, 1): "cam_b0", (2, 2): "cam_r2"}
+CAMERA_GRID = {
+    (0, 0): "cam_l0",
+    (0, 1): "cam_f0",
+    (0, 2): "cam_r0",
+    (1, 0): "cam_l1",
+    (1, 2): "cam_r1",
+    (2, 0): "cam_l2",
+    (2, 1): "cam_b0",
+    (2, 2): "cam_r2",
+}
 
 
-def plot_bev(ax, scene: Scene, frame_idx: int | None = None, radius: float = 32.0, future: bool = True,
-             lidar: bool = False) -> None:
+def plot_bev(
+    ax, scene: Scene, frame_idx: int | None = None, radius: float = 32.0, future: bool = True, lidar: bool = False
+) -> None:
     """BEV of one frame of ``scene`` into ``ax``."""
     idx = scene.current_frame_idx if frame_idx is None else frame_idx
     frame = scene.frames[idx]
@@ -32,7 +40,9 @@ def plot_bev(ax, scene: Scene, frame_idx: int | None = None, radius: float = 32.
     add_boxes(ax, frame.annotations.boxes, frame.annotations.names)
     add_ego(ax)
     if future and idx == scene.current_frame_idx:
-        add_trajectory(ax, scene.get_future_trajectory(min(8, scene.scene_metadata.num_future_frames)).poses, "#2ca02c", "human")
+        add_trajectory(
+            ax, scene.get_future_trajectory(min(8, scene.scene_metadata.num_future_frames)).poses, "#2ca02c", "human"
+        )
 
 
 def plot_scene(scene: Scene, title: str | None = None, frame_idx: int | None = None) -> Figure:
@@ -61,8 +71,3 @@ def save_scene_png(scene: Scene, out: str | Path, title: str | None = None, dpi:
     fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return out
-
-
-def camera_strip(scene: Scene, names: tuple[str, ...] = ("cam_l0", "cam_f0", "cam_r0")) -> np.ndarray:
-    imgs = [scene.current_frame.cameras[n].image for n in names]
-    return np.concatenate(imgs, axis=1)

@@ -44,7 +44,15 @@ def plot_scored_scene(block: dict, trajectories: dict[str, np.ndarray], title: s
         ax = axes[0, k]
         for d in block["drivable_area_map"]:
             if d["type"] in TYPE_COLORS:
-                ax.add_patch(MplPolygon(_local(np.asarray(d["polygon"]), ego), closed=True, fc=TYPE_COLORS[d["type"]], ec="#aaaaaa", lw=0.5))
+                ax.add_patch(
+                    MplPolygon(
+                        _local(np.asarray(d["polygon"]), ego),
+                        closed=True,
+                        fc=TYPE_COLORS[d["type"]],
+                        ec="#aaaaaa",
+                        lw=0.5,
+                    )
+                )
         for d in block["drivable_area_map"]:
             if d["type"] in ("LANE", "LANE_CONNECTOR"):
                 ring = _local(np.asarray(d["polygon"]), ego)
@@ -54,8 +62,16 @@ def plot_scored_scene(block: dict, trajectories: dict[str, np.ndarray], title: s
         obs = block["observation_10hz"]
         for t in (0, 20, 40):
             for o in obs[t]:
-                ax.add_patch(MplPolygon(_local(np.asarray(o["polygon"]), ego), closed=True, fc="#1f77b4" if o["is_agent_instance"] else "#ff7f0e",
-                                        ec="k", lw=0.5, alpha=1.0 if t == 0 else 0.25))
+                ax.add_patch(
+                    MplPolygon(
+                        _local(np.asarray(o["polygon"]), ego),
+                        closed=True,
+                        fc="#1f77b4" if o["is_agent_instance"] else "#ff7f0e",
+                        ec="k",
+                        lw=0.5,
+                        alpha=1.0 if t == 0 else 0.25,
+                    )
+                )
         coords = ego_coords(res.simulated_states[0, k], PACIFICA).numpy()  # (41, 5, 2)
         cmap = plt.get_cmap("viridis")
         for t in range(0, 41, 4):
@@ -63,17 +79,53 @@ def plot_scored_scene(block: dict, trajectories: dict[str, np.ndarray], title: s
         pdm = _local(np.asarray(block["pdm_closed_states_10hz"])[:, :2], ego)
         ax.plot(pdm[:, 0], pdm[:, 1], color="#9467bd", lw=1.5, label="PDM-Closed")
         r = res.result(0, k)
-        fails = [f"{m}={r[key]:.2f}" for m, key in (("NC", "no_at_fault_collisions"), ("DAC", "drivable_area_compliance"),
-                                                     ("TTC", "time_to_collision_within_bound"), ("C", "comfort")) if r[key] < 1.0]
+        fails = [
+            f"{m}={r[key]:.2f}"
+            for m, key in (
+                ("NC", "no_at_fault_collisions"),
+                ("DAC", "drivable_area_compliance"),
+                ("TTC", "time_to_collision_within_bound"),
+                ("C", "comfort"),
+            )
+            if r[key] < 1.0
+        ]
         ct, tt = int(res.collision_time_idx[0, k]), int(res.ttc_time_idx[0, k])
         if ct >= 0:
-            ax.add_patch(MplPolygon(_local(coords[ct, :4], ego), closed=True, fc="red", alpha=0.6, label=f"at-fault collision t={ct / 10:.1f}s"))
+            ax.add_patch(
+                MplPolygon(
+                    _local(coords[ct, :4], ego),
+                    closed=True,
+                    fc="red",
+                    alpha=0.6,
+                    label=f"at-fault collision t={ct / 10:.1f}s",
+                )
+            )
         if tt >= 0:
-            ax.add_patch(MplPolygon(_local(coords[tt, :4], ego), closed=True, fc="orange", alpha=0.5, label=f"TTC violation t={tt / 10:.1f}s"))
+            ax.add_patch(
+                MplPolygon(
+                    _local(coords[tt, :4], ego),
+                    closed=True,
+                    fc="orange",
+                    alpha=0.5,
+                    label=f"TTC violation t={tt / 10:.1f}s",
+                )
+            )
         off = np.nonzero(res.ego_areas[0, k, :, 1].numpy())[0]
         if len(off):
-            ax.add_patch(MplPolygon(_local(coords[off[0], :4], ego), closed=True, fc="magenta", alpha=0.5, label=f"off road t={off[0] / 10:.1f}s"))
-        ax.set_title(f"{name}: PDMS {r['score']:.3f}  EP {r['ego_progress']:.2f}" + ("  fails: " + ", ".join(fails) if fails else ""), fontsize=9)
+            ax.add_patch(
+                MplPolygon(
+                    _local(coords[off[0], :4], ego),
+                    closed=True,
+                    fc="magenta",
+                    alpha=0.5,
+                    label=f"off road t={off[0] / 10:.1f}s",
+                )
+            )
+        ax.set_title(
+            f"{name}: PDMS {r['score']:.3f}  EP {r['ego_progress']:.2f}"
+            + ("  fails: " + ", ".join(fails) if fails else ""),
+            fontsize=9,
+        )
         ax.set_xlim(-radius, radius)
         ax.set_ylim(-radius / 2, 1.5 * radius)
         ax.set_aspect("equal")

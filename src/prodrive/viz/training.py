@@ -23,7 +23,9 @@ def _epoch_series(rows: list[dict], key: str) -> tuple[list[int], list[float]]:
 
 
 def save_training_curves(run_dir: str | Path, path: str | Path) -> Path:
-    """Plot ``<run>/logs/version_*/metrics.csv`` (all versions: a resumed run continues the curves); returns the file."""
+    """Plot ``<run>/logs/version_*/metrics.csv`` (all versions: a resumed run continues the curves); returns the
+    file.
+    """
     files = sorted(Path(run_dir).glob("logs/version_*/metrics.csv"))
     if not files:
         raise FileNotFoundError(f"no CSV logs under {run_dir}/logs (train with train.logger=csv)")
@@ -34,13 +36,17 @@ def save_training_curves(run_dir: str | Path, path: str | Path) -> Path:
     for i, k in enumerate(terms):
         xs, ys = _epoch_series(rows, k)
         if xs:
-            axes[0].plot(xs, ys, color=colors(i % 20), label=k[len("train/loss_"):-len("_epoch")])
+            axes[0].plot(xs, ys, color=colors(i % 20), label=k[len("train/loss_") : -len("_epoch")])
     axes[0].set_yscale("log")
     axes[0].set_xlabel("epoch")
     axes[0].set_title("training loss terms (unweighted)")
     axes[0].legend(fontsize=7, ncol=2)
-    for k, label in (("val/pdms_selected", "driven (world-model argmax)"), ("val/pdms_ego_scorer", "ego scorer's choice"),
-                     ("val/pdms_best_proposal", "best of K (oracle)"), ("val/pdms_mean_proposal", "mean proposal")):
+    for k, label in (
+        ("val/pdms_selected", "driven (world-model argmax)"),
+        ("val/pdms_ego_scorer", "ego scorer's choice"),
+        ("val/pdms_best_proposal", "best of K (oracle)"),
+        ("val/pdms_mean_proposal", "mean proposal"),
+    ):
         xs, ys = _epoch_series(rows, k)
         if xs:
             axes[1].plot(xs, [100 * y for y in ys], marker="o", ms=3, label=label)

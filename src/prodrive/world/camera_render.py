@@ -46,7 +46,13 @@ def _fill(img: np.ndarray, cam: CameraCalibration, pts_ego: np.ndarray, color) -
     if (uv[:, 0].max() < 0) or (uv[:, 0].min() > cam.width) or (uv[:, 1].max() < 0) or (uv[:, 1].min() > cam.height):
         return
     uv = np.clip(uv, -1.0e6, 1.0e6)  # keeps fixed-point coordinates inside int32; exact for on-screen edges
-    cv2.fillPoly(img, [np.round(uv * (1 << _SHIFT)).astype(np.int32)], color=tuple(int(c) for c in color), lineType=cv2.LINE_AA, shift=_SHIFT)
+    cv2.fillPoly(
+        img,
+        [np.round(uv * (1 << _SHIFT)).astype(np.int32)],
+        color=tuple(int(c) for c in color),
+        lineType=cv2.LINE_AA,
+        shift=_SHIFT,
+    )
 
 
 def _background(cam: CameraCalibration) -> np.ndarray:
@@ -65,8 +71,10 @@ def _box_faces(b: RenderBox) -> list[tuple[str, np.ndarray, np.ndarray]]:
     fx, fy = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
     up = np.array([0.0, 0.0, 1.0])
     ctr = b.center
+
     def corner(i, j, k):
         return ctr + i * L / 2 * fx + j * W / 2 * fy + k * H / 2 * up
+
     return [
         ("front", np.array([corner(1, -1, -1), corner(1, 1, -1), corner(1, 1, 1), corner(1, -1, 1)]), fx),
         ("rear", np.array([corner(-1, 1, -1), corner(-1, -1, -1), corner(-1, -1, 1), corner(-1, 1, 1)]), -fx),
@@ -80,7 +88,9 @@ def _face_rect(face: np.ndarray, u0: float, u1: float, v0: float, v1: float, eps
     """Sub-rectangle of a face in its (u along bottom edge, v up) coordinates in [0, 1], nudged by ``eps``."""
     p0, p1, p3 = face[0], face[1], face[3]
     du, dv = p1 - p0, p3 - p0
-    return np.array([p0 + u0 * du + v0 * dv, p0 + u1 * du + v0 * dv, p0 + u1 * du + v1 * dv, p0 + u0 * du + v1 * dv]) + eps
+    return (
+        np.array([p0 + u0 * du + v0 * dv, p0 + u1 * du + v0 * dv, p0 + u1 * du + v1 * dv, p0 + u0 * du + v1 * dv]) + eps
+    )
 
 
 def _decals(b: RenderBox, name: str, face: np.ndarray, normal: np.ndarray) -> list[tuple[np.ndarray, tuple]]:
@@ -141,7 +151,9 @@ def _spheres_in_view(cam: CameraCalibration, centers: np.ndarray, radius: np.nda
     view and lies within :data:`MAX_BOX_DISTANCE`."""
     pc = cam.ego_to_camera(centers)  # (N, 3) x right, y down, z forward
     half_tan = 0.5 * cam.width / cam.intrinsics[0, 0]
-    ok = (pc[:, 2] > -radius) & (np.abs(pc[:, 0]) - radius * np.sqrt(1 + half_tan**2) <= np.maximum(pc[:, 2], 0.0) * half_tan)
+    ok = (pc[:, 2] > -radius) & (
+        np.abs(pc[:, 0]) - radius * np.sqrt(1 + half_tan**2) <= np.maximum(pc[:, 2], 0.0) * half_tan
+    )
     return ok & (np.linalg.norm(pc, axis=1) - radius < MAX_BOX_DISTANCE)
 
 
@@ -149,7 +161,9 @@ def in_frustum(cam: CameraCalibration, boxes: list[RenderBox]) -> list[RenderBox
     """The boxes whose bounding sphere reaches into the camera's horizontal field of view (vectorised cull)."""
     if not boxes:
         return []
-    ok = _spheres_in_view(cam, np.stack([b.center for b in boxes]), 0.5 * np.linalg.norm(np.array([b.size for b in boxes]), axis=1))
+    ok = _spheres_in_view(
+        cam, np.stack([b.center for b in boxes]), 0.5 * np.linalg.norm(np.array([b.size for b in boxes]), axis=1)
+    )
     return [b for b, k in zip(boxes, ok) if k]
 
 
@@ -186,8 +200,9 @@ def localize_surfaces(ego_pose: np.ndarray, surfaces: list[Surface]) -> list[Loc
     return out
 
 
-def render_camera(cam: CameraCalibration, ego_pose: np.ndarray, surfaces: list[Surface] | list[LocalSurface],
-                  boxes: list[RenderBox]) -> np.ndarray:
+def render_camera(
+    cam: CameraCalibration, ego_pose: np.ndarray, surfaces: list[Surface] | list[LocalSurface], boxes: list[RenderBox]
+) -> np.ndarray:
     """Render one camera image.
 
     Args:
@@ -206,7 +221,8 @@ def render_camera(cam: CameraCalibration, ego_pose: np.ndarray, surfaces: list[S
     if surfaces:
         spheres = [s.sphere for s in surfaces]
         seen = _spheres_in_view(  # conservative: a polygon lies inside its bounding sphere
-            cam, np.stack([c for c, _ in spheres]), np.array([r for _, r in spheres]))
+            cam, np.stack([c for c, _ in spheres]), np.array([r for _, r in spheres])
+        )
     for k, s in enumerate(surfaces):
         if not seen[k] or (((s.exterior[:, :2] - cam_xy) @ fwd[:2]) < NEAR).all():
             continue

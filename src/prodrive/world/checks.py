@@ -28,10 +28,3 @@ def expert_collisions(world: LogWorld) -> list[tuple[int, str, str]]:
         inter = shapely.intersects(ego_polys[idx], shapely.polygons(c))
         hits.extend((int(n), tr.token, tr.category) for n in idx[inter])
     return sorted(hits)
-
-
-def expert_comfort(world: LogWorld) -> dict[str, float]:
-    """Extremes of the expert's longitudinal acceleration and jerk."""
-    a = world.ego_states[:, 4]
-    jerk = np.diff(a) / 0.1
-    return {"a_min": float(a.min()), "a_max": float(a.max()), "jerk_abs_max": float(np.abs(jerk).max()) if len(jerk) else 0.0}

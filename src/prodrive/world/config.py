@@ -28,7 +28,11 @@ class WorldConfig:
     camera_height: int = 216
     lidar: LidarConfig = field(default_factory=lambda: LidarConfig(num_azimuths=360))
     family_weights: tuple[tuple[str, float], ...] = (
-        ("straight", 0.25), ("curve", 0.2), ("t_junction", 0.2), ("cross_junction", 0.2), ("carpark", 0.15),
+        ("straight", 0.25),
+        ("curve", 0.2),
+        ("t_junction", 0.2),
+        ("cross_junction", 0.2),
+        ("carpark", 0.15),
     )
     secondary_event_prob: float = 0.3
     max_attempts: int = 8
@@ -36,10 +40,24 @@ class WorldConfig:
 
 PRESETS: dict[str, WorldConfig] = {
     "ci": WorldConfig(),
-    "small": WorldConfig(preset="small", num_train_logs=86, num_test_logs=18, frames_per_log=60, camera_width=480,
-                         camera_height=270, lidar=LidarConfig(num_azimuths=450)),
-    "full": WorldConfig(preset="full", num_train_logs=852, num_test_logs=128, frames_per_log=60, camera_width=640,
-                        camera_height=360, lidar=LidarConfig(num_azimuths=720)),
+    "small": WorldConfig(
+        preset="small",
+        num_train_logs=86,
+        num_test_logs=18,
+        frames_per_log=60,
+        camera_width=480,
+        camera_height=270,
+        lidar=LidarConfig(num_azimuths=450),
+    ),
+    "full": WorldConfig(
+        preset="full",
+        num_train_logs=852,
+        num_test_logs=128,
+        frames_per_log=60,
+        camera_width=640,
+        camera_height=360,
+        lidar=LidarConfig(num_azimuths=720),
+    ),
 }
 
 

@@ -46,8 +46,13 @@ def _homogeneous(t: np.ndarray, yaw: float) -> np.ndarray:
 
 
 def build_frames(
-    rng: np.random.Generator, world: LogWorld, log_name: str, map_location: str, start_us: int,
-    rig: dict[str, CameraCalibration], vehicle_name: str,
+    rng: np.random.Generator,
+    world: LogWorld,
+    log_name: str,
+    map_location: str,
+    start_us: int,
+    rig: dict[str, CameraCalibration],
+    vehicle_name: str,
 ) -> list[dict]:
     """OpenScene frame dicts for every 2 Hz frame of ``world`` (sensor paths set, sensors not yet rendered)."""
     num_frames = world.num_steps // STEPS_PER_FRAME
@@ -89,40 +94,42 @@ def build_frames(
                 "distortion": c.distortion.copy(),
             }
         ego2global = _homogeneous(t_ego, h)
-        frames.append({
-            "token": tokens[f],
-            "frame_idx": f % FRAMES_PER_NUPLAN_SCENE,
-            "timestamp": int(start_us + f * 500_000),
-            "log_name": log_name,
-            "log_token": log_token,
-            "scene_name": f"log-{f // FRAMES_PER_NUPLAN_SCENE:04d}-{log_name}",
-            "scene_token": scene_tokens[f // FRAMES_PER_NUPLAN_SCENE],
-            "map_location": map_location,
-            "roadblock_ids": [str(r) for r in world.tile.route_roadblock_ids],
-            "vehicle_name": vehicle_name,
-            "can_bus": np.array([x, y, 0.0, *q, a, ay, 0.0, v, 0.0, 0.0, 0.0, 0.0, yaw_rate[n], 0.0, 0.0]),
-            "lidar_path": f"{log_name}/MergedPointCloud/{tokens[f]}.pcd",
-            "lidar2ego_translation": np.zeros(3),
-            "lidar2ego_rotation": [1.0, 0.0, 0.0, 0.0],
-            "ego2global_translation": t_ego,
-            "ego2global_rotation": q,
-            "ego_dynamic_state": [float(v), 0.0, float(a), float(ay)],
-            "traffic_lights": tl,
-            "driving_command": driving_command(world.route_path, np.array([x, y])),
-            "cams": cams,
-            "sample_prev": tokens[f - 1] if f > 0 else None,
-            "sample_next": tokens[f + 1] if f + 1 < num_frames else None,
-            "ego2global": ego2global,
-            "lidar2ego": np.eye(4),
-            "lidar2global": ego2global.copy(),
-            "anns": {
-                "gt_boxes": np.asarray(boxes, dtype=np.float64).reshape(-1, 7),
-                "gt_names": np.asarray(names, dtype="<U16"),
-                "gt_velocity_3d": np.asarray(vel, dtype=np.float64).reshape(-1, 3),
-                "instance_tokens": inst,
-                "track_tokens": trk,
-            },
-        })
+        frames.append(
+            {
+                "token": tokens[f],
+                "frame_idx": f % FRAMES_PER_NUPLAN_SCENE,
+                "timestamp": int(start_us + f * 500_000),
+                "log_name": log_name,
+                "log_token": log_token,
+                "scene_name": f"log-{f // FRAMES_PER_NUPLAN_SCENE:04d}-{log_name}",
+                "scene_token": scene_tokens[f // FRAMES_PER_NUPLAN_SCENE],
+                "map_location": map_location,
+                "roadblock_ids": [str(r) for r in world.tile.route_roadblock_ids],
+                "vehicle_name": vehicle_name,
+                "can_bus": np.array([x, y, 0.0, *q, a, ay, 0.0, v, 0.0, 0.0, 0.0, 0.0, yaw_rate[n], 0.0, 0.0]),
+                "lidar_path": f"{log_name}/MergedPointCloud/{tokens[f]}.pcd",
+                "lidar2ego_translation": np.zeros(3),
+                "lidar2ego_rotation": [1.0, 0.0, 0.0, 0.0],
+                "ego2global_translation": t_ego,
+                "ego2global_rotation": q,
+                "ego_dynamic_state": [float(v), 0.0, float(a), float(ay)],
+                "traffic_lights": tl,
+                "driving_command": driving_command(world.route_path, np.array([x, y])),
+                "cams": cams,
+                "sample_prev": tokens[f - 1] if f > 0 else None,
+                "sample_next": tokens[f + 1] if f + 1 < num_frames else None,
+                "ego2global": ego2global,
+                "lidar2ego": np.eye(4),
+                "lidar2global": ego2global.copy(),
+                "anns": {
+                    "gt_boxes": np.asarray(boxes, dtype=np.float64).reshape(-1, 7),
+                    "gt_names": np.asarray(names, dtype="<U16"),
+                    "gt_velocity_3d": np.asarray(vel, dtype=np.float64).reshape(-1, 3),
+                    "instance_tokens": inst,
+                    "track_tokens": trk,
+                },
+            }
+        )
     return frames
 
 
@@ -137,14 +144,24 @@ def frame_render_boxes(world: LogWorld, scenery: Scenery, n: int) -> list[Render
         rel = absolute_to_relative_poses(ego, tr.xyhv[n : n + 1, :3])[0]
         if np.hypot(rel[0], rel[1]) > ANNOTATION_RANGE:
             continue
-        out.append(RenderBox(np.array([rel[0], rel[1], tr.height / 2.0]), float(rel[2]), (tr.length, tr.width, tr.height),
-                             tr.category, tr.color, bool(tr.braking[n]), int(tr.indicator[n])))
+        out.append(
+            RenderBox(
+                np.array([rel[0], rel[1], tr.height / 2.0]),
+                float(rel[2]),
+                (tr.length, tr.width, tr.height),
+                tr.category,
+                tr.color,
+                bool(tr.braking[n]),
+                int(tr.indicator[n]),
+            )
+        )
     return out + scenery.signal_boxes(world.tile, ego, n * 0.1)
 
 
 def roadside_in_view(world: LogWorld, ego: np.ndarray, radius: float) -> tuple[StaticStructure, list[RenderBox]]:
     """The tile's roadside boxes within ``radius`` [m] of the rear-axle pose ``ego`` (3,), in the ego frame: for the
-    LiDAR's height field (every box) and for the cameras (every box but the kerb, which the cameras see as a surface)."""
+    LiDAR's height field (every box) and for the cameras (every box but the kerb, which the cameras see as a
+    surface)."""
     rs = world.tile.roadside
     idx = rs.near(ego[:2], radius)
     if not len(idx):
@@ -152,16 +169,26 @@ def roadside_in_view(world: LogWorld, ego: np.ndarray, radius: float) -> tuple[S
     corners = transform_points_to_frame(ego, rs.footprints[idx].reshape(-1, 2)).reshape(-1, 4, 2)
     local = absolute_to_relative_poses(ego, rs.pose[idx])
     boxes = [
-        RenderBox(np.array([p[0], p[1], 0.5 * (z[0] + z[1])]), float(p[2]), (float(sz[0]), float(sz[1]), float(z[1] - z[0])), str(k),
-                  tuple(int(c) for c in rgb))
-        for p, sz, z, k, rgb in zip(local, rs.size[idx], rs.z[idx], rs.kind[idx], rs.color[idx]) if k != "kerb"
+        RenderBox(
+            np.array([p[0], p[1], 0.5 * (z[0] + z[1])]),
+            float(p[2]),
+            (float(sz[0]), float(sz[1]), float(z[1] - z[0])),
+            str(k),
+            tuple(int(c) for c in rgb),
+        )
+        for p, sz, z, k, rgb in zip(local, rs.size[idx], rs.z[idx], rs.kind[idx], rs.color[idx])
+        if k != "kerb"
     ]
     return StaticStructure(corners, rs.z[idx], rs.intensity[idx]), boxes
 
 
 def render_sensors(
-    rng: np.random.Generator, world: LogWorld, frames: list[dict], sensor_blobs_dir: Path,
-    rig: dict[str, CameraCalibration], lidar: LidarConfig,
+    rng: np.random.Generator,
+    world: LogWorld,
+    frames: list[dict],
+    sensor_blobs_dir: Path,
+    rig: dict[str, CameraCalibration],
+    lidar: LidarConfig,
 ) -> None:
     """Render and write the 8 camera JPEGs and the merged point cloud of every frame."""
     scenery = Scenery(world.tile)
@@ -173,6 +200,11 @@ def render_sensors(
         structure, static_boxes = roadside_in_view(world, ego, lidar.max_range)
         local = localize_surfaces(ego, surfaces)
         for cam in CAMERA_NAMES:
-            write_camera_blob(sensor_blobs_dir, frame["cams"][cam]["data_path"],
-                              render_camera(rig[cam], ego, local, static_boxes + boxes))
-        write_lidar_blob(sensor_blobs_dir, frame["lidar_path"], simulate_lidar(rng, lidar, ego, surfaces, boxes, structure))
+            write_camera_blob(
+                sensor_blobs_dir,
+                frame["cams"][cam]["data_path"],
+                render_camera(rig[cam], ego, local, static_boxes + boxes),
+            )
+        write_lidar_blob(
+            sensor_blobs_dir, frame["lidar_path"], simulate_lidar(rng, lidar, ego, surfaces, boxes, structure)
+        )

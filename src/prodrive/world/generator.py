@@ -68,7 +68,9 @@ def plan_logs(cfg: WorldConfig, seed: int) -> list[LogSpec]:
     weights = np.asarray(weights) / np.sum(weights)
     specs = []
     tile_counter = Counter()
-    for split_idx, (split, n) in enumerate((("synthetic_train", cfg.num_train_logs), ("synthetic_test", cfg.num_test_logs))):
+    for split_idx, (split, n) in enumerate(
+        (("synthetic_train", cfg.num_train_logs), ("synthetic_test", cfg.num_test_logs))
+    ):
         # stratified: each family gets round(n * w) logs (at least one when n >= number of families)
         counts = np.floor(weights * n).astype(int)
         if n >= len(names):
@@ -88,9 +90,22 @@ def plan_logs(cfg: WorldConfig, seed: int) -> list[LogSpec]:
                 extra = str(rng.choice([e for e in SECONDARY_EVENTS if e not in events]))
                 events.append(extra)
             location = MAP_LOCATIONS[(i + 2 * split_idx) % len(MAP_LOCATIONS)]
-            start_us = 1_620_000_000_000_000 + (split_idx * 2_000 + i) * 3_600_000_000 + int(rng.integers(0, 3_000_000_000))
-            specs.append(LogSpec(split, i, _log_name(start_us, int(rng.integers(10, 50)), i), family, tuple(events), location,
-                                 tile_counter[location], int(rng.integers(0, 2**31 - 1)), start_us))
+            start_us = (
+                1_620_000_000_000_000 + (split_idx * 2_000 + i) * 3_600_000_000 + int(rng.integers(0, 3_000_000_000))
+            )
+            specs.append(
+                LogSpec(
+                    split,
+                    i,
+                    _log_name(start_us, int(rng.integers(10, 50)), i),
+                    family,
+                    tuple(events),
+                    location,
+                    tile_counter[location],
+                    int(rng.integers(0, 2**31 - 1)),
+                    start_us,
+                )
+            )
             tile_counter[location] += 1
     return specs
 
@@ -120,9 +135,17 @@ def generate_log(args: tuple) -> dict:
     tile = build_spec_tile(spec, cfg)
     api = MapAPI.from_layers(spec.location, tile.layers)
     rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
+
     def make_frames(world):
-        return build_frames(np.random.default_rng([spec.seed, 3]), world, spec.log_name, spec.location, spec.start_us, rig,
-                            vehicle_name=f"veh-{spec.index % 50:02d}")
+        return build_frames(
+            np.random.default_rng([spec.seed, 3]),
+            world,
+            spec.log_name,
+            spec.location,
+            spec.start_us,
+            rig,
+            vehicle_name=f"veh-{spec.index % 50:02d}",
+        )
 
     best = None  # (rank, attempt, world, frames, collisions, verdict)
     repairs: list[dict] = []
@@ -145,33 +168,53 @@ def generate_log(args: tuple) -> dict:
             best = (rank, attempt, world, frames, collisions, verdict)
         if verdict["ok"]:
             break
-        repairs.append({"attempt": attempt, "reason": f"scorer faults the human on {verdict['score']} scenes",
-                        "faults": dict(list(verdict.get("faults", {}).items())[:5])})
+        repairs.append(
+            {
+                "attempt": attempt,
+                "reason": f"scorer faults the human on {verdict['score']} scenes",
+                "faults": dict(list(verdict.get("faults", {}).items())[:5]),
+            }
+        )
     _, attempt, world, frames, collisions, verdict = best
     if frames is None:  # every attempt collided: the least-colliding one is written (and reported)
         frames = make_frames(world)
     data_split = SYNTHETIC_SPLITS[spec.split]
     root = Path(out)
-    render_sensors(np.random.default_rng([spec.seed, 4]), world, frames, root / "sensor_blobs" / data_split, rig, cfg.lidar)
+    render_sensors(
+        np.random.default_rng([spec.seed, 4]), world, frames, root / "sensor_blobs" / data_split, rig, cfg.lidar
+    )
     write_log(root / "navsim_logs" / data_split, spec.log_name, frames)
     return {
-        "log_name": spec.log_name, "split": spec.split, "family": spec.family, "events": list(spec.events),
-        "location": spec.location, "num_frames": len(frames), "num_scenes": max(0, len(frames) - NUM_SCENE_FRAMES + 1),
+        "log_name": spec.log_name,
+        "split": spec.split,
+        "family": spec.family,
+        "events": list(spec.events),
+        "location": spec.location,
+        "num_frames": len(frames),
+        "num_scenes": max(0, len(frames) - NUM_SCENE_FRAMES + 1),
         "attempts": tried,
-        "kept_attempt": attempt, "expert_collision_steps": len(collisions),
-        "expert_check": None if judge is None or verdict is None else {
-            "accepted": bool(verdict["ok"]), **{k: v for k, v in verdict.items() if k not in ("ok", "score")}},
+        "kept_attempt": attempt,
+        "expert_collision_steps": len(collisions),
+        "expert_check": None
+        if judge is None or verdict is None
+        else {"accepted": bool(verdict["ok"]), **{k: v for k, v in verdict.items() if k not in ("ok", "score")}},
         "repairs": repairs,
         "num_agents": int(sum(t.valid.any() for t in world.tracks)),
-        "parked_vehicles": int(sum(1 for t in world.tracks if t.scripted and t.category == "vehicle" and t.valid.all()
-                                   and not t.xyhv[:, 3].any())),
+        "parked_vehicles": int(
+            sum(
+                1
+                for t in world.tracks
+                if t.scripted and t.category == "vehicle" and t.valid.all() and not t.xyhv[:, 3].any()
+            )
+        ),
         "roadside": tile.roadside.counts() | {"styles": list(tile.roadside.styles), "parking_bays": len(tile.bays)},
         "focus_time": round(float(world.info.get("focus_time", 0.0)), 1),
     }
 
 
-def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: int | None = None, progress: bool = True,
-                   judge=None) -> dict:
+def generate_world(
+    cfg: WorldConfig, out: str | Path, seed: int = 0, workers: int | None = None, progress: bool = True, judge=None
+) -> dict:
     """Generate the whole dataset under ``out``; returns the manifest (also written as ``world.json``).
 
     ``judge``: an optional picklable ``judge(frames, map_api)`` that accepts or rejects each simulated attempt of a
@@ -218,9 +261,12 @@ def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: in
         "camera": {"width": cfg.camera_width, "height": cfg.camera_height},
         "map_version": MAP_VERSION_TAG,
         "splits": {
-            split: {"data_split": ds, "scene_filter": f"scene_filters/{split}.yaml",
-                    "num_logs": sum(r["split"] == split for r in results),
-                    "num_scenes": sum(r["num_scenes"] for r in results if r["split"] == split)}
+            split: {
+                "data_split": ds,
+                "scene_filter": f"scene_filters/{split}.yaml",
+                "num_logs": sum(r["split"] == split for r in results),
+                "num_scenes": sum(r["num_scenes"] for r in results if r["split"] == split),
+            }
             for split, ds in SYNTHETIC_SPLITS.items()
         },
         "mix": {
@@ -236,4 +282,4 @@ def generate_world(cfg: WorldConfig, out: str | Path, seed: int = 0, workers: in
     return manifest
 
 
-__all__ = ["FAMILIES", "SYNTHETIC_SPLITS", "generate_world", "plan_logs"]
+__all__ = ["SYNTHETIC_SPLITS", "generate_world", "plan_logs"]

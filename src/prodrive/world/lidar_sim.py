@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 
 from prodrive.geometry.se2 import transform_points_to_frame
-
 from prodrive.world.calibration import LidarConfig
 from prodrive.world.scenery import RenderBox, Surface
 
@@ -82,7 +81,11 @@ def _structure_ranges(cfg: LidarConfig, d: np.ndarray, structure: StaticStructur
 
 
 def simulate_lidar(
-    rng: np.random.Generator, cfg: LidarConfig, ego_pose: np.ndarray, surfaces: list[Surface], boxes: list[RenderBox],
+    rng: np.random.Generator,
+    cfg: LidarConfig,
+    ego_pose: np.ndarray,
+    surfaces: list[Surface],
+    boxes: list[RenderBox],
     structure: StaticStructure | None = None,
 ) -> np.ndarray:
     """Cast every beam and return the merged cloud.

@@ -95,7 +95,9 @@ class NetworkBuilder:
     def _boundary(self, xy: np.ndarray, kind: int) -> int:
         return self.layers.add("boundaries", fid=self.fid(), geometry=LineString(xy), boundary_type_fid=kind)
 
-    def add_direction(self, ref: np.ndarray, num_lanes: int, speed_limit: float, start_offset: float = 0.0) -> Direction:
+    def add_direction(
+        self, ref: np.ndarray, num_lanes: int, speed_limit: float, start_offset: float = 0.0
+    ) -> Direction:
         """Add a roadblock whose lanes lie to the right of the directed polyline ``ref``."""
         rb = self.fid()
         bounds = [offset_polyline(ref, start_offset - k * LANE_WIDTH) for k in range(num_lanes + 1)]
@@ -115,11 +117,17 @@ class NetworkBuilder:
                 right_boundary_fid=bids[k + 1],
                 speed_limit_mps=speed_limit,
             )
-            self.layers.add("baseline_paths", fid=self.fid(), geometry=LineString(center), lane_fid=lid, lane_connector_fid=None)
+            self.layers.add(
+                "baseline_paths", fid=self.fid(), geometry=LineString(center), lane_fid=lid, lane_connector_fid=None
+            )
             lane_ids.append(lid)
             centers.append(center)
         self.layers.add(
-            "lane_groups_polygons", fid=rb, geometry=strip_polygon(bounds[0], bounds[-1]), from_edge_fid=None, to_edge_fid=None
+            "lane_groups_polygons",
+            fid=rb,
+            geometry=strip_polygon(bounds[0], bounds[-1]),
+            from_edge_fid=None,
+            to_edge_fid=None,
         )
         return Direction(rb, lane_ids, centers, bounds, speed_limit)
 
@@ -150,10 +158,18 @@ class NetworkBuilder:
         return kerbs
 
     def connect(
-        self, src: Direction, dst: Direction, pairs: list[tuple[int, int]], intersection_id: int | None, turn: str,
-        signal_group: int | None, stop_line_ids: dict[int, int],
+        self,
+        src: Direction,
+        dst: Direction,
+        pairs: list[tuple[int, int]],
+        intersection_id: int | None,
+        turn: str,
+        signal_group: int | None,
+        stop_line_ids: dict[int, int],
     ) -> int:
-        """Add a roadblock connector from ``src`` to ``dst`` with lane connectors for (src lane idx, dst lane idx) pairs."""
+        """Add a roadblock connector from ``src`` to ``dst`` with lane connectors for (src lane idx, dst lane idx)
+        pairs.
+        """
         rbc = self.fid()
         polys = []
         for i, j in pairs:
@@ -185,7 +201,9 @@ class NetworkBuilder:
                 left_boundary_fid=self._boundary(left, 1),
                 right_boundary_fid=self._boundary(right, 1),
             )
-            self.layers.add("baseline_paths", fid=self.fid(), geometry=LineString(center), lane_fid=None, lane_connector_fid=cid)
+            self.layers.add(
+                "baseline_paths", fid=self.fid(), geometry=LineString(center), lane_fid=None, lane_connector_fid=cid
+            )
             if signal_group is not None:
                 self.lights[cid] = signal_group
             self.connector_turn[cid] = turn
@@ -193,8 +211,12 @@ class NetworkBuilder:
         if union.geom_type != "Polygon":
             union = union.convex_hull
         self.layers.add(
-            "lane_group_connectors", fid=rbc, geometry=union, from_lane_group_fid=src.roadblock_id,
-            to_lane_group_fid=dst.roadblock_id, intersection_fid=intersection_id,
+            "lane_group_connectors",
+            fid=rbc,
+            geometry=union,
+            from_lane_group_fid=src.roadblock_id,
+            to_lane_group_fid=dst.roadblock_id,
+            intersection_fid=intersection_id,
         )
         return rbc
 
@@ -214,8 +236,14 @@ class Junction:
 
 
 def build_junction(
-    b: NetworkBuilder, center: np.ndarray, angles: list[float], lanes: list[tuple[int, int]], arm_length: float,
-    radius: float, signalised: bool, speed_limit: float,
+    b: NetworkBuilder,
+    center: np.ndarray,
+    angles: list[float],
+    lanes: list[tuple[int, int]],
+    arm_length: float,
+    radius: float,
+    signalised: bool,
+    speed_limit: float,
 ) -> Junction:
     """Arms at ``angles`` [rad] with (outgoing, incoming) lane counts; connectors for straight/left/right movements."""
     arms: list[Road] = []
@@ -291,7 +319,9 @@ def _oriented_rect(center: np.ndarray, heading: float, length: float, width: flo
     return Polygon([(center[0] + c * x - s * y, center[1] + s * x + c * y) for x, y in corners])
 
 
-def arc_reference(start: np.ndarray, heading: float, segments: list[tuple[float, float]], step: float = 2.0) -> np.ndarray:
+def arc_reference(
+    start: np.ndarray, heading: float, segments: list[tuple[float, float]], step: float = 2.0
+) -> np.ndarray:
     """A reference polyline from (length [m], curvature [1/m]) segments, starting at ``start`` with ``heading``."""
     pts = [np.asarray(start, dtype=np.float64)]
     h = heading

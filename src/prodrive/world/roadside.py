@@ -90,8 +90,13 @@ class RoadsideStructure:
 
     @staticmethod
     def empty() -> "RoadsideStructure":
-        return RoadsideStructure(np.zeros((0, 3)), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, dtype="<U8"),
-                                 np.zeros((0, 3), dtype=np.uint8))
+        return RoadsideStructure(
+            np.zeros((0, 3)),
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            np.zeros(0, dtype="<U8"),
+            np.zeros((0, 3), dtype=np.uint8),
+        )
 
 
 class _Collector:
@@ -103,8 +108,18 @@ class _Collector:
         if walkways is not None:
             shapely.prepare(walkways)
 
-    def add(self, xy, heading: float, length: float, width: float, z0: float, z1: float, kind: str, color=None,
-            on_walkway: bool = False) -> bool:
+    def add(
+        self,
+        xy,
+        heading: float,
+        length: float,
+        width: float,
+        z0: float,
+        z1: float,
+        kind: str,
+        color=None,
+        on_walkway: bool = False,
+    ) -> bool:
         """Add a box unless its footprint touches the drivable area (or, off the walkway, the walkways)."""
         c = box_corners(xy[0], xy[1], heading, length, width)
         poly = shapely.buffer(shapely.polygons(c), -0.03)  # touching an edge is not standing on it
@@ -113,13 +128,31 @@ class _Collector:
         if not on_walkway and self._walk is not None and self._walk.intersects(poly):
             return False
         rgb = KINDS[kind][1] if color is None else color
-        self.rows.append((float(xy[0]), float(xy[1]), float(heading), float(length), float(width), float(z0), float(z1), kind,
-                          tuple(int(v) for v in rgb)))
+        self.rows.append(
+            (
+                float(xy[0]),
+                float(xy[1]),
+                float(heading),
+                float(length),
+                float(width),
+                float(z0),
+                float(z1),
+                kind,
+                tuple(int(v) for v in rgb),
+            )
+        )
         return True
 
 
-def _walk(line: np.ndarray, rng: np.random.Generator, min_len: float, max_len: float, min_gap: float, max_gap: float,
-          start: float = 0.0):
+def _walk(
+    line: np.ndarray,
+    rng: np.random.Generator,
+    min_len: float,
+    max_len: float,
+    min_gap: float,
+    max_gap: float,
+    start: float = 0.0,
+):
     """Yield (s0, s1) spans along ``line`` with random lengths and gaps."""
     ls = LineString(line)
     s = start + float(rng.uniform(0.0, max_gap))
@@ -137,9 +170,22 @@ def _frame_at(line: LineString, s: float) -> tuple[np.ndarray, float]:
     return p, float(np.arctan2(b[1] - a[1], b[0] - a[0]))
 
 
-def _segmented(col: _Collector, line: LineString, s0: float, s1: float, lateral: float, width: float, z0: float, z1: float,
-               kind: str, color=None, piece: float = 5.0) -> None:
-    """A linear element (wall, fence, hedge) from s0 to s1, ``lateral`` m right of ``line``, as pieces of <= ``piece`` m."""
+def _segmented(
+    col: _Collector,
+    line: LineString,
+    s0: float,
+    s1: float,
+    lateral: float,
+    width: float,
+    z0: float,
+    z1: float,
+    kind: str,
+    color=None,
+    piece: float = 5.0,
+) -> None:
+    """A linear element (wall, fence, hedge) from s0 to s1, ``lateral`` m right of ``line``, as pieces of <=
+    ``piece`` m.
+    """
     n = max(1, int(np.ceil((s1 - s0) / piece)))
     step = (s1 - s0) / n
     for k in range(n):
@@ -166,7 +212,16 @@ def build_roadside(rng: np.random.Generator, kerbs: list[np.ndarray], drivable, 
         n = max(1, int(line.length // 2.0))
         for k in range(n):
             p, h = _frame_at(line, (k + 0.5) * line.length / n)
-            col.add(p + 0.1 * np.array([np.sin(h), -np.cos(h)]), h, line.length / n, 0.2, 0.0, kerb_h, "kerb", on_walkway=True)
+            col.add(
+                p + 0.1 * np.array([np.sin(h), -np.cos(h)]),
+                h,
+                line.length / n,
+                0.2,
+                0.0,
+                kerb_h,
+                "kerb",
+                on_walkway=True,
+            )
         back = LineString(offset_polyline(kerb, -SIDEWALK_WIDTH))  # back edge of the walkway
         # frontage
         if style == "urban":
@@ -175,11 +230,21 @@ def build_roadside(rng: np.random.Generator, kerbs: list[np.ndarray], drivable, 
                 depth = float(rng.uniform(8.0, 16.0))
                 setback = float(rng.uniform(0.3, 3.0))
                 q = p + (setback + depth / 2) * np.array([np.sin(h), -np.cos(h)])
-                col.add(q, h, s1 - s0, depth, 0.0, float(rng.uniform(5.0, 22.0)), "building",
-                        _BUILDING_COLORS[int(rng.integers(len(_BUILDING_COLORS)))])
+                col.add(
+                    q,
+                    h,
+                    s1 - s0,
+                    depth,
+                    0.0,
+                    float(rng.uniform(5.0, 22.0)),
+                    "building",
+                    _BUILDING_COLORS[int(rng.integers(len(_BUILDING_COLORS)))],
+                )
         elif style == "suburban":
             kind = str(rng.choice(["fence", "hedge", "wall"]))
-            height = {"fence": rng.uniform(1.0, 1.8), "hedge": rng.uniform(0.9, 1.8), "wall": rng.uniform(0.8, 2.2)}[kind]
+            height = {"fence": rng.uniform(1.0, 1.8), "hedge": rng.uniform(0.9, 1.8), "wall": rng.uniform(0.8, 2.2)}[
+                kind
+            ]
             width = {"fence": 0.15, "hedge": float(rng.uniform(0.6, 1.1)), "wall": 0.3}[kind]
             for s0, s1 in _walk(back.coords, rng, 10.0, 30.0, 3.0, 5.0):  # driveways between plots
                 _segmented(col, back, s0, s1, 0.25 + width / 2, width, 0.0, float(height), kind)
@@ -187,8 +252,16 @@ def build_roadside(rng: np.random.Generator, kerbs: list[np.ndarray], drivable, 
                     p, h = _frame_at(back, 0.5 * (s0 + s1))
                     depth = float(rng.uniform(7.0, 11.0))
                     q = p + (float(rng.uniform(5.0, 10.0)) + depth / 2) * np.array([np.sin(h), -np.cos(h)])
-                    col.add(q, h, min(s1 - s0, float(rng.uniform(8.0, 14.0))), depth, 0.0, float(rng.uniform(4.0, 8.0)),
-                            "building", _BUILDING_COLORS[int(rng.integers(len(_BUILDING_COLORS)))])
+                    col.add(
+                        q,
+                        h,
+                        min(s1 - s0, float(rng.uniform(8.0, 14.0))),
+                        depth,
+                        0.0,
+                        float(rng.uniform(4.0, 8.0)),
+                        "building",
+                        _BUILDING_COLORS[int(rng.integers(len(_BUILDING_COLORS)))],
+                    )
         else:
             for s0, s1 in _walk(back.coords, rng, 4.0, 14.0, 8.0, 30.0):
                 kind = str(rng.choice(["fence", "hedge"]))
@@ -204,7 +277,16 @@ def build_roadside(rng: np.random.Generator, kerbs: list[np.ndarray], drivable, 
                 top = float(rng.uniform(5.0, 9.0))
                 crown = float(rng.uniform(2.0, 3.4))
                 q = p + 0.9 * out
-                if col.add(q + (crown / 2 - 0.6) * out, h, crown, crown, float(rng.uniform(2.3, 3.0)), top, "crown", on_walkway=True):
+                if col.add(
+                    q + (crown / 2 - 0.6) * out,
+                    h,
+                    crown,
+                    crown,
+                    float(rng.uniform(2.3, 3.0)),
+                    top,
+                    "crown",
+                    on_walkway=True,
+                ):
                     col.add(q, h, 0.3, 0.3, 0.0, top - 0.3, "trunk", on_walkway=True)
                 s += float(rng.uniform(*tree_gap))
         s = float(rng.uniform(5.0, 30.0))
@@ -222,6 +304,10 @@ def build_roadside(rng: np.random.Generator, kerbs: list[np.ndarray], drivable, 
         return RoadsideStructure.empty()
     x, y, h, ln, w, z0, z1, kind, rgb = zip(*col.rows)
     return RoadsideStructure(
-        pose=np.stack([x, y, h], -1), size=np.stack([ln, w], -1), z=np.stack([z0, z1], -1),
-        kind=np.asarray(kind, dtype="<U8"), color=np.asarray(rgb, dtype=np.uint8), styles=tuple(styles),
+        pose=np.stack([x, y, h], -1),
+        size=np.stack([ln, w], -1),
+        z=np.stack([z0, z1], -1),
+        kind=np.asarray(kind, dtype="<U8"),
+        color=np.asarray(rgb, dtype=np.uint8),
+        styles=tuple(styles),
     )

@@ -7,6 +7,7 @@ from typing import Callable
 
 import numpy as np
 
+from prodrive.datatypes.vehicle import PACIFICA
 from prodrive.geometry.polyline import PolylinePath
 from prodrive.maps.api import MapAPI
 from prodrive.world.agents import IND_HAZARD, IND_LEFT, IND_RIGHT, LaneChange, PathFollower, TrackRecord
@@ -22,8 +23,18 @@ FAMILY_EVENTS: dict[str, tuple[str, ...]] = {
     "cross_junction": ("crossing_traffic", "ped_crosswalk"),
     "carpark": ("pull_out", "lead_brake"),
 }
-_PALETTE = [(200, 30, 30), (30, 60, 160), (230, 230, 230), (40, 40, 40), (150, 150, 160), (20, 110, 60), (220, 180, 40),
-            (120, 70, 30), (90, 20, 90), (60, 140, 200)]
+_PALETTE = [
+    (200, 30, 30),
+    (30, 60, 160),
+    (230, 230, 230),
+    (40, 40, 40),
+    (150, 150, 160),
+    (20, 110, 60),
+    (220, 180, 40),
+    (120, 70, 30),
+    (90, 20, 90),
+    (60, 140, 200),
+]
 
 
 def hex_token(rng: np.random.Generator) -> str:
@@ -74,11 +85,29 @@ def speed_limits_and_stop_lines(api: MapAPI, tile: Tile, spans: list[tuple[float
     return caps, stops
 
 
-def _new_record(rng: np.random.Generator, category: str, steps: int, size: tuple[float, float, float], scripted: bool) -> TrackRecord:
-    color = _PALETTE[int(rng.integers(len(_PALETTE)))] if category == "vehicle" else (
-        (int(rng.integers(40, 200)), int(rng.integers(40, 200)), int(rng.integers(40, 200))) if category == "pedestrian" else (255, 120, 0))
-    return TrackRecord(hex_token(rng), category, *size, xyhv=np.zeros((steps, 4)), valid=np.zeros(steps, dtype=bool),
-                       accel=np.zeros(steps), indicator=np.zeros(steps, dtype=np.int8), color=color, scripted=scripted)
+def _new_record(
+    rng: np.random.Generator, category: str, steps: int, size: tuple[float, float, float], scripted: bool
+) -> TrackRecord:
+    color = (
+        _PALETTE[int(rng.integers(len(_PALETTE)))]
+        if category == "vehicle"
+        else (
+            (int(rng.integers(40, 200)), int(rng.integers(40, 200)), int(rng.integers(40, 200)))
+            if category == "pedestrian"
+            else (255, 120, 0)
+        )
+    )
+    return TrackRecord(
+        hex_token(rng),
+        category,
+        *size,
+        xyhv=np.zeros((steps, 4)),
+        valid=np.zeros(steps, dtype=bool),
+        accel=np.zeros(steps),
+        indicator=np.zeros(steps, dtype=np.int8),
+        color=color,
+        scripted=scripted,
+    )
 
 
 def _vehicle_size(rng: np.random.Generator) -> tuple[float, float, float]:
@@ -87,8 +116,18 @@ def _vehicle_size(rng: np.random.Generator) -> tuple[float, float, float]:
     return float(rng.uniform(4.3, 5.1)), float(rng.uniform(1.8, 2.05)), float(rng.uniform(1.45, 1.85))
 
 
-def _drive(record: TrackRecord, pf: PathFollower, s: float, v: float, n_range: range, control, jerk_down: float,
-           jerk_up: float, record_if, end_of_path: str = "skip") -> None:
+def _drive(
+    record: TrackRecord,
+    pf: PathFollower,
+    s: float,
+    v: float,
+    n_range: range,
+    control,
+    jerk_down: float,
+    jerk_up: float,
+    record_if,
+    end_of_path: str = "skip",
+) -> None:
     """The one integrator of scripted actors: from step ``n_range[0]``, at (s, v) along ``pf.path``.
 
     Each step records the pose where ``record_if(n, s)`` holds, asks ``control(n, t, v)`` for the commanded
@@ -114,8 +153,18 @@ def _drive(record: TrackRecord, pf: PathFollower, s: float, v: float, n_range: r
         s, v, a = advance(s, v, a, release_at_rest=False)
 
 
-def _script(record: TrackRecord, path: PolylinePath, s0: float, v0: float, v_des: float, steps: int,
-            accel_fn=None, lane_change: LaneChange | None = None, start_step: int = 0, end_s: float | None = None) -> TrackRecord:
+def _script(
+    record: TrackRecord,
+    path: PolylinePath,
+    s0: float,
+    v0: float,
+    v_des: float,
+    steps: int,
+    accel_fn=None,
+    lane_change: LaneChange | None = None,
+    start_step: int = 0,
+    end_s: float | None = None,
+) -> TrackRecord:
     """Fill ``record`` by driving ``path`` open-loop: accel_fn(t, v) -> a (None: cruise to v_des); still before
     ``start_step``; recorded while short of ``end_s`` (default: 1 m before the path's end)."""
     pf = PathFollower(record, path, s0, v0, v_des, lane_change=lane_change)
@@ -140,9 +189,19 @@ def _static(rng, category, steps, size, pose, color=None) -> TrackRecord:
     return r
 
 
-def _walker(rng, steps: int, waypoints: np.ndarray, speed: float, t_start: float, wait_heading: float | None = None) -> TrackRecord:
-    """A pedestrian standing at ``waypoints[0]`` (facing ``wait_heading``) until ``t_start``, then walking the polyline."""
-    r = _new_record(rng, "pedestrian", steps, (float(rng.uniform(0.55, 0.8)), float(rng.uniform(0.55, 0.8)), float(rng.uniform(1.55, 1.9))), True)
+def _walker(
+    rng, steps: int, waypoints: np.ndarray, speed: float, t_start: float, wait_heading: float | None = None
+) -> TrackRecord:
+    """A pedestrian standing at ``waypoints[0]`` (facing ``wait_heading``) until ``t_start``, then walking the
+    polyline.
+    """
+    r = _new_record(
+        rng,
+        "pedestrian",
+        steps,
+        (float(rng.uniform(0.55, 0.8)), float(rng.uniform(0.55, 0.8)), float(rng.uniform(1.55, 1.9))),
+        True,
+    )
     path = PolylinePath.from_points(waypoints)
     for n in range(steps):
         t = n * DT
@@ -236,8 +295,18 @@ def _cut_in(c: EventContext) -> None:
     slow = c.v_ego * float(rng.uniform(0.55, 0.8))
     # from t_ci the actor follows the ego lane, starting laterally on its source lane
     pf = PathFollower(rec, dst, s_dst, c.v_ego * 0.9, slow, lane_change=lc)
-    _drive(rec, pf, s_dst, c.v_ego * 0.9, range(n_ci, c.steps), lambda n, t, v: float(np.clip(0.8 * (slow - v), -2.5, 1.0)),
-           4.0, 3.0, lambda n, s: True, end_of_path="stop")
+    _drive(
+        rec,
+        pf,
+        s_dst,
+        c.v_ego * 0.9,
+        range(n_ci, c.steps),
+        lambda n, t, v: float(np.clip(0.8 * (slow - v), -2.5, 1.0)),
+        4.0,
+        3.0,
+        lambda n, s: True,
+        end_of_path="stop",
+    )
     c.scripted.append(rec)
     c.info["cut_in_time"] = t_ci
 
@@ -259,10 +328,21 @@ def _pull_out(c: EventContext) -> None:
     merge = lane.interpolate(max(target_s, s_spots[k] + 10.0))
     curve = bezier(sp[:2], float(sp[2]) + np.pi, merge[:2], float(merge[2]), num=20)
     cont = lane.interpolate(np.linspace(lane.project(merge[None, :2])[0][0], lane.length, 60))[:, :2]
-    path = PolylinePath.from_points(np.concatenate([sp[:2][None] - 0.01 * np.array([np.cos(sp[2]), np.sin(sp[2])]), curve[1:], cont[1:]]))
+    path = PolylinePath.from_points(
+        np.concatenate([sp[:2][None] - 0.01 * np.array([np.cos(sp[2]), np.sin(sp[2])]), curve[1:], cont[1:]])
+    )
     rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng)[:2] + (1.6,), True)
     n_po = int(t_po / DT)
-    _script(rec, path, 0.0, 0.0, c.v_ego * 0.6, steps, start_step=0, accel_fn=lambda t, v, t_po=t_po: (None if t >= t_po else 0.0))
+    _script(
+        rec,
+        path,
+        0.0,
+        0.0,
+        c.v_ego * 0.6,
+        steps,
+        start_step=0,
+        accel_fn=lambda t, v, t_po=t_po: None if t >= t_po else 0.0,
+    )
     rec.indicator[max(0, n_po - 25) : n_po + 30] = IND_LEFT
     c.scripted.append(rec)
     for j, spot in enumerate(tile.parking_spots):
@@ -287,7 +367,13 @@ def _static_objects(c: EventContext) -> None:
     rng, ego_dir = c.rng, c.ego_dir
     s0 = c.ego_center_s + float(rng.uniform(80.0, 130.0))
     blocking = ego_dir is not None and ego_dir.num_lanes > 1 and c.events.index("static_objects") == 0
-    base = c.route_path if blocking else PolylinePath.from_points(ego_dir.boundaries[-1]) if ego_dir is not None else c.route_path
+    base = (
+        c.route_path
+        if blocking
+        else PolylinePath.from_points(ego_dir.boundaries[-1])
+        if ego_dir is not None
+        else c.route_path
+    )
     lat = 0.0 if blocking else 0.6
     for i in range(6):
         p = base.interpolate(s0 + 3.0 * i)
@@ -312,7 +398,9 @@ def _jaywalk(c: EventContext) -> None:
     kerb_l = kerb_r + normal * (road_w + 1.6)
     a_pt, b_pt = (kerb_r, kerb_l) if right else (kerb_l, kerb_r)
     heading = float(np.arctan2(*(b_pt - a_pt)[::-1]))
-    c.scripted.append(_walker(rng, c.steps, np.stack([a_pt, b_pt]), float(rng.uniform(1.2, 1.6)), t_j, wait_heading=heading))
+    c.scripted.append(
+        _walker(rng, c.steps, np.stack([a_pt, b_pt]), float(rng.uniform(1.2, 1.6)), t_j, wait_heading=heading)
+    )
     c.info["jaywalk_time"] = t_j
 
 
@@ -326,8 +414,16 @@ def _ped_crosswalk(c: EventContext) -> None:
         a_out = a_pt + (a_pt - b_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
         b_out = b_pt + (b_pt - a_pt) / np.linalg.norm(a_pt - b_pt) * 1.2
         heading = float(np.arctan2(*(b_out - a_out)[::-1]))
-        c.scripted.append(_walker(rng, c.steps, np.stack([a_out, b_out]), float(rng.uniform(1.1, 1.6)),
-                                  float(rng.uniform(0.5, c.duration - 6.0)), wait_heading=heading))
+        c.scripted.append(
+            _walker(
+                rng,
+                c.steps,
+                np.stack([a_out, b_out]),
+                float(rng.uniform(1.1, 1.6)),
+                float(rng.uniform(0.5, c.duration - 6.0)),
+                wait_heading=heading,
+            )
+        )
 
 
 def _crossing_traffic(c: EventContext) -> None:
@@ -354,7 +450,9 @@ EVENT_REGISTRY: dict[str, Event] = {
     "pull_out": Event(lambda c: bool(c.tile.parking_spots), _pull_out),
     "stopped_vehicle": Event(_multi_lane, _stopped_vehicle),
     "crossing_traffic": Event(lambda c: True, _crossing_traffic),
-    "ped_crosswalk": Event(lambda c: c.tile.junction is not None and bool(c.tile.junction.crosswalk_axes), _ped_crosswalk),
+    "ped_crosswalk": Event(
+        lambda c: c.tile.junction is not None and bool(c.tile.junction.crosswalk_axes), _ped_crosswalk
+    ),
     "jaywalk": Event(lambda c: bool(c.tile.kerbs), _jaywalk),
     "static_objects": Event(lambda c: True, _static_objects),
 }
@@ -391,10 +489,28 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
             adjacent[k] = PolylinePath.from_points(api.lanes[str(lid)].baseline)
     ego_k = ego_dir.lane_ids.index(tile.ego_lane_ids[0]) if ego_dir is not None else 0
     ego = EgoExpert(
-        path=route_path, s=s_ego, v=v_ego, v0=v_limit, adjacent_paths=adjacent if not junction else {}, lane_index=ego_k,
-        stop_lines=ego_stop_lines, speed_caps=path_speed_caps(route_path, lane_caps),
+        path=route_path,
+        s=s_ego,
+        v=v_ego,
+        v0=v_limit,
+        adjacent_paths=adjacent if not junction else {},
+        lane_index=ego_k,
+        stop_lines=ego_stop_lines,
+        speed_caps=path_speed_caps(route_path, lane_caps),
     )
-    ctx = EventContext(rng, tile, api, list(events), steps, route_path, ego_dir, ego_k, adjacent, v_ego, s_ego + 1.461)
+    ctx = EventContext(
+        rng,
+        tile,
+        api,
+        list(events),
+        steps,
+        route_path,
+        ego_dir,
+        ego_k,
+        adjacent,
+        v_ego,
+        s_ego + PACIFICA.rear_axle_to_center,
+    )
     for ev in events:
         if EVENT_REGISTRY[ev].applies(ctx):
             EVENT_REGISTRY[ev].build(ctx)
@@ -440,7 +556,15 @@ def _parked_cars(rng: np.random.Generator, tile: Tile, steps: int, scripted: lis
             p = path.interpolate(s + length / 2)
             free = not len(busy_xy) or np.hypot(*(busy_xy - p[:2]).T).min() > 4.0
             if free and rng.random() < occupancy:
-                out.append(_static(rng, "vehicle", steps, (length, width, height), (p[0], p[1], p[2] + (np.pi if rng.random() < 0.1 else 0.0))))
+                out.append(
+                    _static(
+                        rng,
+                        "vehicle",
+                        steps,
+                        (length, width, height),
+                        (p[0], p[1], p[2] + (np.pi if rng.random() < 0.1 else 0.0)),
+                    )
+                )
             s += length + float(rng.uniform(0.8, 3.0))
     return out
 
@@ -462,8 +586,9 @@ def _focus_time(events, info, ego_states, tile, scripted) -> float:
     return 0.5 * len(ego_states) * DT
 
 
-def _background_traffic(rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert, clear_ahead: bool,
-                        scripted: list[TrackRecord]) -> list[PathFollower]:
+def _background_traffic(
+    rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert, clear_ahead: bool, scripted: list[TrackRecord]
+) -> list[PathFollower]:
     routes: list[list[int]] = []
     if tile.junction is None:
         for road in tile.roads:
@@ -497,8 +622,16 @@ def _background_traffic(rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert
             skip = on_ego_lane and ((clear_ahead and s_rel > -8.0) or (-14.0 < s_rel < 18.0))
             if not skip and min(np.hypot(*(xy - p)) for p in placed) > 9.0 and rng.random() < density:
                 rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), False)
-                f = PathFollower(rec, path, s, v_lim * float(rng.uniform(0.6, 0.9)), v_lim * float(rng.uniform(0.8, 1.05)),
-                                 stop_lines=stops, speed_caps=caps, idm_T=float(rng.uniform(1.2, 1.8)))
+                f = PathFollower(
+                    rec,
+                    path,
+                    s,
+                    v_lim * float(rng.uniform(0.6, 0.9)),
+                    v_lim * float(rng.uniform(0.8, 1.05)),
+                    stop_lines=stops,
+                    speed_caps=caps,
+                    idm_T=float(rng.uniform(1.2, 1.8)),
+                )
                 followers.append(f)
                 placed.append(xy)
             s += float(rng.uniform(18.0, 45.0))
@@ -506,8 +639,17 @@ def _background_traffic(rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert
         t = float(rng.uniform(2.0, 8.0))
         while t < steps * DT - 2.0 and not (on_ego_lane and clear_ahead):
             rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), False)
-            f = PathFollower(rec, path, 0.0, v_lim * 0.8, v_lim * float(rng.uniform(0.8, 1.05)), stop_lines=stops,
-                             speed_caps=caps, start_time=t, active=False)
+            f = PathFollower(
+                rec,
+                path,
+                0.0,
+                v_lim * 0.8,
+                v_lim * float(rng.uniform(0.8, 1.05)),
+                stop_lines=stops,
+                speed_caps=caps,
+                start_time=t,
+                active=False,
+            )
             followers.append(f)
             t += float(rng.uniform(4.0, 10.0)) / density
     return followers

@@ -77,7 +77,11 @@ def _kerb_surfaces(tile: Tile) -> list[Surface]:
         return []
     merged = shapely.unary_union(shapely.polygons(rs.footprints[sel]))
     parts = getattr(merged, "geoms", [merged])
-    return [Surface("kerb", shapely.Polygon(p.exterior), KERB, 45.0) for p in parts if p.geom_type == "Polygon" and p.area > 0.05]
+    return [
+        Surface("kerb", shapely.Polygon(p.exterior), KERB, 45.0)
+        for p in parts
+        if p.geom_type == "Polygon" and p.area > 0.05
+    ]
 
 
 class Scenery:
@@ -120,7 +124,9 @@ class Scenery:
                 n = np.array([-u[1], u[0]])
                 for k in range(int(length // 1.0)):
                     c = p_r + u * (k + 0.5)
-                    bar = Polygon([c - 0.25 * u - 1.6 * n, c + 0.25 * u - 1.6 * n, c + 0.25 * u + 1.6 * n, c - 0.25 * u + 1.6 * n])
+                    bar = Polygon(
+                        [c - 0.25 * u - 1.6 * n, c + 0.25 * u - 1.6 * n, c + 0.25 * u + 1.6 * n, c - 0.25 * u + 1.6 * n]
+                    )
                     surf.append(Surface("marking", bar, WHITE, 60.0))
         order = {k: i for i, k in enumerate(SURFACE_ORDER)}
         self.surfaces = sorted(surf, key=lambda s: order[s.kind])
@@ -144,7 +150,9 @@ class Scenery:
 
     def visible_surfaces(self, center: np.ndarray, radius: float) -> list[Surface]:
         """Surfaces intersecting a square of half-size ``radius`` around the global point ``center``, in draw order."""
-        idx = self._tree.query(shapely.box(center[0] - radius, center[1] - radius, center[0] + radius, center[1] + radius))
+        idx = self._tree.query(
+            shapely.box(center[0] - radius, center[1] - radius, center[0] + radius, center[1] + radius)
+        )
         return [self.surfaces[i] for i in sorted(idx)]
 
     def signal_boxes(self, tile: Tile, ego_pose: np.ndarray, t: float) -> list[RenderBox]:
@@ -157,8 +165,16 @@ class Scenery:
             local = transform_points_to_frame(ego_pose, pos[None])[0]
             yaw = float(h - ego_pose[2])
             out.append(RenderBox(np.array([local[0], local[1], 1.6]), yaw, (0.15, 0.15, 3.2), "pole", (60, 60, 60)))
-            out.append(RenderBox(np.array([local[0], local[1], 3.6]), yaw + np.pi, (0.35, 0.45, 0.9), "signal", (25, 25, 25),
-                                 lamp=(255, 30, 30) if red else (40, 255, 90)))
+            out.append(
+                RenderBox(
+                    np.array([local[0], local[1], 3.6]),
+                    yaw + np.pi,
+                    (0.35, 0.45, 0.9),
+                    "signal",
+                    (25, 25, 25),
+                    lamp=(255, 30, 30) if red else (40, 255, 90),
+                )
+            )
         return out
 
 

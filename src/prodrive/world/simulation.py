@@ -6,12 +6,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from prodrive.datatypes.vehicle import PACIFICA
 from prodrive.geometry.polyline import PolylinePath
 from prodrive.world.agents import IND_LEFT, IND_OFF, IND_RIGHT, LaneChange, PathFollower, TrackRecord, idm_accel
 from prodrive.world.tiles import Tile
 
 DT = 0.1  # [s] simulation step
-EGO_LENGTH, EGO_WIDTH, EGO_REAR_TO_CENTER = 5.176, 2.297, 1.461  # Pacifica [m]
+EGO_LENGTH, EGO_WIDTH, EGO_REAR_TO_CENTER = PACIFICA.length, PACIFICA.width, PACIFICA.rear_axle_to_center  # [m]
 LOOKAHEAD = 70.0  # [m]
 STOP_LINE_MARGIN = 0.7  # [m] front bumper to stop line when waiting at a red light
 # Clearance the expert keeps from pedestrians: the tracked (LQR) replay of a human trajectory deviates ~0.5-1 m from it
@@ -32,7 +33,9 @@ def advance(s: float, v: float, a: float, release_at_rest: bool = True) -> tuple
     return s + 0.5 * (v + v_new) * DT, v_new, a
 
 
-def project_window(path: PolylinePath, s_lo: float, s_hi: float, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def project_window(
+    path: PolylinePath, s_lo: float, s_hi: float, pts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Project (A, 2) points onto the part of ``path`` with arc length in [s_lo, s_hi].
 
     Returns:
@@ -88,8 +91,15 @@ class Obstacles:
         return Obstacles(*(np.concatenate([getattr(p, f) for p in parts]) for f in Obstacles.__dataclass_fields__))
 
 
-def find_leader(path: PolylinePath, s_self: float, half_length: float, half_width: float, obs: Obstacles, self_id: int,
-                margin: float = 0.35) -> tuple[float, float]:
+def find_leader(
+    path: PolylinePath,
+    s_self: float,
+    half_length: float,
+    half_width: float,
+    obs: Obstacles,
+    self_id: int,
+    margin: float = 0.35,
+) -> tuple[float, float]:
     """Nearest blocking obstacle ahead along ``path``: (gap [m] bumper to bumper, its speed along the path [m/s])."""
     if len(obs.x) == 0:
         return np.inf, 0.0
@@ -104,7 +114,9 @@ def find_leader(path: PolylinePath, s_self: float, half_length: float, half_widt
     eff_l = c * obs.length[sel] + s * obs.width[sel]
     v_along = obs.v[sel] * np.cos(dh)
     extra_lat = obs.margin[sel] if obs.margin is not None else 0.0
-    ahead = (s_c > s_self + 0.5) & (s_c < s_self + LOOKAHEAD) & (np.abs(lat) < half_width + eff_w / 2 + margin + extra_lat)
+    ahead = (
+        (s_c > s_self + 0.5) & (s_c < s_self + LOOKAHEAD) & (np.abs(lat) < half_width + eff_w / 2 + margin + extra_lat)
+    )
     if not ahead.any():
         return np.inf, 0.0
     gap = s_c - s_self - half_length - eff_l / 2
@@ -131,7 +143,9 @@ def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: floa
     return np.inf
 
 
-def path_speed_caps(path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 2.5) -> list[tuple[float, float, float]]:
+def path_speed_caps(
+    path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 2.5
+) -> list[tuple[float, float, float]]:
     """Speed caps from curvature (v <= sqrt(a_lat / |kappa|)) over windows of the path, plus lane limits."""
     h = np.unwrap(path.interpolate(np.arange(0.0, path.length, 2.0))[:, 2])
     if len(h) < 3:
@@ -205,8 +219,14 @@ class EgoExpert:
         half_l, half_w = EGO_LENGTH / 2, EGO_WIDTH / 2
         s_c = self.s + EGO_REAR_TO_CENTER
         gap, v_lead = find_leader(self.path, s_c, half_l, half_w, obs, self_id=-1, margin=0.5)
-        if self.lane_change is not None and self.old_path is not None and self.s < self.lane_change.t0 + 0.6 * self.lane_change.duration:
-            s_old = float(project_window(self.old_path, self.old_s - 5, self.old_s + 60, self.rear_pose(t)[None, :2])[0][0])
+        if (
+            self.lane_change is not None
+            and self.old_path is not None
+            and self.s < self.lane_change.t0 + 0.6 * self.lane_change.duration
+        ):
+            s_old = float(
+                project_window(self.old_path, self.old_s - 5, self.old_s + 60, self.rear_pose(t)[None, :2])[0][0]
+            )
             g2, v2 = find_leader(self.old_path, s_old + EGO_REAR_TO_CENTER, half_l, half_w, obs, -1, 0.5)
             if g2 < gap:
                 gap, v_lead = g2, v2
@@ -233,7 +253,9 @@ class EgoExpert:
         s_c = self.s + EGO_REAR_TO_CENTER
         pts = np.stack([obs.x, obs.y], -1)
         s_o, lat, _ = project_window(self.path, s_c, s_c + 80.0, pts)
-        blockers = (obs.v < 0.5) & (np.abs(lat) < 2.2) & (s_o > s_c + 25.0) & (s_o < s_c + 90.0) & (obs.lookahead_time == 0)
+        blockers = (
+            (obs.v < 0.5) & (np.abs(lat) < 2.2) & (s_o > s_c + 25.0) & (s_o < s_c + 90.0) & (obs.lookahead_time == 0)
+        )
         if not blockers.any():
             return
         s_block = float(s_o[blockers].min())
@@ -285,9 +307,14 @@ def follower_obstacles(followers: list[PathFollower], step: int, t: float) -> Ob
         return Obstacles.concat([])
     poses = np.stack([f.pose(t) for f in act])
     return Obstacles(
-        poses[:, 0], poses[:, 1], poses[:, 2],
-        np.array([f.record.length for f in act]), np.array([f.record.width for f in act]),
-        np.array([f.v for f in act]), np.array([id(f) for f in act]), np.zeros(len(act)),
+        poses[:, 0],
+        poses[:, 1],
+        poses[:, 2],
+        np.array([f.record.length for f in act]),
+        np.array([f.record.width for f in act]),
+        np.array([f.v for f in act]),
+        np.array([id(f) for f in act]),
+        np.zeros(len(act)),
     )
 
 
@@ -302,22 +329,41 @@ def record_obstacles(records: list[TrackRecord], step: int, taus: tuple[float, .
         xyhv = np.stack([r.xyhv[k] for r in sel])
         ped = np.array([r.category == "pedestrian" for r in sel])
         parts.append(
-            Obstacles(xyhv[:, 0], xyhv[:, 1], xyhv[:, 2], np.array([r.length for r in sel]), np.array([r.width for r in sel]),
-                      xyhv[:, 3], np.array([id(r) for r in sel]), np.full(len(sel), tau),
-                      np.where(ped, PED_LATERAL_MARGIN, 0.0), np.where(ped, PED_EXTRA_GAP, 0.0))
+            Obstacles(
+                xyhv[:, 0],
+                xyhv[:, 1],
+                xyhv[:, 2],
+                np.array([r.length for r in sel]),
+                np.array([r.width for r in sel]),
+                xyhv[:, 3],
+                np.array([id(r) for r in sel]),
+                np.full(len(sel), tau),
+                np.where(ped, PED_LATERAL_MARGIN, 0.0),
+                np.where(ped, PED_EXTRA_GAP, 0.0),
+            )
         )
     return Obstacles.concat(parts)
 
 
-def simulate(tile: Tile, ego: EgoExpert, followers: list[PathFollower], scripted: list[TrackRecord], num_steps: int) -> None:
+def simulate(
+    tile: Tile, ego: EgoExpert, followers: list[PathFollower], scripted: list[TrackRecord], num_steps: int
+) -> None:
     """Run the closed loop for ``num_steps`` steps, filling every follower's record and the ego's states."""
     anticip = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
     for n in range(num_steps):
         t = n * DT
         _activate_arrivals(followers, ego, t)
         ego_pose = ego_box_center(ego.rear_pose(t))
-        ego_obs = Obstacles(np.array([ego_pose[0]]), np.array([ego_pose[1]]), np.array([ego_pose[2]]),
-                            np.array([EGO_LENGTH]), np.array([EGO_WIDTH]), np.array([ego.v]), np.array([-1]), np.zeros(1))
+        ego_obs = Obstacles(
+            np.array([ego_pose[0]]),
+            np.array([ego_pose[1]]),
+            np.array([ego_pose[2]]),
+            np.array([EGO_LENGTH]),
+            np.array([EGO_WIDTH]),
+            np.array([ego.v]),
+            np.array([-1]),
+            np.zeros(1),
+        )
         fol = follower_obstacles(followers, n, t)
         now = record_obstacles(scripted, n, (0.0,))
         everything = Obstacles.concat([ego_obs, fol, now])

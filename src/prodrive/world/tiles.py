@@ -9,7 +9,6 @@ import shapely
 from shapely.geometry import Polygon
 
 from prodrive.maps.schema import MapLayers
-from prodrive.world.roadside import RoadsideStructure, build_roadside
 from prodrive.world.network import (
     LANE_WIDTH,
     SIDEWALK_WIDTH,
@@ -21,6 +20,7 @@ from prodrive.world.network import (
     build_junction,
     offset_polyline,
 )
+from prodrive.world.roadside import RoadsideStructure, build_roadside
 
 FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction", "carpark")
 TILE_SPACING = 3000.0  # [m] between tile origins; tiles never overlap
@@ -75,7 +75,9 @@ def _lane_connector(layers: MapLayers, from_lane: int, rbc: int) -> int:
     raise ValueError(f"no connector from lane {from_lane} in roadblock connector {rbc}")
 
 
-def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_base: int, length: float, crs: str) -> Tile:
+def build_tile(
+    rng: np.random.Generator, family: str, origin: np.ndarray, fid_base: int, length: float, crs: str
+) -> Tile:
     """Build the tile of ``family`` around ``origin``; ``length`` [m] is how far the ego must be able to drive."""
     b = NetworkBuilder(MapLayers(crs=crs), next_fid=fid_base)
     heading = float(rng.uniform(-np.pi, np.pi))
@@ -95,13 +97,18 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
             # clothoid-like transitions (curvature ramps over 30 m), as real roads have: a step in curvature would
             # make any tracked path swing wide at the curve entry
             ramp = [(3.0, 1.0 / radius * (k + 0.5) / 10) for k in range(10)]
-            ref = arc_reference(start, heading, [(pre, 0.0), *ramp, (arc, 1.0 / radius), *ramp[::-1],
-                                                 (max(total - pre - arc - 60.0, 60.0), 0.0)])
+            ref = arc_reference(
+                start,
+                heading,
+                [(pre, 0.0), *ramp, (arc, 1.0 / radius), *ramp[::-1], (max(total - pre - arc - 60.0, 60.0), 0.0)],
+            )
         else:
             ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
         road = b.add_road(ref, n_fwd, n_bwd, speed)
         # kerbside parking bays on some straight and curved roads (parked cars that occlude walkers, as in cities)
-        bays = (False, False) if family == "carpark" else (bool(rng.random() < 0.45), bool(n_bwd and rng.random() < 0.3))
+        bays = (
+            (False, False) if family == "carpark" else (bool(rng.random() < 0.45), bool(n_bwd and rng.random() < 0.3))
+        )
         kerbs = b.add_sidewalks(road, bays)
         roads = [road]
         ego_lane = road.forward.lane_ids[int(rng.integers(n_fwd))]
@@ -131,7 +138,13 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
         radius = max_lanes * LANE_WIDTH + 10.0 + SIDEWALK_WIDTH  # room for turns a tracked 2 Hz path can follow
         arm_len = length * 0.6 + 80.0
         junction = build_junction(
-            b, origin, angles, lanes, arm_len, radius, signalised=True,
+            b,
+            origin,
+            angles,
+            lanes,
+            arm_len,
+            radius,
+            signalised=True,
             speed_limit=speed,
         )
         roads = junction.arms
@@ -142,7 +155,11 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
         turn = b.connector_turn[next(c for c, _ in _connectors_of(b.layers, junction.movements[(i, j)]))]
         inc = roads[i].backward
         n_in = inc.num_lanes
-        k = 0 if turn == "left" else (n_in - 1 if turn == "right" else int(rng.integers(min(n_in, roads[j].forward.num_lanes))))
+        k = (
+            0
+            if turn == "left"
+            else (n_in - 1 if turn == "right" else int(rng.integers(min(n_in, roads[j].forward.num_lanes))))
+        )
         lane_in = inc.lane_ids[k]
         conn = _lane_connector(b.layers, lane_in, junction.movements[(i, j)])
         lane_out = next(int(r["entry_lane_fid"]) for r in b.layers.layers["lane_connectors"] if r["fid"] == conn)
@@ -164,19 +181,37 @@ def build_tile(rng: np.random.Generator, family: str, origin: np.ndarray, fid_ba
         signal_offset=float(rng.uniform(0.0, 40.0)),
         bays=list(b.bays),
     )
-    tile.roadside = build_roadside(np.random.default_rng(int(rng.integers(2**62))), kerbs, drivable_union(tile), walkway_union(tile))
+    tile.roadside = build_roadside(
+        np.random.default_rng(int(rng.integers(2**62))), kerbs, drivable_union(tile), walkway_union(tile)
+    )
     return tile
 
 
 def _connectors_of(layers: MapLayers, rbc: int) -> list[tuple[int, int]]:
-    return [(int(r["fid"]), int(r["exit_lane_fid"])) for r in layers.layers["lane_connectors"] if r["lane_group_connector_fid"] == rbc]
+    return [
+        (int(r["fid"]), int(r["exit_lane_fid"]))
+        for r in layers.layers["lane_connectors"]
+        if r["lane_group_connector_fid"] == rbc
+    ]
 
 
 def drivable_union(tile: Tile) -> Polygon:
-    """Union of the tile's drivable polygons (navsim's drivable layers: roadblocks, connectors, intersections, car parks)."""
+    """Union of the tile's drivable polygons (navsim's drivable layers: roadblocks, connectors, intersections, car
+    parks).
+    """
     L = tile.layers.layers
-    return shapely.unary_union([r["geometry"] for key in ("lane_groups_polygons", "gen_lane_connectors_scaled_width_polygons",
-                                                          "intersections", "carpark_areas") for r in L[key]])
+    return shapely.unary_union(
+        [
+            r["geometry"]
+            for key in (
+                "lane_groups_polygons",
+                "gen_lane_connectors_scaled_width_polygons",
+                "intersections",
+                "carpark_areas",
+            )
+            for r in L[key]
+        ]
+    )
 
 
 def walkway_union(tile: Tile) -> Polygon:
