@@ -170,7 +170,7 @@ def test_stable_mode_differs_from_navsim_mode_only_slightly():
     assert 0.0 < float(diff) < 0.5
 
 
-def test_fused_rollout_gives_the_states_of_the_step_by_step_tracker_and_bicycle():
+def test_the_compiled_rollout_gives_the_states_of_the_eager_tracker_bicycle_step():
     from prodrive.scoring.simulate import simulate
 
     g = torch.Generator().manual_seed(0)

@@ -215,18 +215,11 @@ def select_proposal(states_sim: torch.Tensor, batch, config: PDMScorerConfig) ->
     Args:
         states_sim: (K, 41, 11) simulated proposals. batch: a one-scene :class:`~prodrive.scoring.scene.SceneBatch`.
     """
-    from prodrive.scoring.score import batch_metrics
+    from prodrive.scoring.score import normalised_progress, proposal_metrics, weighted_score
 
-    m = {k: v[0] for k, v in batch_metrics(states_sim[None], batch, config, PACIFICA).items() if k != "terms"}
-    multi = m["nc"] * m["dac"]
-    raw = m["progress"] * multi
-    mx = raw.max()
-    if mx > config.progress_distance_threshold:
-        ep = raw / mx
-    else:
-        ep = (multi != 0).to(raw.dtype)
-    w = (config.progress_weight, config.ttc_weight, config.comfortable_weight, config.driving_direction_weight)
-    scores = multi * (w[0] * ep + w[1] * m["ttc"] + w[2] * m["comfort"] + w[3] * m["ddc"]) / sum(w)
+    m = proposal_metrics(states_sim[None], batch, config, PACIFICA)  # (1, K)
+    best = (m.progress_raw * m.multiplicative).max()  # the whole set is scored together: EP relative to its best
+    scores = weighted_score(m, normalised_progress(m, best, config), config)[0]
     return int(torch.argmax(scores)), scores
 
 

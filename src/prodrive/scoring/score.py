@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import torch
 
@@ -72,28 +72,81 @@ class PDMSubscores:
         return {f: float(getattr(self, f)[b, k]) for f in RESULT_FIELDS}
 
 
-def batch_metrics(states: torch.Tensor, batch: SceneBatch, config: PDMScorerConfig, vehicle: VehicleParameters) -> dict:
-    """All proposal-wise metrics of (B, N, 41, 11) simulated states in B scenes, each (B, N) unless stated."""
+@dataclass
+class ProposalMetrics:
+    """Every metric of N simulated proposals in each of B scenes (navsim ``PDMScorer``'s per-proposal arrays).
+
+    All (B, N) unless stated: NC, DAC, DDC, TTC, comfort (float), raw centre progress [m], first at-fault collision
+    step / object and first TTC step / object (-1 if none), ego areas (B, N, 41, 3) bool, comfort terms name -> (B, N).
+    """
+
+    no_at_fault_collisions: torch.Tensor
+    drivable_area_compliance: torch.Tensor
+    driving_direction_compliance: torch.Tensor
+    time_to_collision_within_bound: torch.Tensor
+    comfort: torch.Tensor
+    progress_raw: torch.Tensor
+    collision_time_idx: torch.Tensor
+    collision_agent_idx: torch.Tensor
+    ttc_time_idx: torch.Tensor
+    ttc_agent_idx: torch.Tensor
+    ego_areas: torch.Tensor
+    comfort_terms: dict[str, torch.Tensor]
+
+    @property
+    def multiplicative(self) -> torch.Tensor:
+        """NC x DAC, the factor that gates progress and the score."""
+        return self.no_at_fault_collisions * self.drivable_area_compliance
+
+    def take(self, index) -> "ProposalMetrics":
+        """The metrics of proposals ``index`` (an index of the second dim: slice, int or tensor)."""
+        pick = lambda t: t[:, index]  # noqa: E731
+        kw = {f.name: pick(getattr(self, f.name)) for f in fields(self) if f.name != "comfort_terms"}
+        return ProposalMetrics(**kw, comfort_terms={n: pick(v) for n, v in self.comfort_terms.items()})
+
+
+def proposal_metrics(
+    states: torch.Tensor, batch: SceneBatch, config: PDMScorerConfig, vehicle: VehicleParameters
+) -> ProposalMetrics:
+    """All metrics of (B, N, 41, 11) simulated states in B scenes."""
     coords = ego_coords(states, vehicle)  # (B, N, 41, 5, 2) global
     areas, in_inter = ego_areas(coords, states, batch)
     nc, c_t, c_a = no_at_fault_collisions(coords, states, areas, batch)
     ttc, t_t, t_a = time_to_collision(coords, states, areas, in_inter, batch, config, INTERVAL)
     terms = comfort_terms(states)
     comfort = torch.stack([terms[k] for k in COMFORT_TERMS], -1).all(-1)
-    return {
-        "nc": nc,
-        "dac": drivable_area_compliance(areas),
-        "ddc": driving_direction_compliance(coords, areas, config, INTERVAL),
-        "ttc": ttc,
-        "comfort": comfort.to(states.dtype),
-        "progress": ego_progress_raw(coords, batch.centerline),
-        "areas": areas,
-        "c_t": c_t,
-        "c_a": c_a,
-        "t_t": t_t,
-        "t_a": t_a,
-        "terms": terms,
-    }
+    return ProposalMetrics(
+        no_at_fault_collisions=nc,
+        drivable_area_compliance=drivable_area_compliance(areas),
+        driving_direction_compliance=driving_direction_compliance(coords, areas, config, INTERVAL),
+        time_to_collision_within_bound=ttc,
+        comfort=comfort.to(states.dtype),
+        progress_raw=ego_progress_raw(coords, batch.centerline),
+        collision_time_idx=c_t,
+        collision_agent_idx=c_a,
+        ttc_time_idx=t_t,
+        ttc_agent_idx=t_a,
+        ego_areas=areas,
+        comfort_terms=terms,
+    )
+
+
+def normalised_progress(m: ProposalMetrics, best: torch.Tensor, config: PDMScorerConfig) -> torch.Tensor:
+    """navsim's EP: gated raw progress over ``best`` (the largest gated progress it is normalised against,
+    broadcastable), or 1 for every proposal with NC x DAC > 0 when ``best`` is within the 5 m rule."""
+    multi = m.multiplicative
+    raw = m.progress_raw * multi
+    safe = torch.where(best > 0, best, torch.ones_like(best))
+    return torch.where(best > config.progress_distance_threshold, raw / safe, (multi != 0).to(raw.dtype))
+
+
+def weighted_score(m: ProposalMetrics, ep: torch.Tensor, config: PDMScorerConfig) -> torch.Tensor:
+    """navsim's aggregation: NC x DAC x (5 EP + 5 TTC + 2 C + 0 DDC) / 12 (the weights of ``config``)."""
+    w = (config.progress_weight, config.ttc_weight, config.comfortable_weight, config.driving_direction_weight)
+    weighted = (
+        w[0] * ep + w[1] * m.time_to_collision_within_bound + w[2] * m.comfort + w[3] * m.driving_direction_compliance
+    ) / sum(w)
+    return m.multiplicative * weighted
 
 
 def score_proposals(
@@ -125,41 +178,33 @@ def score_proposals(
     states = simulate(
         refs, batch.ego_state[:, None, :], config.mode, vehicle, config.lstsq_solver
     )  # (B, K + 1, 41, 11)
-    m = batch_metrics(states, batch, config, vehicle)
-    multi = m["nc"] * m["dac"]
-    raw = m["progress"] * multi
-    pair_max = torch.maximum(raw[:, :1], raw[:, 1:])  # navsim normalises each proposal against PDM-Closed only
-    ep = torch.where(
-        pair_max > config.progress_distance_threshold,
-        raw[:, 1:] / torch.where(pair_max > 0, pair_max, torch.ones_like(pair_max)),
-        (multi[:, 1:] != 0).to(raw.dtype),
-    )
-    weights = (config.progress_weight, config.ttc_weight, config.comfortable_weight, config.driving_direction_weight)
-    weighted = (
-        weights[0] * ep + weights[1] * m["ttc"][:, 1:] + weights[2] * m["comfort"][:, 1:] + weights[3] * m["ddc"][:, 1:]
-    ) / sum(weights)
+    metrics = proposal_metrics(states, batch, config, vehicle)
+    ref, m = metrics.take(slice(0, 1)), metrics.take(slice(1, None))
+    gated = metrics.progress_raw * metrics.multiplicative
+    # navsim normalises each proposal against PDM-Closed only (pdm_score scores the pair)
+    ep = normalised_progress(m, torch.maximum(gated[:, :1], gated[:, 1:]), config)
     return PDMSubscores(
-        no_at_fault_collisions=m["nc"][:, 1:],
-        drivable_area_compliance=m["dac"][:, 1:],
-        driving_direction_compliance=m["ddc"][:, 1:],
-        time_to_collision_within_bound=m["ttc"][:, 1:],
+        no_at_fault_collisions=m.no_at_fault_collisions,
+        drivable_area_compliance=m.drivable_area_compliance,
+        driving_direction_compliance=m.driving_direction_compliance,
+        time_to_collision_within_bound=m.time_to_collision_within_bound,
         ego_progress=ep,
-        comfort=m["comfort"][:, 1:],
-        score=multi[:, 1:] * weighted,
-        progress_raw=m["progress"][:, 1:],
-        multiplicative=multi[:, 1:],
-        collision_time_idx=m["c_t"][:, 1:],
-        collision_agent_idx=m["c_a"][:, 1:],
-        ttc_time_idx=m["t_t"][:, 1:],
-        ttc_agent_idx=m["t_a"][:, 1:],
-        ego_areas=m["areas"][:, 1:],
-        comfort_terms={n: m["terms"][n][:, 1:] for n in COMFORT_TERMS},
+        comfort=m.comfort,
+        score=weighted_score(m, ep, config),
+        progress_raw=m.progress_raw,
+        multiplicative=m.multiplicative,
+        collision_time_idx=m.collision_time_idx,
+        collision_agent_idx=m.collision_agent_idx,
+        ttc_time_idx=m.ttc_time_idx,
+        ttc_agent_idx=m.ttc_agent_idx,
+        ego_areas=m.ego_areas,
+        comfort_terms=m.comfort_terms,
         pdm_closed={
-            "no_at_fault_collisions": m["nc"][:, 0],
-            "drivable_area_compliance": m["dac"][:, 0],
-            "progress_raw": m["progress"][:, 0],
-            "time_to_collision_within_bound": m["ttc"][:, 0],
-            "comfort": m["comfort"][:, 0],
+            "no_at_fault_collisions": ref.no_at_fault_collisions[:, 0],
+            "drivable_area_compliance": ref.drivable_area_compliance[:, 0],
+            "progress_raw": ref.progress_raw[:, 0],
+            "time_to_collision_within_bound": ref.time_to_collision_within_bound[:, 0],
+            "comfort": ref.comfort[:, 0],
             "states": states[:, 0] if keep_states else None,
         },
         simulated_states=states[:, 1:] if keep_states else None,

@@ -1,19 +1,20 @@
 """Closed-loop re-simulation of reference trajectories (navsim ``PDMSimulator.simulate_proposals``).
 
-The per-step tracker (…/batch_lqr.py) and kinematic bicycle (…/batch_kinematic_bicycle.py) are fused into one
-TorchScript function so the 40-step recurrence costs few interpreter round trips; the arithmetic is the one of
-:mod:`prodrive.scoring.tracker` and :mod:`prodrive.scoring.bicycle` (which stay as the readable reference and are
-tested to give the same states).
+One step of the batch LQR tracker (navsim ``batch_lqr.py: BatchLQRTracker``) followed by one step of the kinematic
+bicycle (``batch_kinematic_bicycle.py: BatchKinematicBicycleModel``) is :func:`tracker_bicycle_step`, the only copy
+of that arithmetic. :func:`rollout` runs its 40 steps; TorchScript compiles the loop so the recurrence costs few
+interpreter round trips (``simulate(fused=False)`` runs the same Python function eagerly, the test oracle of the
+compiled one). The reference velocity and curvature profiles come from :mod:`prodrive.scoring.tracker`.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from typing import NamedTuple
 
 import torch
 
-from prodrive.scoring.bicycle import ACCEL_TIME_CONSTANT, MAX_STEERING_ANGLE, STEERING_TIME_CONSTANT, propagate
 from prodrive.scoring.config import INTERVAL, NUM_POSES, PACIFICA, SIM_DT, ScoringMode, VehicleParameters
 from prodrive.scoring.tracker import (
     Q_LATERAL,
@@ -23,103 +24,169 @@ from prodrive.scoring.tracker import (
     STOPPING_GAIN,
     STOPPING_VELOCITY,
     TRACKING_HORIZON,
-    LQRTracker,
+    velocity_curvature_profiles,
 )
 
+MAX_STEERING_ANGLE = math.pi / 3.0  # [rad]
+ACCEL_TIME_CONSTANT = 0.2  # [s]
+STEERING_TIME_CONSTANT = 0.05  # [s]
 
-def _fused_rollout_py(
+
+class StepConstants(NamedTuple):
+    """The tracker's and the bicycle's constants (navsim's defaults; ``sim_dt`` is nuPlan's 0.1 s TimePoint step)."""
+
+    dt: float  # [s] reference interval
+    sim_dt: float  # [s] simulation step
+    wheel_base: float  # [m]
+    horizon: int  # tracker look-ahead [steps]
+    q_lon: float
+    r_lon: float
+    q0: float  # lateral Q: lateral error, heading error, steering angle
+    q1: float
+    q2: float
+    r_lat: float
+    stop_v: float  # [m/s] stopping controller below this speed
+    stop_gain: float
+    tau_a: float  # [s] acceleration command filter
+    tau_s: float  # [s] steering command filter
+    max_steer: float  # [rad]
+    pi: float
+
+
+def step_constants(vehicle: VehicleParameters = PACIFICA) -> StepConstants:
+    return StepConstants(
+        INTERVAL,
+        SIM_DT,
+        vehicle.wheel_base,
+        TRACKING_HORIZON,
+        Q_LONGITUDINAL,
+        R_LONGITUDINAL,
+        Q_LATERAL[0],
+        Q_LATERAL[1],
+        Q_LATERAL[2],
+        R_LATERAL,
+        STOPPING_VELOCITY,
+        STOPPING_GAIN,
+        ACCEL_TIME_CONSTANT,
+        STEERING_TIME_CONSTANT,
+        MAX_STEERING_ANGLE,
+        math.pi,
+    )
+
+
+def tracker_bicycle_step(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    h: torch.Tensor,
+    v: torch.Tensor,
+    ax: torch.Tensor,
+    steer: torch.Tensor,
+    omega: torch.Tensor,
+    ref: torch.Tensor,
+    v_ref: torch.Tensor,
+    kappa: torch.Tensor,
+    b2_before: torch.Tensor,
+    c: StepConstants,
+) -> tuple[
+    torch.Tensor,
+    torch.Tensor,
+    torch.Tensor,
+    torch.Tensor,
+    torch.Tensor,
+    torch.Tensor,
+    torch.Tensor,
+    torch.Tensor,
+    torch.Tensor,
+]:
+    """One tracker command and one bicycle step for N proposals.
+
+    Args:
+        x, y, h: (N,) rear-axle pose [m, m, rad]; v, ax: (N,) speed [m/s] and acceleration [m/s^2]; steer, omega:
+            (N,) steering angle [rad] and yaw rate [rad/s]. ref: (N, 3) reference pose of this step. v_ref: (N,)
+            reference speed at the end of the horizon. kappa: (N, horizon) reference curvatures. b2_before: (horizon,)
+            k * dt (the steering-input column of the horizon's composed dynamics before step k).
+
+    Returns:
+        x, y, h, v, acceleration, steering angle, steering rate, yaw rate, yaw acceleration after the step, (N,) each.
+    """
+    zero_col = torch.zeros_like(x)[:, None]
+    # --- longitudinal one-step LQR (A = 1, B = horizon * dt); the error is navsim's row product 1 * v + 0 - v_ref
+    B = c.horizon * c.dt
+    inverse = -1.0 / (B * c.q_lon * B + c.r_lon)
+    x_err = x - ref[:, 0]
+    y_err = y - ref[:, 1]
+    h_ref = ref[:, 2]
+    lat_err = -x_err * torch.sin(h_ref) + y_err * torch.cos(h_ref)
+    dh = h - h_ref
+    head_err = torch.atan2(torch.sin(dh), torch.cos(dh))
+    stop = (v_ref <= c.stop_v) & (v <= c.stop_v)
+    err = 1.0 * v + 0.0 - v_ref
+    accel = torch.where(stop, -c.stop_gain * (v - v_ref), inverse * B * c.q_lon * err)
+    # --- lateral LQR over the horizon: the 10 steps e_{k+1} = S_k e_k + [0, 0, dt] u + [0, c_k, 0] with
+    # S_k = I + a_k E01 + b_k E12 compose to a unit upper-triangular map, i.e. prefix sums over the horizon (the terms
+    # of navsim's 3 x 3 products, summed in another association: float64 round-off)
+    c0 = torch.cumsum(accel[:, None].expand(-1, c.horizon) * c.dt, dim=-1)
+    v_prof = v[:, None] + torch.cat([zero_col, c0[:, :-1]], dim=-1)
+    a = v_prof * c.dt
+    b = v_prof * c.dt / c.wheel_base
+    g = -v_prof * kappa * c.dt
+    b_before = torch.cat([zero_col, torch.cumsum(b, -1)[:, :-1]], -1)
+    b1_inc = b * b2_before
+    b1_before = torch.cat([zero_col, torch.cumsum(b1_inc, -1)[:, :-1]], -1)
+    g1_before = torch.cat([zero_col, torch.cumsum(g, -1)[:, :-1]], -1)
+    A01, A12, A02 = a.sum(-1), b.sum(-1), (a * b_before).sum(-1)
+    B0, B1 = (a * b1_before).sum(-1), b1_inc.sum(-1)
+    B2 = c.horizon * c.dt
+    g0, g1 = (a * g1_before).sum(-1), g.sum(-1)
+    e0 = lat_err + A01 * head_err + A02 * steer + g0
+    e1 = head_err + A12 * steer + g1
+    e2 = steer + 0.0
+    e1 = torch.atan2(torch.sin(e1), torch.cos(e1))
+    e2 = torch.atan2(torch.sin(e2), torch.cos(e2))
+    bq0, bq1, bq2 = B0 * c.q0, B1 * c.q1, B2 * c.q2
+    inv = -1.0 / ((bq0 * B0 + bq1 * B1 + bq2 * B2) + c.r_lat)
+    rate = inv * (bq0 * e0 + bq1 * e1 + bq2 * e2)
+    rate = torch.where(stop, torch.zeros_like(rate), rate)
+    # --- kinematic bicycle about the rear axle, explicit Euler, first-order command filters
+    ideal_steer = c.sim_dt * rate + steer
+    new_accel = c.sim_dt / (c.sim_dt + c.tau_a) * (accel - ax) + ax
+    new_steer_f = c.sim_dt / (c.sim_dt + c.tau_s) * (ideal_steer - steer) + steer
+    new_rate = (new_steer_f - steer) / c.sim_dt
+    x_new = x + v * torch.cos(h) * c.sim_dt
+    y_new = y + v * torch.sin(h) * c.sim_dt
+    h_new = torch.remainder(h + v * torch.tan(steer) / c.wheel_base * c.sim_dt + c.pi, 2.0 * c.pi) - c.pi
+    v_new = v + new_accel * c.sim_dt
+    steer_new = torch.clamp(steer + new_rate * c.sim_dt, -c.max_steer, c.max_steer)
+    omega_new = v_new * torch.tan(steer_new) / c.wheel_base
+    omega_rate = (omega_new - omega) / c.sim_dt
+    return x_new, y_new, h_new, v_new, new_accel, steer_new, new_rate, omega_new, omega_rate
+
+
+def _rollout_py(
     init: torch.Tensor,
     ref_all: torch.Tensor,
     v_ref_all: torch.Tensor,
     kappa_all: torch.Tensor,
     b2_before: torch.Tensor,
-    dt: float,
-    sim_dt: float,
-    wheel_base: float,
-    horizon: int,
-    q_lon: float,
-    r_lon: float,
-    q0: float,
-    q1: float,
-    q2: float,
-    r_lat: float,
-    stop_v: float,
-    stop_gain: float,
-    tau_a: float,
-    tau_s: float,
-    max_steer: float,
-    pi: float,
+    c: StepConstants,
 ) -> torch.Tensor:
-    """All 40 tracker + bicycle steps; the state is kept as separate (N,) tensors so a step costs few kernels."""
+    """All steps of :func:`tracker_bicycle_step`; the state is kept as separate (N,) tensors so a step costs few
+    kernels. Returns (N, steps + 1, 11) states (``StateIndex`` columns; vy = ay = 0 by construction)."""
     x, y, h = init[:, 0], init[:, 1], init[:, 2]
     v, ax, steer, omega = init[:, 3], init[:, 5], init[:, 7], init[:, 9]
     zeros = torch.zeros_like(x)
-    zero_col = zeros[:, None]
     rows = [init]
-    B = horizon * dt
-    inverse = -1.0 / (B * q_lon * B + r_lon)
-    steps = ref_all.shape[1] - 1
-    for i in range(steps):
-        ref = ref_all[:, i]
-        v_ref = v_ref_all[:, i]
-        kappa = kappa_all[:, i]
-        # --- tracker: errors w.r.t. the reference pose of this step
-        x_err = x - ref[:, 0]
-        y_err = y - ref[:, 1]
-        h_ref = ref[:, 2]
-        lat_err = -x_err * torch.sin(h_ref) + y_err * torch.cos(h_ref)
-        dh = h - h_ref
-        head_err = torch.atan2(torch.sin(dh), torch.cos(dh))
-        stop = (v_ref <= stop_v) & (v <= stop_v)
-        err = 1.0 * v + 0.0 - v_ref
-        accel = torch.where(stop, -stop_gain * (v - v_ref), inverse * B * q_lon * err)
-        # lateral LQR over the 10-step horizon (prefix-sum composition, see tracker._lateral)
-        c0 = torch.cumsum(accel[:, None].expand(-1, horizon) * dt, dim=-1)
-        v_prof = v[:, None] + torch.cat([zero_col, c0[:, :-1]], dim=-1)
-        a = v_prof * dt
-        b = v_prof * dt / wheel_base
-        c = -v_prof * kappa * dt
-        b_before = torch.cat([zero_col, torch.cumsum(b, -1)[:, :-1]], -1)
-        b1_inc = b * b2_before
-        b1_before = torch.cat([zero_col, torch.cumsum(b1_inc, -1)[:, :-1]], -1)
-        g1_before = torch.cat([zero_col, torch.cumsum(c, -1)[:, :-1]], -1)
-        A01, A12, A02 = a.sum(-1), b.sum(-1), (a * b_before).sum(-1)
-        B0, B1 = (a * b1_before).sum(-1), b1_inc.sum(-1)
-        B2 = horizon * dt
-        g0, g1 = (a * g1_before).sum(-1), c.sum(-1)
-        e0 = lat_err + A01 * head_err + A02 * steer + g0
-        e1 = head_err + A12 * steer + g1
-        e2 = steer + 0.0
-        e1 = torch.atan2(torch.sin(e1), torch.cos(e1))
-        e2 = torch.atan2(torch.sin(e2), torch.cos(e2))
-        bq0, bq1, bq2 = B0 * q0, B1 * q1, B2 * q2
-        inv = -1.0 / ((bq0 * B0 + bq1 * B1 + bq2 * B2) + r_lat)
-        rate = inv * (bq0 * e0 + bq1 * e1 + bq2 * e2)
-        rate = torch.where(stop, zeros, rate)
-        # --- kinematic bicycle with first-order command filters
-        ideal_steer = sim_dt * rate + steer
-        new_accel = sim_dt / (sim_dt + tau_a) * (accel - ax) + ax
-        new_steer_f = sim_dt / (sim_dt + tau_s) * (ideal_steer - steer) + steer
-        new_rate = (new_steer_f - steer) / sim_dt
-        x_new = x + v * torch.cos(h) * sim_dt
-        y_new = y + v * torch.sin(h) * sim_dt
-        h_new = torch.remainder(h + v * torch.tan(steer) / wheel_base * sim_dt + pi, 2.0 * pi) - pi
-        v_new = v + new_accel * sim_dt
-        steer_new = torch.clamp(steer + new_rate * sim_dt, -max_steer, max_steer)
-        omega_new = v_new * torch.tan(steer_new) / wheel_base
-        omega_rate = (omega_new - omega) / sim_dt
-        rows.append(
-            torch.stack(
-                [x_new, y_new, h_new, v_new, zeros, new_accel, zeros, steer_new, new_rate, omega_new, omega_rate], dim=1
-            )
+    for i in range(ref_all.shape[1] - 1):
+        x, y, h, v, ax, steer, rate, omega, omega_rate = tracker_bicycle_step(
+            x, y, h, v, ax, steer, omega, ref_all[:, i], v_ref_all[:, i], kappa_all[:, i], b2_before, c
         )
-        x, y, h, v, ax, steer, omega = x_new, y_new, h_new, v_new, new_accel, steer_new, omega_new
+        rows.append(torch.stack([x, y, h, v, zeros, ax, zeros, steer, rate, omega, omega_rate], dim=1))
     return torch.stack(rows, dim=1)
 
 
 with warnings.catch_warnings():  # torch 2.13 flags TorchScript as deprecated; it still runs, and compiles in ms
     warnings.simplefilter("ignore", DeprecationWarning)
-    _fused_rollout = torch.jit.script(_fused_rollout_py)
+    _rollout = torch.jit.script(_rollout_py)
 
 
 def simulate(
@@ -134,7 +201,7 @@ def simulate(
 
     Args:
         reference: (..., 41, 3) reference rear-axle poses, global. initial_state: (..., 11) state at t = 0.
-        fused: use the TorchScript step (default) or the step-by-step reference implementation.
+        fused: run the TorchScript-compiled loop (default) or the same Python function eagerly.
 
     Returns:
         (..., 41, 11) simulated states (index 0 = the initial state).
@@ -142,46 +209,14 @@ def simulate(
     batch = reference.shape[:-2]
     ref = reference.reshape(-1, reference.shape[-2], 3)
     init = initial_state.expand(batch + initial_state.shape[-1:]).reshape(-1, initial_state.shape[-1])
-    tracker = LQRTracker.fit(ref, INTERVAL, vehicle.wheel_base, mode, solver)
-    out = [init]
-    cur = init
-    if fused:
-        num = tracker.velocity.shape[1]
-        steps = torch.arange(NUM_POSES, device=ref.device)
-        ref_idx = torch.clamp(steps + TRACKING_HORIZON, max=num - 1)  # (40,)
-        window = torch.minimum(
-            steps[:, None] + torch.arange(TRACKING_HORIZON, device=ref.device)[None], ref_idx[:, None]
-        )
-        kappa_all = tracker.curvature[:, window]  # (N, 40, 10)
-        v_ref_all = tracker.velocity[:, ref_idx]  # (N, 40)
-        b2_before = torch.arange(TRACKING_HORIZON, dtype=ref.dtype, device=ref.device) * INTERVAL
-        states = _fused_rollout(
-            init,
-            ref[:, : NUM_POSES + 1],
-            v_ref_all,
-            kappa_all,
-            b2_before,
-            INTERVAL,
-            SIM_DT,
-            vehicle.wheel_base,
-            TRACKING_HORIZON,
-            Q_LONGITUDINAL,
-            R_LONGITUDINAL,
-            Q_LATERAL[0],
-            Q_LATERAL[1],
-            Q_LATERAL[2],
-            R_LATERAL,
-            STOPPING_VELOCITY,
-            STOPPING_GAIN,
-            ACCEL_TIME_CONSTANT,
-            STEERING_TIME_CONSTANT,
-            MAX_STEERING_ANGLE,
-            math.pi,
-        )
-        return states.reshape(batch + (NUM_POSES + 1, initial_state.shape[-1]))
-    else:
-        for i in range(NUM_POSES):
-            accel, rate = tracker.commands(i, cur)
-            cur = propagate(cur, accel, rate, SIM_DT, vehicle.wheel_base)
-            out.append(cur)
-    return torch.stack(out, dim=1).reshape(batch + (NUM_POSES + 1, initial_state.shape[-1]))
+    velocity, curvature = velocity_curvature_profiles(ref, INTERVAL, mode, solver)  # (N, 40) each
+    num = velocity.shape[1]
+    steps = torch.arange(NUM_POSES, device=ref.device)
+    ref_idx = torch.clamp(steps + TRACKING_HORIZON, max=num - 1)  # (40,) end of each step's horizon
+    window = torch.minimum(steps[:, None] + torch.arange(TRACKING_HORIZON, device=ref.device)[None], ref_idx[:, None])
+    kappa_all = curvature[:, window]  # (N, 40, 10)
+    v_ref_all = velocity[:, ref_idx]  # (N, 40)
+    b2_before = torch.arange(TRACKING_HORIZON, dtype=ref.dtype, device=ref.device) * INTERVAL
+    run = _rollout if fused else _rollout_py
+    states = run(init, ref[:, : NUM_POSES + 1], v_ref_all, kappa_all, b2_before, step_constants(vehicle))
+    return states.reshape(batch + (NUM_POSES + 1, initial_state.shape[-1]))

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import functools
 import warnings
-from dataclasses import dataclass
 
 import torch
 
-from prodrive.scoring.config import ScoringMode, StateIndex
+from prodrive.scoring.config import ScoringMode
 from prodrive.scoring.geometry import normalize_angle
 
 JERK_PENALTY = 1e-4
@@ -169,78 +168,3 @@ def _structured_profiles(poses, xy, dheading, dt: float, mode: ScoringMode) -> t
     rhs_c[:, 0] = wv.sum(-1) * dt
     xc = _solve_spd(lhs_c, rhs_c, "cholesky")
     return velocity, _profile(xc[:, 0], xc[:, 1:], dt)
-
-
-@dataclass
-class LQRTracker:
-    """The tracker state for one batch of proposals: reference poses and their fitted profiles."""
-
-    poses: torch.Tensor  # (N, 41, 3)
-    velocity: torch.Tensor  # (N, 40)
-    curvature: torch.Tensor  # (N, 40)
-    dt: float
-    wheel_base: float
-
-    @classmethod
-    def fit(
-        cls, poses: torch.Tensor, dt: float, wheel_base: float, mode: ScoringMode, solver: str = "cholesky"
-    ) -> "LQRTracker":
-        v, k = velocity_curvature_profiles(poses, dt, mode, solver)
-        return cls(poses, v, k, dt, wheel_base)
-
-    def commands(self, i: int, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Acceleration and steering-rate commands at step ``i`` for (N, 11) current states."""
-        ref = self.poses[:, i]
-        x_err = states[:, StateIndex.X] - ref[:, 0]
-        y_err = states[:, StateIndex.Y] - ref[:, 1]
-        h_ref = ref[:, 2]
-        lat_err = -x_err * torch.sin(h_ref) + y_err * torch.cos(h_ref)
-        head_err = normalize_angle(states[:, StateIndex.HEADING] - h_ref)
-        v = states[:, StateIndex.VELOCITY_X]
-        e0 = torch.stack([lat_err, head_err, states[:, StateIndex.STEERING_ANGLE]], dim=-1)  # (N, 3)
-        num = self.velocity.shape[1]
-        ref_idx = min(i + TRACKING_HORIZON, num - 1)
-        v_ref = self.velocity[:, ref_idx]
-        length = ref_idx - i
-        kappa = torch.empty((states.shape[0], TRACKING_HORIZON), dtype=states.dtype, device=states.device)
-        kappa[:, :length] = self.curvature[:, i:ref_idx]
-        if length < TRACKING_HORIZON:
-            kappa[:, length:] = self.curvature[:, ref_idx, None]
-        stop = (v_ref <= STOPPING_VELOCITY) & (v <= STOPPING_VELOCITY)
-        # longitudinal one-step LQR with A = 1, B = N dt, g = 0
-        B = TRACKING_HORIZON * self.dt
-        err = 1.0 * v + 0.0 - v_ref
-        inverse = -1.0 / (B * Q_LONGITUDINAL * B + R_LONGITUDINAL)
-        accel_lqr = inverse * B * Q_LONGITUDINAL * err
-        accel = torch.where(stop, -STOPPING_GAIN * (v - v_ref), accel_lqr)
-        rate = self._lateral(e0, v, accel, kappa)
-        rate = torch.where(stop, torch.zeros_like(rate), rate)
-        return accel, rate
-
-    def _lateral(self, e0: torch.Tensor, v: torch.Tensor, accel: torch.Tensor, kappa: torch.Tensor) -> torch.Tensor:
-        dt, L = self.dt, self.wheel_base
-        v_prof = _profile(v, accel[:, None].expand(-1, TRACKING_HORIZON), dt)[:, :TRACKING_HORIZON]  # (N, 10)
-        # Compose the 10 steps e_{k+1} = S_k e_k + [0, 0, dt] u + [0, c_k, 0] with S_k = I + a_k E01 + b_k E12.
-        # The product stays unit upper triangular, so the composition reduces to prefix sums over the horizon
-        # (same terms as navsim's 3x3 matrix products, summed in a different association: float64 round-off).
-        a = v_prof * dt  # (N, 10)
-        b = v_prof * dt / L
-        c = -v_prof * kappa * dt
-        zero = torch.zeros_like(a[:, :1])
-        b_before = torch.cat([zero, torch.cumsum(b, -1)[:, :-1]], -1)  # A12 before step k
-        b2_before = torch.arange(TRACKING_HORIZON, dtype=a.dtype, device=a.device) * dt  # B2 before step k
-        b1_inc = b * b2_before
-        b1_before = torch.cat([zero, torch.cumsum(b1_inc, -1)[:, :-1]], -1)
-        g1_before = torch.cat([zero, torch.cumsum(c, -1)[:, :-1]], -1)
-        A01, A12, A02 = a.sum(-1), b.sum(-1), (a * b_before).sum(-1)
-        B = torch.stack([(a * b1_before).sum(-1), b1_inc.sum(-1), torch.full_like(A01, TRACKING_HORIZON * dt)], -1)
-        g = torch.stack([(a * g1_before).sum(-1), c.sum(-1), torch.zeros_like(A01)], -1)
-        ez = torch.stack([e0[:, 0] + A01 * e0[:, 1] + A02 * e0[:, 2], e0[:, 1] + A12 * e0[:, 2], e0[:, 2]], -1) + g
-        Bm = B
-        ang = ez[:, 1:]
-        ez = torch.cat([ez[:, :1], torch.atan2(torch.sin(ang), torch.cos(ang))], dim=1)
-        q = torch.tensor(Q_LATERAL, dtype=e0.dtype, device=e0.device)
-        bq = Bm * q  # (N, 3) = B^T Q
-        inv = -1.0 / ((bq * Bm).sum(-1) + R_LATERAL)
-        tail = (bq * ez).sum(-1)
-        return inv * tail
