@@ -61,31 +61,27 @@ class EgoInput:
 
 
 def _forecast_scene(world: ForecastWorld, polygons, route_ids, centerline_xy, ego: EgoInput) -> ScoringScene:
-    """The forecast world as a scoring scene (red lights and objects touching the ego are on the ignore list)."""
+    """The forecast world as a scoring scene (red lights and objects touching the ego are on the ignore list).
+
+    Frame t holds map t // 2 of the forecast (as navsim's PDM observation); every kept object is in every frame.
+    """
     keep = [t for t in world.tokens if t in world.objects and t not in world.collided]
-    obs = []
-    for t in range(51):
-        frame = []
-        for tok in keep:
-            o = world.objects[tok]
-            frame.append(
-                {
-                    "token": tok,
-                    "type": "vehicle" if o.is_agent else "generic_object",
-                    "polygon": np.asarray(world.polygon(t, tok).exterior.coords)[:4].tolist(),
-                    "is_agent_instance": o.is_agent,
-                    "unique_velocity": [o.speed, 0.0] if o.is_agent else None,
-                }
-            )
-        obs.append(frame)
-    return ScoringScene.build(
+    cols = [world.index[t] for t in keep]
+    corners = world.object_corners[np.arange(51) // 2][:, cols]  # (51, A, 4, 2)
+    objs = [world.objects[t] for t in keep]
+    return ScoringScene.from_arrays(
         ego_state=ego.state_array,
         time_us=ego.time_us,
         pdm_closed_reference=np.zeros((41, 3)),
         centerline=centerline_xy,
         polygons=polygons,
         route_lane_ids=route_ids,
-        observation=obs,
+        obs_tokens=keep,
+        obs_corners=corners,
+        obs_valid=np.ones((51, len(keep)), dtype=bool),
+        obs_is_agent=np.array([o.is_agent for o in objs], dtype=bool),
+        obs_speed=np.array([float(np.hypot(o.speed, 0.0)) if o.is_agent else 0.0 for o in objs]),
+        obs_static_type=np.array([not o.is_agent for o in objs], dtype=bool),  # "vehicle" or "generic_object"
     )
 
 

@@ -53,6 +53,22 @@ def box_corners(x: float, y: float, heading: float, length: float, width: float)
     return out
 
 
+def box_corners_array(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length: float, width: float) -> np.ndarray:
+    """:func:`box_corners` of (N,) poses at once: (N, 4, 2), the same arithmetic element by element."""
+    out = np.empty(np.shape(x) + (4, 2))
+    for i, (lon, lat) in enumerate(
+        (
+            (length / 2.0, width / 2.0),
+            (-length / 2.0, width / 2.0),
+            (-length / 2.0, -width / 2.0),
+            (length / 2.0, -width / 2.0),
+        )
+    ):
+        out[..., i, 0] = x + ((lat * np.cos(heading + HALF_PI)) + (lon * np.cos(heading)))
+        out[..., i, 1] = y + ((lat * np.sin(heading + HALF_PI)) + (lon * np.sin(heading)))
+    return out
+
+
 def interpolate_gt(frames: list[list[TrackedBox]]) -> list[list[dict]]:
     """The 51-frame (0.0 ... 5.0 s) observation from 11 annotated frames at 2 Hz.
 
@@ -76,45 +92,45 @@ def interpolate_gt(frames: list[list[TrackedBox]]) -> list[list[dict]]:
                 first[ob.token] = ob
             else:
                 states[ob.token].append(st)
-    interps = {}
+    out_t = np.arange(0, int(5.0 / 0.1) + 1, 1, dtype=float) * 0.1
+    # per track: the output frames it is present in and its (x, y, heading, vx, vy) there, evaluated in one call
+    # (interp1d is elementwise, so a vector of times gives the bits of one call per time)
+    tracks = []
     for tok, sl in states.items():
+        ob = first[tok]
         arr = np.array(sl, dtype=np.float64)
         time, vals = arr[:, 0], arr[:, 1:].copy()
-        vals[:, 2] = np.unwrap(vals[:, 2], axis=0)
-        interps[tok] = (time, vals, interp1d(time, vals, axis=0) if len(time) > 1 else None)
-    out_t = np.arange(0, int(5.0 / 0.1) + 1, 1, dtype=float) * 0.1
-    unique: dict[str, dict] = {}
+        if time[0] == time[-1]:  # seen once: unchanged in every frame
+            present = np.ones(len(out_t), dtype=bool)
+            vx, vy = (ob.vx, ob.vy) if ob.is_agent else (0.0, 0.0)
+            row = np.array([ob.x, ob.y, ob.heading, vx, vy], dtype=np.float64)
+            sv = np.repeat(row[None], len(out_t), 0)
+        else:
+            vals[:, 2] = np.unwrap(vals[:, 2], axis=0)
+            present = (time[0] <= out_t) & (out_t <= time[-1])
+            sv = np.zeros((len(out_t), 5))
+            sv[present] = interp1d(time, vals, axis=0)(out_t[present])
+            sv[present, 2] = np.arctan2(np.sin(sv[present, 2]), np.cos(sv[present, 2]))
+        corners = box_corners_array(sv[:, 0], sv[:, 1], sv[:, 2], ob.length, ob.width)  # (51, 4, 2)
+        k0 = int(np.argmax(present))  # the first frame it appears in gives its unique attributes
+        unique_v = [float(sv[k0, 3]), float(sv[k0, 4])] if ob.is_agent else None
+        tracks.append((tok, ob, present, corners.tolist(), unique_v, float(sv[k0, 2])))
     frames_out = []
-    for t in out_t:
-        frame = []
-        for tok, (time, vals, fn) in interps.items():
-            ob = first[tok]
-            if time[0] == time[-1]:
-                x, y, h, vx, vy = (
-                    ob.x,
-                    ob.y,
-                    ob.heading,
-                    (ob.vx if ob.is_agent else 0.0),
-                    (ob.vy if ob.is_agent else 0.0),
-                )
-            elif time[0] <= t <= time[-1]:
-                s = fn(t)
-                x, y, h, vx, vy = s[0], s[1], np.arctan2(np.sin(s[2]), np.cos(s[2])), s[3], s[4]
-            else:
-                continue
-            if tok not in unique:
-                unique[tok] = {"velocity": [float(vx), float(vy)] if ob.is_agent else None, "heading": float(h)}
-            frame.append(
+    for k in range(len(out_t)):
+        frames_out.append(
+            [
                 {
                     "token": tok,
                     "type": ob.category,
-                    "polygon": box_corners(x, y, h, ob.length, ob.width),
+                    "polygon": corners[k],
                     "is_agent_instance": ob.is_agent,
-                    "unique_velocity": unique[tok]["velocity"],
-                    "unique_heading": unique[tok]["heading"],
+                    "unique_velocity": unique_v,
+                    "unique_heading": unique_h,
                 }
-            )
-        frames_out.append(frame)
+                for tok, ob, present, corners, unique_v, unique_h in tracks
+                if present[k]
+            ]
+        )
     return frames_out
 
 

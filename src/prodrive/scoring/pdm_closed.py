@@ -18,7 +18,7 @@ import torch
 from shapely.geometry import LineString, Point, Polygon
 
 from prodrive.scoring.config import PACIFICA, PDMScorerConfig
-from prodrive.scoring.observation import ForecastObject, box_corners
+from prodrive.scoring.observation import ForecastObject, box_corners_array
 from prodrive.scoring.road_graph import GraphLane
 
 SPEED_LIMIT_FRACTIONS = (0.2, 0.4, 0.6, 0.8, 1.0)
@@ -78,30 +78,46 @@ class DiscretePath:
 
 def footprint(rear: np.ndarray) -> Polygon:
     """nuPlan ``CarFootprint.build_from_rear_axle(...).oriented_box.geometry`` of the Pacifica."""
+    return footprints(np.asarray(rear, dtype=np.float64)[None])[0]
+
+
+def footprints(rear: np.ndarray) -> np.ndarray:
+    """:func:`footprint` of (N, 3) rear-axle poses at once: (N,) polygons, the same arithmetic element by element."""
     d = PACIFICA.rear_axle_to_center
-    cx, cy = rear[0] + d * np.cos(rear[2]), rear[1] + d * np.sin(rear[2])
-    return Polygon(box_corners(cx, cy, rear[2], PACIFICA.length, PACIFICA.width))
+    cx, cy = rear[:, 0] + d * np.cos(rear[:, 2]), rear[:, 1] + d * np.sin(rear[:, 2])
+    return shapely.polygons(box_corners_array(cx, cy, rear[:, 2], PACIFICA.length, PACIFICA.width))
 
 
 @dataclass
 class ForecastWorld:
-    """26 occupancy maps (t = 0, 0.2, ..., 5.0 s) of the forecast; 10 Hz index i uses map i // 2."""
+    """26 occupancy maps (t = 0, 0.2, ..., 5.0 s) of the forecast; 10 Hz index i uses map i // 2.
+
+    ``object_corners`` (26, A, 4, 2) holds the objects' corners per map (the exact coordinates of their polygons).
+    """
 
     tokens: list[str]
-    polygons: list[list[Polygon]]  # [map][object]
+    polygons: list[list[Polygon]]  # [map][object, then red lights]
     trees: list[shapely.STRtree]
     objects: dict[str, ForecastObject]
     collided: list[str]
+    object_corners: np.ndarray
+    index: dict[str, int]
 
     @classmethod
     def build(
         cls, objects: list[ForecastObject], red_lights: list[tuple[str, Polygon]], ego_polygon: Polygon
     ) -> "ForecastWorld":
         tokens = [o.token for o in objects] + [t for t, _ in red_lights]
+        samples = np.arange(0, TRAJECTORY_POSES + 2, 2)
+        corners = np.zeros((len(samples), len(objects), 4, 2))
+        if objects:
+            c0 = np.stack([o.corners for o in objects])  # (A, 4, 2)
+            dxy = np.stack([o.dxy for o in objects])  # (A, 2)
+            for k, sample in enumerate(samples):
+                corners[k] = c0 + (float(sample) * INTERVAL) * dxy[:, None]  # each as o.corners + dt * o.dxy
         polys = []
-        for sample in np.arange(0, TRAJECTORY_POSES + 2, 2):
-            dt = float(sample) * INTERVAL
-            polys.append([Polygon(o.corners + dt * o.dxy[None]) for o in objects] + [p for _, p in red_lights])
+        for k in range(len(samples)):
+            polys.append(list(shapely.polygons(corners[k])) + [p for _, p in red_lights])
         trees = [shapely.STRtree(p, node_capacity=10) for p in polys]
         collided = []
         for i in trees[0].query(ego_polygon, predicate="intersects"):
@@ -109,14 +125,16 @@ class ForecastWorld:
             if RED_LIGHT in tok and not ego_polygon.within(polys[0][int(i)]):
                 continue
             collided.append(tok)
-        return cls(tokens, polys, trees, {o.token: o for o in objects}, collided)
+        return cls(
+            tokens, polys, trees, {o.token: o for o in objects}, collided, corners, {t: i for i, t in enumerate(tokens)}
+        )
 
     def intersecting(self, t: int, geom) -> list[str]:
         k = t // 2
         return [self.tokens[int(i)] for i in self.trees[k].query(geom, predicate="intersects")]
 
     def polygon(self, t: int, token: str) -> Polygon:
-        return self.polygons[t // 2][self.tokens.index(token)]
+        return self.polygons[t // 2][self.index[token]]
 
 
 def _leading_velocity(ego_heading: float, ob: ForecastObject | None) -> float:
@@ -166,19 +184,19 @@ def _step(ctx, world: ForecastWorld, idcs: list[int], lat: int, t: int) -> None:
         lead[idcs, t] = lead[idcs, t - 1]
     else:
         vec = np.zeros(3)
-        progress = {}
-        for tok in world.intersecting(t, _corridor(ctx, lat, idcs[0])):
-            if tok not in world.collided:
-                progress[tok] = path.project(world.polygon(t, tok).centroid)
-        for p in idcs:
+        hits = [tok for tok in world.intersecting(t, _corridor(ctx, lat, idcs[0])) if tok not in world.collided]
+        polys = np.array([world.polygon(t, tok) for tok in hits], dtype=object)
+        # GEOS centroid + project and distance, one call over all objects (the scalar calls' results)
+        progress = shapely.line_locate_point(path.linestring, shapely.centroid(polys)) if hits else np.zeros(0)
+        feet = footprints(state[idcs, t - 1, :3]) if hits else None
+        for n, p in enumerate(idcs):
             cur = idm[p, t - 1, 0]
-            ahead = {k: v for k, v in progress.items() if v > cur}
-            if ahead:
-                ego_poly = footprint(state[p, t - 1, :3])
-                dists = [ego_poly.distance(world.polygon(t, k)) for k in ahead]
+            ahead = np.nonzero(progress > cur)[0]
+            if len(ahead):
+                dists = shapely.distance(feet[n], polys[ahead])
                 j = int(np.argmin(dists))
-                nearest = list(ahead)[j]
-                vec[0] = cur + dists[j]
+                nearest = hits[int(ahead[j])]
+                vec[0] = cur + float(dists[j])
                 if RED_LIGHT not in nearest:
                     vec[1] = _leading_velocity(state[p, t - 1, 2], world.objects.get(nearest))
             else:

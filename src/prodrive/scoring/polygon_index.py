@@ -86,8 +86,6 @@ class PolygonIndex:
     horiz_edges: torch.Tensor
     horiz_y: torch.Tensor
     edges: torch.Tensor
-    num_slabs: list[int]
-    slab_width: list[int]
     global_y: torch.Tensor
     global_slab: torch.Tensor
     edge_owner: torch.Tensor
@@ -110,7 +108,7 @@ class PolygonIndex:
             if len(e) == 0:
                 bboxes.append([np.inf, np.inf, -np.inf, -np.inf])
                 slabs.append(np.zeros(0))
-                slab_sets.append([])
+                slab_sets.append((np.zeros(0, dtype=np.int64),) * 3 + (np.zeros(1, dtype=np.int64),))
                 horiz.append((np.zeros(0, dtype=np.int64), np.zeros(0)))
                 continue
             pts = e.reshape(-1, 2)
@@ -119,19 +117,17 @@ class PolygonIndex:
             hi = np.maximum(e[:, 0, 1], e[:, 1, 1])
             ys = np.unique(pts[:, 1])
             slabs.append(ys)
-            # edge j straddles slab i iff lo_j <= ys[i] and hi_j >= ys[i+1]
-            sets = []
-            order = np.argsort(lo, kind="stable")
-            for i in range(len(ys) - 1):
-                cand = order[: np.searchsorted(lo[order], ys[i], side="right")]
-                sets.append(ids[cand[hi[cand] >= ys[i + 1]]])
-            sets.append(np.zeros(0, dtype=np.int64))
-            slab_sets.append(sets)
+            # edge j straddles slab i iff lo_j <= ys[i] and hi_j >= ys[i+1] (the order inside a slab does not matter:
+            # the test counts crossings and looks for any incident edge)
+            rows, cols = np.nonzero((lo[None, :] <= ys[:-1, None]) & (hi[None, :] >= ys[1:, None]))
+            counts = np.bincount(rows, minlength=len(ys))
+            pos = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
+            slab_sets.append((rows, pos, ids[cols], counts))
             h = np.nonzero(lo == hi)[0]
             h = h[np.argsort(lo[h], kind="stable")]
             horiz.append((ids[h], lo[h]))
         L = max(1, max(len(s) for s in slabs))
-        S = max(1, max((len(x) for sets in slab_sets for x in sets), default=1))
+        S = max(1, max((int(c.max()) if len(c) else 0 for *_, c in slab_sets), default=1))
         H = max(1, max(len(h[0]) for h in horiz))
         slab_y = np.full((m, L), np.inf)
         slab_e = np.full((m, L, S), -1, dtype=np.int64)
@@ -139,8 +135,8 @@ class PolygonIndex:
         horiz_y = np.full((m, H), np.inf)
         for j in range(m):
             slab_y[j, : len(slabs[j])] = slabs[j]
-            for i, x in enumerate(slab_sets[j]):
-                slab_e[j, i, : len(x)] = x
+            rows, pos, eids, _ = slab_sets[j]
+            slab_e[j, rows, pos] = eids
             horiz_e[j, : len(horiz[j][0])] = horiz[j][0]
             horiz_y[j, : len(horiz[j][0])] = horiz[j][1]
         edges = np.concatenate(all_edges) if offset else np.zeros((1, 2, 2))
@@ -157,8 +153,6 @@ class PolygonIndex:
             horiz_edges=torch.as_tensor(horiz_e, device=device),
             horiz_y=t(horiz_y),
             edges=t(edges),
-            num_slabs=[len(sl) for sl in slabs],
-            slab_width=[max(1, max((len(x) for x in sets), default=1)) for sets in slab_sets],
             global_y=t(gy if len(gy) else np.array([np.inf])),
             global_slab=torch.as_tensor(gslab, device=device),
             edge_owner=torch.as_tensor(

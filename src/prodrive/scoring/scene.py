@@ -121,12 +121,10 @@ class ScoringScene:
             observation: 51 frames, each a list of dicts with token, type, polygon (4 corners), is_agent_instance,
                 unique_velocity (2,).
         """
-        t = lambda a: torch.as_tensor(np.asarray(a, dtype=np.float64), dtype=dtype, device=device)  # noqa: E731
         if len(observation) != NUM_OBS_FRAMES:
             raise ValueError(
                 f"the observation must have {NUM_OBS_FRAMES} frames (0.0 ... 5.0 s), got {len(observation)}"
             )
-        route = set(str(r) for r in route_lane_ids)
         tokens: list[str] = []
         info: dict[str, dict] = {}
         for frame in observation:
@@ -150,8 +148,49 @@ class ScoringScene:
                 valid[f, index[str(obj["token"])]] = True
         is_agent = np.array([bool(info[k]["is_agent_instance"]) for k in tokens], dtype=bool)
         speed = np.array([float(np.hypot(*(info[k].get("unique_velocity") or (0.0, 0.0)))) for k in tokens])
-        stopped = ~is_agent | (speed <= 5e-2)
-        score = np.array([0.0 if str(info[k]["type"]).lower() in AGENT_TYPES else 0.5 for k in tokens])
+        is_static_type = np.array([str(info[k]["type"]).lower() not in AGENT_TYPES for k in tokens], dtype=bool)
+        return cls.from_arrays(
+            ego_state=ego_state,
+            time_us=time_us,
+            pdm_closed_reference=pdm_closed_reference,
+            centerline=centerline,
+            polygons=polygons,
+            route_lane_ids=route_lane_ids,
+            obs_tokens=tokens,
+            obs_corners=corners,
+            obs_valid=valid,
+            obs_is_agent=is_agent,
+            obs_speed=speed,
+            obs_static_type=is_static_type,
+            dtype=dtype,
+            device=device,
+        )
+
+    @classmethod
+    def from_arrays(
+        cls,
+        *,
+        ego_state,
+        time_us,
+        pdm_closed_reference,
+        centerline,
+        polygons,
+        route_lane_ids,
+        obs_tokens: list[str],
+        obs_corners: np.ndarray,
+        obs_valid: np.ndarray,
+        obs_is_agent: np.ndarray,
+        obs_speed: np.ndarray,
+        obs_static_type: np.ndarray,
+        dtype=torch.float64,
+        device="cpu",
+    ) -> "ScoringScene":
+        """Build from arrays: ``obs_corners`` (51, A, 4, 2) global, ``obs_valid`` (51, A), and per object whether it
+        is an agent, its speed [m/s] (for the stopped-track class) and whether its type is static (NC 0.5)."""
+        t = lambda a: torch.as_tensor(np.asarray(a, dtype=np.float64), dtype=dtype, device=device)  # noqa: E731
+        route = set(str(r) for r in route_lane_ids)
+        stopped = ~np.asarray(obs_is_agent, dtype=bool) | (np.asarray(obs_speed, dtype=np.float64) <= 5e-2)
+        score = np.where(np.asarray(obs_static_type, dtype=bool), 0.5, 0.0)
         rings, types, map_tokens, on_route = [], [], [], []
         for tok, typ, poly_rings in polygons:
             rings.append([np.asarray(r, dtype=np.float64)[:, :2] for r in poly_rings])
@@ -159,6 +198,7 @@ class ScoringScene:
             types.append(int(mt))
             map_tokens.append(str(tok))
             on_route.append(mt in (MapType.LANE, MapType.LANE_CONNECTOR) and str(tok) in route)
+        tokens = [str(k) for k in obs_tokens]
         return cls(
             ego_state=t(ego_state),
             time_us=int(time_us),
@@ -168,10 +208,12 @@ class ScoringScene:
             map_types=torch.as_tensor(types, dtype=torch.long, device=device),
             map_tokens=map_tokens,
             map_on_route=torch.as_tensor(on_route, dtype=torch.bool, device=device),
-            obs_corners=t(corners),
-            obs_valid=torch.as_tensor(valid, device=device),
+            obs_corners=t(np.asarray(obs_corners, dtype=np.float64).reshape(NUM_OBS_FRAMES, len(tokens), 4, 2)),
+            obs_valid=torch.as_tensor(
+                np.asarray(obs_valid, dtype=bool).reshape(NUM_OBS_FRAMES, len(tokens)), device=device
+            ),
             obs_tokens=tokens,
-            obs_is_agent=torch.as_tensor(is_agent, device=device),
+            obs_is_agent=torch.as_tensor(np.asarray(obs_is_agent, dtype=bool), device=device),
             obs_stopped=torch.as_tensor(stopped, device=device),
             obs_collision_score=t(score),
             obs_red_light=torch.as_tensor([RED_LIGHT_TOKEN in k for k in tokens], dtype=torch.bool, device=device),
