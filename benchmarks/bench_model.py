@@ -115,7 +115,10 @@ def run(preset: str, b: int, device: str, steps: int) -> list[dict]:
     feats, targets, toks = batch(pcfg, b, device)
     store = GoldenStore()
     for agent in ("prodrive", "transfuser"):
-        cfg = apply_overrides(ExperimentConfig(), [f"model={agent}", f"model.preset={preset}"])
+        cfg = apply_overrides(
+            ExperimentConfig(),
+            [f"model={agent}", f"model.preset={preset}"] + (["loss.sim_target=online"] if agent == "prodrive" else []),
+        )
         module = (ProDriveModule if agent == "prodrive" else TransfuserModule)(to_dict(cfg)).to(device)
         if agent == "prodrive":
             module._store = store

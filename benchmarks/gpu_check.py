@@ -110,7 +110,10 @@ def models(device: str, preset: str, b: int, steps: int) -> list[dict]:
     feats, targets, toks = batch(prodrive_config(preset), b, device)
     rows = []
     for agent in ("prodrive", "transfuser"):
-        cfg = apply_overrides(ExperimentConfig(), [f"model={agent}", f"model.preset={preset}"])
+        cfg = apply_overrides(
+            ExperimentConfig(),
+            [f"model={agent}", f"model.preset={preset}"] + (["loss.sim_target=online"] if agent == "prodrive" else []),
+        )
         module = (ProDriveModule if agent == "prodrive" else TransfuserModule)(to_dict(cfg)).to(device)
         if agent == "prodrive":
             module._store = GoldenStore()
@@ -154,6 +157,7 @@ def train_and_eval(device: str, out: Path, preset: str, world_preset: str, minut
     over = [
         "model=prodrive",
         f"model.preset={preset}",
+        "loss.sim_target=online",  # no anchor table on the device; the paper recipe's other settings stay
         f"data.metric_cache={world / 'metric_cache' / 'synthetic_train'}",
         f"train.max_time_minutes={minutes}",
         "train.max_epochs=1000",

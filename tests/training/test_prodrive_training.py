@@ -369,3 +369,35 @@ def test_one_validation_path_refuses_inapplicable_keys_for_every_agent_and_bad_s
         dataclasses.replace(
             ExperimentConfig(), model=dataclasses.replace(ExperimentConfig().model, transfuser_input="privileged")
         )
+
+
+def test_the_paper_preset_carries_the_paper_recipe_and_user_overrides_win():
+    cfg = apply_overrides(ExperimentConfig(), ["model=prodrive"])  # the paper preset is the default
+    t = cfg.train
+    assert (t.max_epochs, t.batch_size, t.strategy, t.precision, t.num_workers) == (15, 16, "ddp", "bf16-mixed", 8)
+    assert cfg.loss.sim_target == "anchor"
+    mine = apply_overrides(ExperimentConfig(), ["train.max_epochs=3", "model=prodrive", "loss.sim_target=online"])
+    assert (mine.train.max_epochs, mine.loss.sim_target, mine.train.batch_size) == (3, "online", 16)
+    small = apply_overrides(ExperimentConfig(), ["model=prodrive", "model.preset=small"])
+    assert (small.train.max_epochs, small.loss.sim_target) == (20, "online")
+    assert apply_overrides(ExperimentConfig(), ["model=transfuser"]).train.max_epochs == 20
+
+
+def test_without_proactive_gradient_the_align_loss_does_not_reach_the_planner(ci_caches):
+    import sys
+    from pathlib import Path
+
+    from prodrive.models.prodrive_config import prodrive_config
+    from prodrive.training.prodrive_module import ProDriveModule
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from bench_model import batch  # random inputs of the preset's shapes
+
+    feats, targets, _ = batch(prodrive_config("ci"), 2, "cpu")
+    for pg in (True, False):
+        module = ProDriveModule(
+            to_dict(_cfg(ci_caches["synthetic_train"], f"model.proactive_gradient={str(pg).lower()}"))
+        )
+        out = module.model(feats, "random", targets["trajectory"])
+        _, terms, _ = module.compute_losses(out, targets, list(module.store.index)[:2])
+        assert terms["align"].requires_grad == pg  # w/o PG: L_align (part of L_reward) trains nothing of the planner

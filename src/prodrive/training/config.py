@@ -110,6 +110,20 @@ class ExperimentConfig:
         validate(self)
 
 
+#: The paper's training recipe (Sec. 4, implementation details), applied under every ``model=prodrive`` run of the
+#: ``paper`` preset before the user's overrides (which win): 15 epochs, batch 16 per GPU with DDP over the visible
+#: GPUs (the paper: 8), bf16 mixed precision, 8 loader workers, and simulation targets from the nearest anchor's
+#: precomputed metrics (``prodrive anchors`` + ``prodrive anchor-scores``; ``loss.sim_target=online`` is the
+#: documented alternative the CPU presets use).
+PAPER_RECIPE = (
+    "train.max_epochs=15",
+    "train.batch_size=16",
+    "train.strategy=ddp",
+    "train.precision=bf16-mixed",
+    "train.num_workers=8",
+    "loss.sim_target=anchor",
+)
+
 #: model fields that only some agents have (overriding them for another agent is an error)
 _APPLIES_TO = {
     "hidden_dim": ("ego_status_mlp",),
@@ -142,10 +156,15 @@ def validate(cfg: ExperimentConfig) -> None:
 def apply_overrides(cfg: ExperimentConfig, overrides: list[str]) -> ExperimentConfig:
     """``["model=prodrive", "train.max_epochs=3", "model.num_proposals=32"]`` -> a new config.
 
-    ``model.preset`` is applied before the other ProDrive fields whatever the order. Unknown sections or keys raise
-    :class:`ConfigError` naming the key and what exists.
+    ``model.preset`` is applied before the other ProDrive fields whatever the order; ProDrive's ``paper`` preset
+    brings :data:`PAPER_RECIPE` first. Unknown sections or keys raise :class:`ConfigError` naming the key and what
+    exists; keys that do not apply to the chosen agent too.
     """
     pairs = []
+    final = dict(item.split("=", 1) for item in overrides if "=" in item)
+    agent = final.get("model", final.get("model.agent", cfg.model.agent))
+    if agent == "prodrive" and final.get("model.preset", cfg.model.preset) == "paper":
+        overrides = list(PAPER_RECIPE) + list(overrides)
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like section.key=value (or model=NAME)")

@@ -74,6 +74,8 @@ class ProDriveModule(TermLoggingModule):
         terms["align"] = Ls.align_loss(
             out.ego.score_logits[..., -1], Ls.normalised_reward(r.score, r.sim_logits, lw.align_norm)
         )
+        if not cfg.proactive_gradient:  # "w/o PG" blocks the whole reward loss (L_align is part of it) from the planner
+            terms["align"] = terms["align"].detach()
         if out.bev_current is not None:
             px = 32.0 / cfg.bev_map_hw[0]
             zero = torch.zeros(gt.shape[0], 3, device=gt.device)
