@@ -110,6 +110,20 @@ def test_ci_preset_trains_checkpoints_resumes_and_evaluates(ci_world, ci_caches,
         progress=False,
     )
     assert res["complete"] and res["scored"] == res["expected"] > 0 and 0.0 <= res["pdms"] <= 1.0
+    wm = res["world_model"]  # every proposal scored: the world model's ranking against the truth
+    assert wm["scenes"] == res["scored"] and -1.0 <= wm["wm_rank_corr"] <= 1.0
+    assert wm["pdms_best_of_k"] >= max(
+        wm["pdms_world_model_choice"], wm["pdms_ego_scorer_choice"], wm["pdms_random_proposal"]
+    )
+    assert abs(wm["pdms_world_model_choice"] - res["pdms"]) < 1e-9  # the agent drives the R-argmax
+    for key in ("train/wm_rank_corr", "train/rerank_gain", "train/bev_future_miou"):
+        assert key in summary["metrics"], key
+    from prodrive.cli.main import main
+
+    png = tmp_path / "rollout.png"
+    argv = ["viz", "rollout", "--data", str(ci_world), "--split", "synthetic_test", "--checkpoint", str(last)]
+    assert main(argv + ["--out", str(png)]) == 0 and png.stat().st_size > 20_000
+    assert main(argv + ["--out", str(png), "--token", "0" * 16]) == 2  # not a scene: one line, exit 2
 
 
 def test_feature_cache_is_reused_until_a_builder_setting_changes(ci_world, tmp_path):

@@ -34,3 +34,9 @@ class AbstractAgent(ABC):
     def compute_trajectory(
         self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
     ) -> Trajectory: ...
+
+    def proposal_outputs(self) -> dict | None:
+        """For agents that choose among K proposals (ProDrive): the last ``compute_trajectory`` call's ``proposals``
+        (K, 8, 3) ego frame, world-model ``reward`` (K,) and ``ego_score`` logits (K,); ``prodrive eval`` scores them
+        for its world-model diagnostics. None for the others."""
+        return None

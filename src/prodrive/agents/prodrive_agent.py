@@ -66,7 +66,15 @@ class ProDriveAgent(AbstractAgent):
         self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
     ) -> Trajectory:
         out = self.plan(agent_input)
+        self._last = {
+            "proposals": out.ego.trajectories[0].double().numpy(),
+            "reward": out.reward.score[0].double().numpy(),
+            "ego_score": out.ego.score_logits[0, :, -1].double().numpy(),
+        }
         return Trajectory(out.trajectory[0].double().numpy(), TrajectorySampling(num_poses=8, interval_length=0.5))
+
+    def proposal_outputs(self) -> dict | None:
+        return getattr(self, "_last", None)
 
 
 class TransfuserAgent(AbstractAgent):

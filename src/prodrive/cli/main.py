@@ -108,6 +108,24 @@ def _cmd_viz_proposals(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_viz_rollout(args: argparse.Namespace) -> int:
+    from prodrive.agents.prodrive_agent import ProDriveAgent
+    from prodrive.data.loader import SceneLoader
+    from prodrive.viz.rollout import save_rollout
+
+    agent = ProDriveAgent(args.checkpoint)
+    agent.initialize()
+    paths, scene_filter = resolve_data(args)
+    loader = SceneLoader(
+        paths.navsim_logs, paths.sensor_blobs, scene_filter, agent.get_sensor_config(), maps_root=paths.maps_root
+    )
+    tok = args.token or loader.tokens[0]
+    if tok not in loader.tokens:
+        raise ProdriveError(f"token {tok} is not a scene of {args.split}")
+    print(f"wrote {save_rollout(agent, loader, tok, args.out)}")
+    return 0
+
+
 def _cmd_viz_scored(args: argparse.Namespace) -> int:
     import json
 
@@ -417,6 +435,13 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--token", help="scene token (default: the first scene)")
     vp.add_argument("--out", required=True)
     vp.set_defaults(func=_cmd_viz_proposals)
+
+    vro = vsub.add_parser("rollout", help="ProDrive's plan on the camera, the BEV now and the world model's futures")
+    add_data_args(vro, split_default="synthetic_test")
+    vro.add_argument("--checkpoint", required=True)
+    vro.add_argument("--token", help="scene token (default: the first scene)")
+    vro.add_argument("--out", required=True)
+    vro.set_defaults(func=_cmd_viz_rollout)
 
     sc = sub.add_parser("score", help="score named trajectories against one metric cache (interchange JSON)")
     sc.add_argument("--metric-cache", required=True, help="metric cache in the interchange format (docs/scoring.md)")

@@ -32,6 +32,7 @@ from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring.interchange import scene_from_interchange
 from prodrive.scoring.score import RESULT_FIELDS
+from prodrive.training.diagnostics import reranking
 
 CSV_COLUMNS = (
     "token",
@@ -133,7 +134,9 @@ def evaluate_agent(
                             scene,
                             block if agent.requires_metric_cache else None,
                         )
-                        ready.append((tok, log, _check(traj), scene_from_interchange(block, str(path))))
+                        ready.append(
+                            (tok, log, _check(traj), scene_from_interchange(block, str(path)), agent.proposal_outputs())
+                        )
                     except Exception as e:
                         rows.append(
                             {
@@ -147,13 +150,15 @@ def evaluate_agent(
                 if ready:
                     props = torch.tensor(np.stack([r[2] for r in ready]))[:, None]  # (B, 1, 8, 3)
                     res = score_proposals(props, SceneBatch.collate([r[3] for r in ready]), config)
-                    for b, (tok, log, poses, _) in enumerate(ready):
+                    diag = _world_model_diagnostics(ready, config)
+                    for b, (tok, log, poses, _, _) in enumerate(ready):
                         rows.append(
                             {
                                 "token": tok,
                                 "log_name": log,
                                 "status": "ok",
                                 **res.result(b, 0),
+                                **diag[b],
                                 "trajectory": poses.tolist(),
                             }
                         )
@@ -166,6 +171,36 @@ def evaluate_agent(
         bar.close()
     rows = [done[t] for t in tokens if t in done]
     return _write_outputs(name, job, rows, tokens, config, cache_hash, time.perf_counter() - t0)
+
+
+def _world_model_diagnostics(ready: list[tuple], config: PDMScorerConfig) -> list[dict]:
+    """Per scene: all K proposals of an agent that ranks them, scored exactly, and how its rankings compare."""
+    out: list[dict] = [{} for _ in ready]
+    have = [i for i, r in enumerate(ready) if r[4] is not None]
+    if not have:
+        return out
+    props = torch.tensor(np.stack([ready[i][4]["proposals"] for i in have]))  # (b, K, 8, 3)
+    pdms = score_proposals(props, SceneBatch.collate([ready[i][3] for i in have]), config).score  # (b, K)
+    rr = reranking(
+        torch.tensor(np.stack([ready[i][4]["reward"] for i in have])),
+        torch.tensor(np.stack([ready[i][4]["ego_score"] for i in have])),
+        pdms,
+    )
+    for j, i in enumerate(have):
+        out[i] = {f"wm/{k}": float(v[j]) for k, v in rr.items()}
+    return out
+
+
+def _world_model_summary(ok: list[dict]) -> dict | None:
+    rows = [r for r in ok if "wm/wm_rank_corr" in r]
+    if not rows:
+        return None
+    keys = sorted(k for k in rows[0] if k.startswith("wm/"))
+    res = {k[3:]: float(np.nanmean([r[k] for r in rows])) for k in keys}
+    res["rerank_gain"] = res["pdms_world_model_choice"] - res["pdms_ego_scorer_choice"]
+    res["scenes"] = len(rows)
+    res["scenes_with_rank_corr"] = int(sum(not np.isnan(r["wm/wm_rank_corr"]) for r in rows))
+    return res
 
 
 def evaluate_subset(
@@ -233,6 +268,7 @@ def _write_outputs(
         "metrics": means,
         "pdms": means["score"],
         "per_family": {k: {"scenes": len(v), "pdms": float(np.mean(v))} for k, v in sorted(by_family.items())},
+        "world_model": _world_model_summary(ok),
         "failures": [{"token": r["token"], "status": r["status"], "error": r.get("error")} for r in failed + missing][
             :200
         ],

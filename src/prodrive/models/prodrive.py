@@ -98,6 +98,15 @@ class ProDrive(nn.Module):
         ego = {id(p) for p in self.ego.parameters()}
         return [p for p in self.parameters() if id(p) not in ego]
 
+    def decode_iterations(self, out: ProDriveOutput, index: torch.Tensor) -> list[torch.Tensor]:
+        """The world model's BEV after each iteration i = 1 ... N for candidate ``index`` (B,), decoded like M_f:
+        N x (B, 8, H, W) logits (the last one is ``out.bev_future`` when ``index`` is the decoded candidate)."""
+        states = out.reward.bev_states
+        if states is None:
+            raise ValueError("decode_iterations needs the world model (model.world_model=true)")
+        bi = torch.arange(index.shape[0], device=index.device)
+        return [self.bev_decoder(s[bi, index] + self.future_pos.weight[None]) for s in states[1:]]
+
     def forward(
         self,
         features: dict[str, torch.Tensor],

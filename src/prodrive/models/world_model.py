@@ -26,6 +26,7 @@ class RewardOutput:
     sim_logits: torch.Tensor  # (B, K, 5) sigmoid = [NC, DAC, EP, TTC, C]
     score: torch.Tensor  # (B, K) R^k (log domain)
     final_bev: torch.Tensor | None = None  # (B, K, h*w, D) B_N per candidate
+    bev_states: list[torch.Tensor] | None = None  # N + 1 x (B, K, h*w, D): B_0 (action splat) ... B_N
 
 
 def final_score(imitation_logits: torch.Tensor, sim_logits: torch.Tensor, weights: tuple[float, ...]) -> torch.Tensor:
@@ -186,7 +187,7 @@ class WorldModel(nn.Module):
         r = self.reward_mlp(torch.cat(feats, -1))  # (B, K, D)
         im = self.imitation(r)[..., 0]
         sim = torch.cat([head(r) for head in self.sim], -1)
-        return RewardOutput(im, sim, final_score(im, sim, weights), final_bev=cur_b)
+        return RewardOutput(im, sim, final_score(im, sim, weights), final_bev=cur_b, bev_states=bevs)
 
 
 class MLPRewardPredictor(nn.Module):

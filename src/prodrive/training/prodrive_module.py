@@ -13,6 +13,7 @@ import torch
 from prodrive.models.prodrive import ProDrive, ProDriveOutput
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
+from prodrive.training.diagnostics import class_iou, reranking
 from prodrive.training.lightning_base import TermLoggingModule
 from prodrive.training.pdm_targets import AnchorTargets, MetricCacheStore, online_targets
 
@@ -102,14 +103,24 @@ class ProDriveModule(TermLoggingModule):
         }
         total = sum(weights[k] * v for k, v in terms.items())
         bi = torch.arange(traj.shape[0], device=traj.device)
+        rr = reranking(r.score.detach(), out.ego.score_logits[..., -1].detach(), tg["pdms"])
+        corr = rr["wm_rank_corr"]
         metrics = {
             "diversity": div.detach(),
             "pdms_selected": tg["pdms"][bi, out.selected].mean(),
-            "pdms_ego_scorer": tg["pdms"][bi, out.ego.score_logits[..., -1].argmax(-1)].mean(),
-            "pdms_best_proposal": tg["pdms"].max(-1).values.mean(),
-            "pdms_mean_proposal": tg["pdms"].mean(),
+            "pdms_ego_scorer": rr["pdms_ego_scorer_choice"].mean(),
+            "pdms_best_proposal": rr["pdms_best_of_k"].mean(),
+            "pdms_mean_proposal": rr["pdms_random_proposal"].mean(),
+            # how much the world model's reranking gains over the ego scorer, and how well R ranks the K proposals
+            "rerank_gain": (rr["pdms_world_model_choice"] - rr["pdms_ego_scorer_choice"]).mean(),
+            "wm_rank_corr": corr[~torch.isnan(corr)].mean() if (~torch.isnan(corr)).any() else torch.zeros(()),
             "l2_selected": (traj[bi, out.selected, :, :2] - gt[..., :2]).norm(dim=-1).mean().detach(),
         }
+        if out.bev_future is not None and out.bev_current is not None:
+            iou = class_iou(out.bev_future.detach(), fut_t, out.bev_future.shape[1])
+            metrics["bev_future_miou"] = (
+                iou[1:][~torch.isnan(iou[1:])].mean() if (~torch.isnan(iou[1:])).any() else torch.zeros(())
+            )
         return total, terms, metrics
 
     def _step(self, batch, stage: str) -> torch.Tensor:
