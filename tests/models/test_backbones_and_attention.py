@@ -75,3 +75,20 @@ def test_privileged_raster_puts_each_bev_class_where_the_lidar_raster_has_that_p
     assert r.shape == (1, 6, 64, 64) and r[:, :, :32].sum() == 0
     assert r[0, 4, 32 + 10, 32] == 1 and r[0, 4].sum() == 1
     assert r[0, 0, 32:36, 0:2].sum() == 8 and r[0, 0].sum() == 8
+
+
+def test_images_get_imagenet_normalisation_only_with_local_pretrained_weights(tmp_path):
+    from prodrive.models.ego_module import IMAGENET_MEAN, IMAGENET_STD, ImageEncoder
+    from prodrive.models.prodrive_config import prodrive_config
+
+    cfg = prodrive_config("ci", grid_mask_prob=0.0)
+    scratch = ImageEncoder(cfg).eval()
+    path = tmp_path / "resnet.pth"
+    torch.save(scratch.backbone.state_dict(), path)
+    pretrained = ImageEncoder(prodrive_config("ci", grid_mask_prob=0.0, image_backbone_weights=str(path))).eval()
+    pretrained.load_state_dict(scratch.state_dict())  # same weights: only the input normalisation differs
+    assert not scratch.normalise and pretrained.normalise
+    images = torch.rand(1, len(cfg.ego_cameras), 3, *cfg.ego_image_hw)
+    mean, std = torch.tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1), torch.tensor(IMAGENET_STD).view(1, 1, 3, 1, 1)
+    with torch.no_grad():
+        assert torch.allclose(pretrained(images)[0], scratch((images - mean) / std)[0], atol=1e-5)

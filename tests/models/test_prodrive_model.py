@@ -150,3 +150,23 @@ def test_paper_preset_has_the_paper_sizes_and_runs_one_sample():
         out = model(features(cfg, b=1))
     assert out.ego.trajectories.shape == (1, 64, 8, 3) and torch.isfinite(out.reward.score).all()
     assert not math.isnan(float(out.trajectory.sum()))
+
+
+def test_kinematic_decoding_gives_proposals_within_the_comfort_bounds_by_construction():
+    from prodrive.models.ego_module import KIN_ACCEL, KIN_YAW_RATE, kinematic_poses
+
+    raw = torch.randn(3, 16, 8, 3, dtype=torch.float64) * 5.0
+    speed = torch.tensor([0.0, 6.0, 14.0], dtype=torch.float64)
+    poses = kinematic_poses(raw, speed)  # (3, 16, 8, 3)
+    heading = torch.cat([torch.zeros(3, 16, 1, dtype=torch.float64), poses[..., 2]], -1)
+    assert (heading.diff(dim=-1).abs() <= KIN_YAW_RATE * 0.5 + 1e-12).all()
+    xy = torch.cat([torch.zeros(3, 16, 1, 2, dtype=torch.float64), poses[..., :2]], -2)
+    step = xy.diff(dim=-2).norm(dim=-1) / 0.5  # mean speed of each 0.5 s step
+    v_prev = torch.cat([speed[:, None, None].expand(3, 16, 1), step[..., :-1]], -1)
+    assert (step >= 0).all() and ((step - v_prev) / 0.5 <= KIN_ACCEL[1] + 1e-9).all()  # never faster than 2.4 m/s^2
+    cfg = prodrive_config("ci", trajectory_decoding="kinematic")
+    out = ProDrive(cfg)(features(cfg))
+    assert out.ego.trajectories.shape == (2, cfg.num_proposals, cfg.num_poses, 3)
+    out.ego.trajectories.sum().backward()  # differentiable end to end
+    with pytest.raises(ConfigError, match="trajectory_decoding"):
+        prodrive_config("ci", trajectory_decoding="splines")

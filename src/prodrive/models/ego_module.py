@@ -56,6 +56,11 @@ class ImageEncoder(nn.Module):
         )
         if cfg.image_backbone_weights:
             load_local_weights(self.backbone, cfg.image_backbone_weights)
+        # pretrained ImageNet weights expect normalised inputs; from scratch (the paper's setting) the [0, 1] images
+        # go in as they are (so models trained here keep their behaviour)
+        self.normalise = bool(cfg.image_backbone_weights)
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         chans = cfg.ego_backbone_widths[-cfg.ego_feature_levels :]
         self.lateral = nn.ModuleList(nn.Conv2d(c, cfg.d_model, 1) for c in chans)
         self.output = nn.ModuleList(nn.Conv2d(cfg.d_model, cfg.d_model, 3, padding=1) for _ in chans)
@@ -67,7 +72,10 @@ class ImageEncoder(nn.Module):
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, list[tuple[int, int]]]:
         """(B, C, 3, H, W) -> value (B, C, S, D) with S = sum of the levels' H_l W_l, and the level shapes."""
         b, c = images.shape[:2]
-        feats = self.backbone.forward_features(self.grid_mask(images.flatten(0, 1)))[-self.levels :]
+        x = images.flatten(0, 1)
+        if self.normalise:
+            x = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
+        feats = self.backbone.forward_features(self.grid_mask(x))[-self.levels :]
         out, shapes = [], []
         for i, f in enumerate(feats):
             f = self.output[i](self.lateral[i](f))  # (B*C, D, H_l, W_l)
@@ -103,6 +111,42 @@ class Refiner(nn.Module):
         return self.norm3(x + self.ffn(x))
 
 
+IMAGENET_MEAN = (0.485, 0.456, 0.406)  # torchvision's normalisation of its ImageNet weights
+IMAGENET_STD = (0.229, 0.224, 0.225)
+KIN_DT = 0.5  # [s] between poses
+KIN_ACCEL = (-4.0, 2.4)  # [m/s^2] range of the kinematic decoding (navsim's longitudinal comfort bounds: -4.05, 2.40)
+KIN_YAW_RATE = 0.9  # [rad/s] (navsim's yaw-rate bound: 0.95)
+
+
+def kinematic_poses(raw: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
+    """Integrate per-step controls into poses (``trajectory_decoding="kinematic"``).
+
+    Args:
+        raw: (B, K, T, 3) MLP_traj outputs; channel 0 -> acceleration, 1 -> yaw rate (squashed into the ranges above),
+            2 unused. speed: (B,) current ego speed [m/s].
+
+    Returns:
+        (B, K, T, 3) x, y [m], heading [rad]; ego frame; midpoint integration, speed kept >= 0.
+    """
+    lo, hi = KIN_ACCEL
+    accel = (hi - lo) / 2 * torch.tanh(raw[..., 0]) + (hi + lo) / 2  # (B, K, T)
+    yaw_rate = KIN_YAW_RATE * torch.tanh(raw[..., 1])
+    v = speed[:, None].expand(raw.shape[:2]).to(raw.dtype)
+    x = torch.zeros_like(v)
+    y = torch.zeros_like(v)
+    h = torch.zeros_like(v)
+    out = []
+    for t in range(raw.shape[2]):
+        v_new = torch.relu(v + accel[..., t] * KIN_DT)
+        h_new = h + yaw_rate[..., t] * KIN_DT
+        v_mid, h_mid = 0.5 * (v + v_new), 0.5 * (h + h_new)
+        x = x + v_mid * torch.cos(h_mid) * KIN_DT
+        y = y + v_mid * torch.sin(h_mid) * KIN_DT
+        v, h = v_new, h_new
+        out.append(torch.stack([x, y, h], -1))
+    return torch.stack(out, 2)
+
+
 class EgoModule(nn.Module):
     """The planner: images + ego status -> K proposals, their tokens, scores and auxiliary predictions."""
 
@@ -134,8 +178,11 @@ class EgoModule(nn.Module):
         tokens = self.queries.weight[None] + self.status(status)[:, None]  # (B, K*T, D)
         pos = self.pos()
         proposals = []
+        speed = torch.hypot(status[:, 3], status[:, 4])  # (B,) [m/s]
         for _ in range(cfg.num_stages):
             wp = self.traj(tokens).view(b, k, t, 3)  # (B, K, T, 3) x, y [m], heading [rad]; ego frame
+            if cfg.trajectory_decoding == "kinematic":
+                wp = kinematic_poses(wp, speed)
             proposals.append(wp)
             tokens = self.refiner(tokens, pos, wp, value, shapes, lidar2img)
         q_plan = tokens.view(b, k, t, -1)

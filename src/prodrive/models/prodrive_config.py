@@ -26,6 +26,10 @@ class ProDriveConfig:
     num_stages: int = 4  # L refinement stages (one shared refiner)
     self_attention: str = "deformable"  # iPad's token-grid deformable attention, or "mha"
     self_attn_points: int = 4
+    # how MLP_traj's 3 outputs per token become a pose: "waypoints" (the paper: x, y, heading directly) or
+    # "kinematic" (acceleration in (-4.0, 2.4) m/s^2 and yaw rate in (-0.9, 0.9) rad/s per 0.5 s step, integrated
+    # from the ego's current speed: smooth and within navsim's comfort bounds by construction)
+    trajectory_decoding: str = "waypoints"
     # --- ego cameras and image backbone
     ego_cameras: tuple[str, ...] = ("cam_b0", "cam_f0", "cam_l0", "cam_r0")
     ego_image_hw: tuple[int, int] = (448, 768)  # (H, W) after resizing
@@ -83,6 +87,10 @@ class ProDriveConfig:
             )
         if self.self_attention not in ("deformable", "mha"):
             raise ConfigError(f"model.self_attention must be 'deformable' or 'mha', got {self.self_attention!r}")
+        if self.trajectory_decoding not in ("waypoints", "kinematic"):
+            raise ConfigError(
+                f"model.trajectory_decoding must be 'waypoints' or 'kinematic', got {self.trajectory_decoding!r}"
+            )
         if self.selection not in ("world_model", "ego_scorer"):
             raise ConfigError(f"model.selection must be 'world_model' or 'ego_scorer', got {self.selection!r}")
         if self.d_model % self.num_heads:

@@ -112,15 +112,14 @@ class ProDriveModule(TermLoggingModule):
             "pdms_best_proposal": rr["pdms_best_of_k"].mean(),
             "pdms_mean_proposal": rr["pdms_random_proposal"].mean(),
             # how much the world model's reranking gains over the ego scorer, and how well R ranks the K proposals
-            "rerank_gain": (rr["pdms_world_model_choice"] - rr["pdms_ego_scorer_choice"]).mean(),
-            "wm_rank_corr": corr[~torch.isnan(corr)].mean() if (~torch.isnan(corr)).any() else torch.zeros(()),
+            "rerank_gain": (rr["pdms_world_model_choice"] - rr["pdms_ego_scorer_choice"]).float().mean(),
+            # float32 scalars on every rank (DDP reduces them together); NaN when no sample has a defined value
+            "wm_rank_corr": torch.nanmean(corr.float()),
             "l2_selected": (traj[bi, out.selected, :, :2] - gt[..., :2]).norm(dim=-1).mean().detach(),
         }
         if out.bev_future is not None and out.bev_current is not None:
             iou = class_iou(out.bev_future.detach(), fut_t, out.bev_future.shape[1])
-            metrics["bev_future_miou"] = (
-                iou[1:][~torch.isnan(iou[1:])].mean() if (~torch.isnan(iou[1:])).any() else torch.zeros(())
-            )
+            metrics["bev_future_miou"] = torch.nanmean(iou[1:].float())
         return total, terms, metrics
 
     def _step(self, batch, stage: str) -> torch.Tensor:
