@@ -51,7 +51,7 @@ def test_a_participant_in_front_of_a_wall_hides_it():
     assert straight.shape[1] > 0 and straight[0].max() < 10.5  # car's rear face at 6 m, nothing at the wall
 
 
-def test_parked_cars_stand_in_their_bays_and_are_vehicles():
+def test_parked_cars_stand_in_their_bays_are_vehicles_and_show_no_brake_lights():
     for seed in range(40):
         tile = build_tile(np.random.default_rng(seed), "straight", np.array([0.0, 0.0]), 10_000, 250.0, "EPSG:32611")
         if tile.bays:
@@ -75,3 +75,6 @@ def test_parked_cars_stand_in_their_bays_and_are_vehicles():
     for t in parked:
         foot = shapely.polygons(box_corners(t.xyhv[0, 0], t.xyhv[0, 1], t.xyhv[0, 2], t.length, t.width))
         assert bays.buffer(0.05).contains(foot)
+        assert t.parked and not t.braking.any()  # switched off, unlike a car stopped in traffic
+    stopped = [t for t in world.tracks if t.category == "vehicle" and not t.parked and (t.xyhv[:, 3] < 0.3).any()]
+    assert all(t.braking[t.xyhv[:, 3] < 0.3].all() for t in stopped)

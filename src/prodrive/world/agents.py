@@ -21,6 +21,7 @@ class TrackRecord:
         length, width, height: box size [m].
         xyhv: (S, 4) x, y [m], heading [rad], speed [m/s] per step. valid: (S,) present in the world.
         accel: (S,) longitudinal acceleration [m/s^2]. indicator: (S,) IND_* code. color: RGB for rendering.
+        scripted: placed by an event or the roadside (not background traffic). parked: in a parking bay.
     """
 
     token: str
@@ -34,10 +35,14 @@ class TrackRecord:
     indicator: np.ndarray
     color: tuple[int, int, int] = (180, 180, 180)
     scripted: bool = False
+    parked: bool = False  # switched off in a parking bay: never lit
 
     @property
     def braking(self) -> np.ndarray:
-        """(S,) brake lights lit (decelerating harder than 0.4 m/s^2, or standing still)."""
+        """(S,) brake lights lit (decelerating harder than 0.4 m/s^2, or standing still in traffic; a parked car's
+        stay dark)."""
+        if self.parked:
+            return np.zeros(len(self.accel), dtype=bool)
         return (self.accel < -0.4) | ((self.xyhv[:, 3] < 0.3) & (self.category == "vehicle"))
 
 

@@ -200,13 +200,7 @@ def generate_log(args: tuple) -> dict:
         else {"accepted": bool(verdict["ok"]), **{k: v for k, v in verdict.items() if k not in ("ok", "score")}},
         "repairs": repairs,
         "num_agents": int(sum(t.valid.any() for t in world.tracks)),
-        "parked_vehicles": int(
-            sum(
-                1
-                for t in world.tracks
-                if t.scripted and t.category == "vehicle" and t.valid.all() and not t.xyhv[:, 3].any()
-            )
-        ),
+        "parked_vehicles": int(sum(1 for t in world.tracks if t.parked)),
         "roadside": tile.roadside.counts() | {"styles": list(tile.roadside.styles), "parking_bays": len(tile.bays)},
         "focus_time": round(float(world.info.get("focus_time", 0.0)), 1),
     }

@@ -556,15 +556,15 @@ def _parked_cars(rng: np.random.Generator, tile: Tile, steps: int, scripted: lis
             p = path.interpolate(s + length / 2)
             free = not len(busy_xy) or np.hypot(*(busy_xy - p[:2]).T).min() > 4.0
             if free and rng.random() < occupancy:
-                out.append(
-                    _static(
-                        rng,
-                        "vehicle",
-                        steps,
-                        (length, width, height),
-                        (p[0], p[1], p[2] + (np.pi if rng.random() < 0.1 else 0.0)),
-                    )
+                car = _static(
+                    rng,
+                    "vehicle",
+                    steps,
+                    (length, width, height),
+                    (p[0], p[1], p[2] + (np.pi if rng.random() < 0.1 else 0.0)),
                 )
+                car.parked = True
+                out.append(car)
             s += length + float(rng.uniform(0.8, 3.0))
     return out
 
