@@ -23,6 +23,7 @@ from pathlib import Path
 
 VARIANTS = {
     "prodrive": ["model=prodrive"],
+    "prodrive_kinematic": ["model=prodrive", "model.trajectory_decoding=kinematic"],
     "wo_wm": ["model=prodrive", "model.world_model=false"],
     "wo_et": ["model=prodrive", "model.ego_token_injection=false"],
     "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
