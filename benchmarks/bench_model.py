@@ -109,19 +109,24 @@ def time_infer(model, feats, device, repeats: int) -> float:
     return float(np.median(times))
 
 
+def training_module(agent: str, preset: str, device: str, store: GoldenStore | None = None):
+    """The Lightning module of ``agent`` (prodrive or transfuser) at ``preset``; ProDrive's online PDM targets come
+    from the golden metric caches (``store``)."""
+    over = [f"model={agent}", f"model.preset={preset}"] + (["loss.sim_target=online"] if agent == "prodrive" else [])
+    cfg = apply_overrides(ExperimentConfig(), over)
+    module = (ProDriveModule if agent == "prodrive" else TransfuserModule)(to_dict(cfg)).to(device)
+    if agent == "prodrive":
+        module._store = store or GoldenStore()
+    return module
+
+
 def run(preset: str, b: int, device: str, steps: int) -> list[dict]:
     rows = []
     pcfg = prodrive_config(preset)
     feats, targets, toks = batch(pcfg, b, device)
     store = GoldenStore()
     for agent in ("prodrive", "transfuser"):
-        cfg = apply_overrides(
-            ExperimentConfig(),
-            [f"model={agent}", f"model.preset={preset}"] + (["loss.sim_target=online"] if agent == "prodrive" else []),
-        )
-        module = (ProDriveModule if agent == "prodrive" else TransfuserModule)(to_dict(cfg)).to(device)
-        if agent == "prodrive":
-            module._store = store
+        module = training_module(agent, preset, device, store)
         if device.startswith("cuda"):
             torch.cuda.reset_peak_memory_stats()
         rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

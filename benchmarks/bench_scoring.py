@@ -84,16 +84,7 @@ def run(device: str, b: int, k: int, cfg: PDMScorerConfig, repeats: int, dense: 
     for idx, ego in zip(batch.polygon_indices, batch.ego_state.tolist()):
         idx.grid((ego[0], ego[1]))  # prepared scenes (what a long-lived cache of scenes holds)
     score_proposals(props, batch, cfg)  # warm-up
-    times = []
-    for _ in range(repeats):
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        t0 = time.perf_counter()
-        score_proposals(props, batch, cfg)
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        times.append(time.perf_counter() - t0)
-    t = float(np.median(times))
+    t = float(np.median([_timed(props, batch, cfg, device) for _ in range(repeats)]))
     row = {
         "scenes": "dense" if dense else "golden",
         "B": b,

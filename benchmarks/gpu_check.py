@@ -36,7 +36,7 @@ import torch
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from bench_model import GoldenStore, batch, time_infer, time_train  # noqa: E402
+from bench_model import batch, time_infer, time_train, training_module  # noqa: E402
 from bench_scoring import inputs  # noqa: E402
 from dense_scenes import dense_inputs  # noqa: E402
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals  # noqa: E402
@@ -103,20 +103,11 @@ def scorer_speed(device: str, grid: list[tuple[int, int]], repeats: int) -> list
 
 def models(device: str, preset: str, b: int, steps: int) -> list[dict]:
     from prodrive.models.prodrive_config import prodrive_config
-    from prodrive.training.config import ExperimentConfig, apply_overrides, to_dict
-    from prodrive.training.prodrive_module import ProDriveModule
-    from prodrive.training.transfuser_module import TransfuserModule
 
     feats, targets, toks = batch(prodrive_config(preset), b, device)
     rows = []
     for agent in ("prodrive", "transfuser"):
-        cfg = apply_overrides(
-            ExperimentConfig(),
-            [f"model={agent}", f"model.preset={preset}"] + (["loss.sim_target=online"] if agent == "prodrive" else []),
-        )
-        module = (ProDriveModule if agent == "prodrive" else TransfuserModule)(to_dict(cfg)).to(device)
-        if agent == "prodrive":
-            module._store = GoldenStore()
+        module = training_module(agent, preset, device)
         if device.startswith("cuda"):
             torch.cuda.reset_peak_memory_stats()
         fp32 = time_infer(module.model, feats, device, 5)
