@@ -70,3 +70,14 @@ def test_lidar_hits_the_ground_and_a_box_at_the_right_range():
     assert hit.shape[1] > 0 and np.median(hit[0]) == pytest.approx(8.0, abs=0.15)  # rear face at x = 8 m
     ground = pc[:, pc[2] < 0.1]
     assert np.abs(ground[2]).max() < 0.2 and np.hypot(ground[0], ground[1]).max() <= cfg.max_range + 0.5
+
+
+def test_every_ground_surface_is_one_polygon_even_where_a_dash_splits():
+    from prodrive.world.config import world_config
+    from prodrive.world.generator import build_spec_tile, plan_logs
+    from prodrive.world.scenery import Scenery
+
+    cfg = world_config("small", num_train_logs=40, num_test_logs=18)
+    spec = plan_logs(cfg, 0)[6]  # a straight whose dashed lane line has a kink: a buffered dash comes out in two parts
+    surfaces = Scenery(build_spec_tile(spec, cfg)).surfaces
+    assert surfaces and all(s.polygon.geom_type == "Polygon" and not s.polygon.is_empty for s in surfaces)

@@ -129,6 +129,13 @@ class Scenery:
                     )
                     surf.append(Surface("marking", bar, WHITE, 60.0))
         order = {k: i for i, k in enumerate(SURFACE_ORDER)}
+        # a buffered dash over a kink of its boundary can come out in two parts: every part is its own surface
+        surf = [
+            Surface(s.kind, part, s.color, s.intensity) if part is not s.polygon else s
+            for s in surf
+            for part in (getattr(s.polygon, "geoms", None) or [s.polygon])
+            if not part.is_empty
+        ]
         self.surfaces = sorted(surf, key=lambda s: order[s.kind])
         self._tree = STRtree([s.polygon for s in self.surfaces])
         self.road_union = shapely.unary_union([s.polygon for s in self.surfaces if s.kind == "road"])
