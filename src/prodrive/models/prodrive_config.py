@@ -106,6 +106,9 @@ class ProDriveConfig:
 
 
 _SMALL = dict(
+    # kinematic decoding on the CPU presets: chosen on held-out train logs (val PDMS 75.1 vs 67.1 with waypoints,
+    # same 8-minute budget; docs/benchmarks.md), a documented deviation from the paper's waypoints (docs/model.md)
+    trajectory_decoding="kinematic",
     num_proposals=16,
     d_model=64,
     num_heads=4,
@@ -133,6 +136,7 @@ _SMALL = dict(
     grid_mask_prob=0.0,
 )
 _CI = dict(
+    trajectory_decoding="kinematic",
     num_proposals=8,
     d_model=32,
     num_heads=4,

@@ -114,12 +114,13 @@ class ProDriveModule(TermLoggingModule):
             # how much the world model's reranking gains over the ego scorer, and how well R ranks the K proposals
             "rerank_gain": (rr["pdms_world_model_choice"] - rr["pdms_ego_scorer_choice"]).float().mean(),
             # float32 scalars on every rank (DDP reduces them together); NaN when no sample has a defined value
-            "wm_rank_corr": torch.nanmean(corr.float()),
+            # (a batch where every sample's K proposals score alike has no defined correlation: it counts as 0)
+            "wm_rank_corr": torch.nan_to_num(torch.nanmean(corr.float()), nan=0.0),
             "l2_selected": (traj[bi, out.selected, :, :2] - gt[..., :2]).norm(dim=-1).mean().detach(),
         }
         if out.bev_future is not None and out.bev_current is not None:
             iou = class_iou(out.bev_future.detach(), fut_t, out.bev_future.shape[1])
-            metrics["bev_future_miou"] = torch.nanmean(iou[1:].float())
+            metrics["bev_future_miou"] = torch.nan_to_num(torch.nanmean(iou[1:].float()), nan=0.0)
         return total, terms, metrics
 
     def _step(self, batch, stage: str) -> torch.Tensor:
