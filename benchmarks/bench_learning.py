@@ -29,6 +29,12 @@ VARIANTS = {
     "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
     "transfuser": ["model=transfuser"],
     "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
+    "transfuser_s16": ["model=transfuser", "model.transfuser_bev_stride=16"],
+    "transfuser_privileged_s16": [
+        "model=transfuser",
+        "model.transfuser_input=privileged",
+        "model.transfuser_bev_stride=16",
+    ],
     "ltf": ["model=ltf"],
     "ego_status_mlp": ["model=ego_status_mlp", "train.batch_size=32", "train.max_epochs=30"],
 }

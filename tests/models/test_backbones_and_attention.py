@@ -1,5 +1,6 @@
 import pytest
 import torch
+import torch.nn.functional as F
 
 from prodrive.models.backbones import ResNet, ResNetConfig, load_local_weights, resnet34
 from prodrive.models.deformable import MSDeformAttn, ms_deform_attn, ms_deform_attn_reference
@@ -92,3 +93,43 @@ def test_images_get_imagenet_normalisation_only_with_local_pretrained_weights(tm
     mean, std = torch.tensor(IMAGENET_MEAN).view(1, 1, 3, 1, 1), torch.tensor(IMAGENET_STD).view(1, 1, 3, 1, 1)
     with torch.no_grad():
         assert torch.allclose(pretrained(images)[0], scratch((images - mean) / std)[0], atol=1e-5)
+
+
+def test_transfuser_stride_16_tokens_double_the_bev_grid_and_keep_stride_32_weights_unchanged():
+    from prodrive.errors import ConfigError
+    from prodrive.models.prodrive import pool_to
+    from prodrive.models.transfuser_model import TransfuserModel, transfuser_config
+
+    coarse, fine = transfuser_config("ci"), transfuser_config("ci", bev_stride=16)
+    assert fine.bev_hw == (2 * coarse.bev_hw[0], 2 * coarse.bev_hw[1]) and fine.bev_stride == 16
+    # stride 32 has navsim's parameters only (checkpoints of older runs load); stride 16 adds the lateral projection
+    assert not any("bev_lateral" in k for k in TransfuserModel(coarse).state_dict())
+    torch.manual_seed(0)
+    model = TransfuserModel(fine).eval()
+    p = fine.backbone.lidar_pixels
+    feats = {
+        "env_image": torch.zeros(1, 3, *fine.backbone.image_hw),
+        "lidar": torch.zeros(1, 1, p, p),
+        "env_status": torch.zeros(1, 8),
+    }
+    feats["lidar"][0, 0, p - 4 :, :4] = 1.0  # returns in one corner: x far ahead, y = -32 m
+    tokens = {}
+    model.bev_decoder.register_forward_pre_hook(lambda m, args: tokens.__setitem__("bev", args[0]))
+    with torch.no_grad():
+        model(feats)
+        with_lateral = tokens["bev"].clone()
+        model.bev_lateral.weight.zero_()
+        model.bev_lateral.bias.zero_()
+        model(feats)
+    h, w = fine.bev_hw
+    assert with_lateral.shape == (1, h * w, fine.d_model)
+    # without the lateral stage-3 path the fine grid is the stride-32 projection upsampled: no finer detail
+    stages, _ = model.backbone.forward_stages(feats["env_image"], feats["lidar"])
+    up = pool_to(
+        F.interpolate(model.bev_proj(stages[-1]), size=stages[-2].shape[-2:], mode="bilinear", align_corners=False),
+        (h, w),
+    )
+    assert torch.allclose(tokens["bev"], up.flatten(2).transpose(1, 2), atol=1e-5)
+    assert not torch.allclose(with_lateral, tokens["bev"], atol=1e-3)
+    with pytest.raises(ConfigError, match="bev_stride"):
+        transfuser_config("ci", bev_stride=8)

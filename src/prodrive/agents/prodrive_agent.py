@@ -98,7 +98,12 @@ class TransfuserAgent(AbstractAgent):
         # the privileged model reads the ground-truth BEV of the scene's current frame (map + annotations)
         self.requires_scene = self.requires_map = self.privileged
         self.model = TransfuserModel(
-            transfuser_config(config["model"]["preset"], latent=self.latent, privileged=self.privileged)
+            transfuser_config(
+                config["model"]["preset"],
+                latent=self.latent,
+                privileged=self.privileged,
+                bev_stride=config["model"].get("transfuser_bev_stride", 32),
+            )
         )
         self.model.load_state_dict(
             {k[len("model.") :]: v for k, v in ck["state_dict"].items() if k.startswith("model.")}

@@ -74,7 +74,16 @@ class TransfuserBackbone(nn.Module):
         self.out_channels = cfg.widths[-1]
 
     def forward(self, image: torch.Tensor, lidar: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        lidar_stages, x = self.forward_stages(image, lidar)
+        return lidar_stages[-1], x  # (B, C4, P/32, P/32) BEV (rows = x forward, cols = y), (B, C4, H/32, W/32)
+
+    def forward_stages(
+        self, image: torch.Tensor, lidar: torch.Tensor | None
+    ) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """The fused LiDAR-branch output of every stage ((B, C_i, P/2^(i+2), P/2^(i+2)), i = 0..3; rows = x forward,
+        cols = y) and the last image feature (B, C4, H/32, W/32)."""
         cfg = self.cfg
+        lidar_stages = []
         if cfg.latent or lidar is None:
             lidar = self.lidar_latent.expand(image.shape[0], -1, -1, -1)
         x = self.image.maxpool(self.image.stem(image))
@@ -92,4 +101,5 @@ class TransfuserBackbone(nn.Module):
             yf = fused[:, :, n_img:].reshape(b, c, *cfg.lidar_anchors)
             x = x + F.interpolate(xf, size=x.shape[-2:], mode="bilinear", align_corners=False)
             y = y + F.interpolate(yf, size=y.shape[-2:], mode="bilinear", align_corners=False)
-        return y, x  # (B, C4, P/32, P/32) BEV (rows = x forward, cols = y), (B, C4, H/32, W/32)
+            lidar_stages.append(y)
+        return lidar_stages, x

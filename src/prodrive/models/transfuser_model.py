@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from prodrive.errors import ConfigError
@@ -36,6 +37,9 @@ class TransfuserConfig:
     num_poses: int = 8
     num_boxes: int = 30
     bev_hw: tuple[int, int] = (8, 8)
+    # 32: BEV tokens pooled from the last fused LiDAR stage (navsim); 16: that stage upsampled and added to a lateral
+    # 1x1 projection of the stage before (one top-down FPN step), so the tokens are twice as fine (docs/model.md)
+    bev_stride: int = 32
     bev_classes: int = 7
     bev_map_hw: tuple[int, int] = (128, 256)
     dropout: float = 0.0
@@ -64,12 +68,15 @@ def privileged_raster(bev: torch.Tensor, lidar_pixels: int) -> torch.Tensor:
 
 
 def transfuser_config(
-    preset: str = "paper", latent: bool = False, privileged: bool = False, **overrides
+    preset: str = "paper", latent: bool = False, privileged: bool = False, bev_stride: int = 32, **overrides
 ) -> TransfuserConfig:
     """TransFuser / LTF at the sizes of ProDrive's Env Module in ``preset`` (so both read the same feature cache);
-    ``privileged``: the ground-truth BEV replaces the LiDAR input (:func:`privileged_raster`)."""
+    ``privileged``: the ground-truth BEV replaces the LiDAR input (:func:`privileged_raster`); ``bev_stride`` 16
+    doubles the BEV token grid of the preset (one FPN step, :class:`TransfuserConfig`)."""
     if privileged and latent:
         raise ConfigError("a latent TransFuser (LTF) has no LiDAR input to replace with the privileged BEV")
+    if bev_stride not in (16, 32):
+        raise ConfigError(f"TransFuser bev_stride must be 16 or 32, got {bev_stride!r}")
     p: ProDriveConfig = prodrive_config(preset)
     bb = TransfuserBackboneConfig(
         image_hw=p.env_image_hw,
@@ -92,7 +99,8 @@ def transfuser_config(
         decoder_layers=3 if preset == "paper" else 2,
         num_poses=p.num_poses,
         num_boxes=p.num_detections,
-        bev_hw=p.bev_hw,
+        bev_hw=p.bev_hw if bev_stride == 32 else (2 * p.bev_hw[0], 2 * p.bev_hw[1]),
+        bev_stride=bev_stride,
         bev_map_hw=p.bev_map_hw,
     )
     known = {f.name for f in dataclasses.fields(TransfuserConfig)}
@@ -109,6 +117,8 @@ class TransfuserModel(nn.Module):
         d = cfg.d_model
         self.backbone = TransfuserBackbone(cfg.backbone)
         self.bev_proj = nn.Conv2d(self.backbone.out_channels, d, 1)
+        if cfg.bev_stride == 16:
+            self.bev_lateral = nn.Conv2d(cfg.backbone.widths[-2], d, 1)
         hw = cfg.bev_hw[0] * cfg.bev_hw[1]
         self.keyval_pos = nn.Embedding(hw + 1, d)
         self.status = nn.Linear(8, d)
@@ -124,8 +134,14 @@ class TransfuserModel(nn.Module):
         """``env_image`` (B, 3, h, w), ``lidar`` (B, 1, P, P) (privileged: (B, 6, P, P)), ``env_status`` (B, 8) ->
         trajectory (B, T, 3) ego frame,
         agent_states (B, N, 5), agent_logits (B, N), bev (B, 7, H, W)."""
-        fused, _ = self.backbone(features["env_image"], features.get("lidar"))
-        bev = self.bev_proj(pool_to(fused, self.cfg.bev_hw)).flatten(2).transpose(1, 2)  # (B, hw, D)
+        stages, _ = self.backbone.forward_stages(features["env_image"], features.get("lidar"))
+        if self.cfg.bev_stride == 16:  # one top-down FPN step: stage 4 upsampled onto stage 3's grid
+            fine = self.bev_lateral(stages[-2])  # (B, D, P/16, P/16)
+            top = F.interpolate(self.bev_proj(stages[-1]), size=fine.shape[-2:], mode="bilinear", align_corners=False)
+            grid = pool_to(top + fine, self.cfg.bev_hw)
+        else:
+            grid = self.bev_proj(pool_to(stages[-1], self.cfg.bev_hw))
+        bev = grid.flatten(2).transpose(1, 2)  # (B, h*w, D) rows = x forward, cols = y; ego frame
         b = bev.shape[0]
         keyval = torch.cat([bev, self.status(features["env_status"])[:, None]], 1) + self.keyval_pos.weight[None]
         q = self.decoder(self.queries.weight[None].expand(b, -1, -1), keyval)

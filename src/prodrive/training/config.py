@@ -94,6 +94,7 @@ class ModelConfig:
     transfuser_input: str = (
         "lidar"  # transfuser: lidar, or privileged (the ground-truth BEV; a perception-free ceiling)
     )
+    transfuser_bev_stride: int = 32  # transfuser / ltf: 32 (navsim's BEV tokens) or 16 (twice as fine, one FPN step)
     prodrive: ProDriveConfig = field(default_factory=ProDriveConfig)
 
 
@@ -128,10 +129,12 @@ PAPER_RECIPE = (
 _APPLIES_TO = {
     "hidden_dim": ("ego_status_mlp",),
     "transfuser_input": ("transfuser",),
+    "transfuser_bev_stride": ("transfuser", "ltf"),
     "preset": ("prodrive", "transfuser", "ltf"),
 }
 CHOICES = {
     ("model", "transfuser_input"): ("lidar", "privileged"),
+    ("model", "transfuser_bev_stride"): (32, 16),
     ("loss", "sim_target"): ("online", "anchor"),
     ("loss", "future_proposal"): ("random", "selected", "nearest_gt"),
     ("loss", "align_norm"): ("minmax", "pdms"),

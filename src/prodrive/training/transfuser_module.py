@@ -22,7 +22,12 @@ class TransfuserModule(TermLoggingModule):
         self.cfg: ExperimentConfig = from_dict(config)
         self.privileged = self.cfg.model.transfuser_input == "privileged"
         self.model = TransfuserModel(
-            transfuser_config(self.cfg.model.preset, latent=self.cfg.model.agent == "ltf", privileged=self.privileged)
+            transfuser_config(
+                self.cfg.model.preset,
+                latent=self.cfg.model.agent == "ltf",
+                privileged=self.privileged,
+                bev_stride=self.cfg.model.transfuser_bev_stride,
+            )
         )
 
     def forward(self, features: dict) -> dict:
