@@ -189,8 +189,8 @@ def test_two_process_ddp_smoke_run(ci_world, ci_caches, tmp_path):
     assert summary["global_step"] == 2  # 16 scenes / (2 ranks x batch 4)
 
 
-@pytest.mark.parametrize("agent", ["transfuser", "ltf"])
-def test_transfuser_baselines_train_and_drive(ci_world, tmp_path, agent):
+@pytest.mark.parametrize(("agent", "bev_stride"), [("transfuser", 16), ("ltf", 32)])
+def test_transfuser_baselines_train_log_validation_pdms_and_drive(ci_world, ci_caches, tmp_path, agent, bev_stride):
     from prodrive.agents import build_agent
     from prodrive.training.train import train
 
@@ -200,18 +200,25 @@ def test_transfuser_baselines_train_and_drive(ci_world, tmp_path, agent):
         [
             f"model={agent}",
             "model.preset=ci",
+            f"model.transfuser_bev_stride={bev_stride}",
+            f"data.metric_cache={ci_caches['synthetic_train']}",
             "train.max_epochs=1",
+            "train.max_time_minutes=30",
             "train.batch_size=8",
             "train.progress=false",
             "data.limit_scenes=16",
         ],
     )
     last = train(loader, cfg, tmp_path / agent)
+    # held-out logs: the exact PDMS of the planned trajectory and the wall time, the study's validation curve
+    val = json.loads((tmp_path / agent / "train_summary.json").read_text())["metrics"]
+    assert 0.0 <= val["val/pdms_selected"] <= 1.0 and 0.0 < val["val/train_minutes"] < 30.0
     a = build_agent(agent, str(last))
     ai = SceneLoader(
         loader.navsim_log_path, loader.sensor_blobs_path, loader.scene_filter, a.get_sensor_config()
     ).get_agent_input_from_token(loader.tokens[0])
     assert a.compute_trajectory(ai).poses.shape == (8, 3)
+    assert a.model.cfg.bev_stride == bev_stride  # the checkpoint's token stride is rebuilt on load
 
 
 def test_privileged_transfuser_trains_on_the_true_bev_and_drives_from_the_scene_map(ci_world, ci_caches, tmp_path):

@@ -6,10 +6,31 @@ import lightning as L
 import torch
 
 from prodrive.agents.checkpoint import checkpoint_meta
+from prodrive.training.pdm_targets import MetricCacheStore
 
 
 class TermLoggingModule(L.LightningModule):
-    """Subclasses implement ``_step(batch, stage) -> loss`` and report with :meth:`log_terms`."""
+    """Subclasses implement ``_step(batch, stage) -> loss`` and report with :meth:`log_terms`; they set ``self.cfg``
+    (an :class:`~prodrive.training.config.ExperimentConfig`)."""
+
+    _store: MetricCacheStore | None = None
+
+    @property
+    def store(self) -> MetricCacheStore:
+        """The training split's metric cache (``data.metric_cache``), opened on first use."""
+        if self._store is None:
+            if not self.cfg.data.metric_cache:
+                raise ValueError(f"{self.cfg.model.agent} training needs data.metric_cache (the split's metric cache)")
+            self._store = MetricCacheStore(self.cfg.data.metric_cache, verify=self.cfg.data.verify_metric_cache)
+        return self._store
+
+    def on_validation_epoch_end(self) -> None:
+        """``val/train_minutes``: the training wall time so far (Lightning's Timer, kept across resumes), the x axis
+        of the study's validation curves; logged only where ``train.max_time_minutes`` set a Timer."""
+        timer = next((c for c in self.trainer.callbacks if isinstance(c, L.pytorch.callbacks.Timer)), None)
+        if timer is not None and not self.trainer.sanity_checking:
+            elapsed = torch.tensor(timer.time_elapsed("train") / 60.0, dtype=torch.float32)
+            self.log("val/train_minutes", elapsed, on_epoch=True, sync_dist=True)
 
     def _step(self, batch, stage: str) -> torch.Tensor:
         raise NotImplementedError

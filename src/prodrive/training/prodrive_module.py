@@ -15,7 +15,7 @@ from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
 from prodrive.training.diagnostics import class_iou, reranking
 from prodrive.training.lightning_base import TermLoggingModule
-from prodrive.training.pdm_targets import AnchorTargets, MetricCacheStore, online_targets
+from prodrive.training.pdm_targets import AnchorTargets, online_targets
 
 EGO_CLASS = 7  # the ego box class of the Env Module's 8-class maps
 
@@ -26,18 +26,9 @@ class ProDriveModule(TermLoggingModule):
         self.save_hyperparameters()
         self.cfg: ExperimentConfig = from_dict(config)
         self.model = ProDrive(self.cfg.model.prodrive)
-        self._store: MetricCacheStore | None = None
         self._anchor: AnchorTargets | None = None
 
     # --- targets -------------------------------------------------------------------------------------------------
-    @property
-    def store(self) -> MetricCacheStore:
-        if self._store is None:
-            if not self.cfg.data.metric_cache:
-                raise ValueError("ProDrive training needs data.metric_cache (the training split's metric cache)")
-            self._store = MetricCacheStore(self.cfg.data.metric_cache, verify=self.cfg.data.verify_metric_cache)
-        return self._store
-
     @property
     def anchor_targets(self) -> AnchorTargets:
         if self._anchor is None:

@@ -16,6 +16,7 @@ import lightning as L
 import torch
 from torch.utils.data import DataLoader
 
+from prodrive.data.atomic import atomic_write_text
 from prodrive.data.loader import SceneLoader
 from prodrive.errors import ConfigError, DataFormatError
 from prodrive.models.prodrive_config import prodrive_config
@@ -177,5 +178,6 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
             "parameters": sum(p.numel() for p in module.parameters()),
             "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()},
         }
-        (out_dir / "train_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        # written last and atomically: its presence marks a finished run (benchmarks/bench_learning.py skips those)
+        atomic_write_text(out_dir / "train_summary.json", json.dumps(summary, indent=1) + "\n")
     return last

@@ -1,7 +1,8 @@
 """Lightning training of the TransFuser / LTF baselines with navsim's loss (``transfuser_loss.py``@v1.1).
 
 L = 10 L1(trajectory) + 10 BCE(agent labels) + 1 L1(matched agent boxes) + 10 CE(BEV semantic map), weights from
-``loss.tf_*``; Hungarian matching as navsim's ``_agent_loss``.
+``loss.tf_*``; Hungarian matching as navsim's ``_agent_loss``. With ``data.metric_cache`` set, validation also logs
+``val/pdms_selected``: the exact PDMS of the planned trajectory on the held-out logs (as ProDrive's selection).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from prodrive.models.transfuser_model import TransfuserModel, privileged_raster,
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
 from prodrive.training.lightning_base import TermLoggingModule
+from prodrive.training.pdm_targets import online_targets
 
 
 class TransfuserModule(TermLoggingModule):
@@ -50,7 +52,11 @@ class TransfuserModule(TermLoggingModule):
             + lw.tf_agent_box * terms["agent_box"]
             + lw.tf_bev * terms["bev"]
         )
-        self.log_terms(stage, total, terms, batch_size=len(tokens))
+        metrics = {}
+        if stage == "val" and self.cfg.data.metric_cache:  # the PDMS of the planned trajectory, as ProDrive logs it
+            scored = online_targets(out["trajectory"][:, None].detach(), [self.store.get(t) for t in tokens])
+            metrics["pdms_selected"] = scored["pdms"][:, 0].mean()
+        self.log_terms(stage, total, terms, metrics, batch_size=len(tokens))
         return total
 
     def configure_optimizers(self):
