@@ -1,13 +1,23 @@
-"""Learning study: ProDrive `small` (+ its ablations) vs the baselines on a synthetic world, at equal time budgets.
+"""Learning study: ProDrive `small` (+ its ablations) vs the baselines on a synthetic world, seeds x variants at one
+wall-clock budget, resumable across sittings.
 
-Every step is a ``prodrive`` command (so it can be rerun piecemeal, and every stage resumes): metric caches of both
-splits, then for each variant ``prodrive train`` with ``train.max_time_minutes`` and ``prodrive eval`` on the test
-split. Prints the paper-style table (NC, DAC, TTC, C, EP, PDMS) per test split, the curated synthetic_navtest first,
-with per-family PDMS, and writes JSON + markdown. The world's own metric caches (``<world>/metric_cache/<split>``,
-written by ``prodrive world``) are used when present.
-    python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--variants
-    prodrive,wo_wm,wo_et,wo_pg,transfuser]
-        [--test-splits synthetic_navtest,synthetic_test]
+Every step is a ``prodrive`` command: metric caches of both splits (the world's own when present), the `small`
+feature cache, then for each seed and each variant ``prodrive train`` (``train.max_time_minutes``, ``train.seed``),
+``prodrive eval`` on every test split and ``prodrive eval-bev`` on the headline split. Each (variant, seed) unit is
+skipped when its output is there: a training when its ``train_summary.json`` exists (written last, atomically), an
+evaluation when its summary says complete. So a killed or interrupted study continues where it stopped; rerun the same
+command. After every finished chunk the tables are rebuilt from what is on disk and written atomically to
+``OUT/learning.{json,md}`` and ``OUT/val_curves.png`` (and, with ``--results PREFIX``, copied to
+``PREFIX.{json,md,png}``; ``--commit`` also commits those three files, so a long study records itself as it goes).
+
+Tables: mean +- std over seeds per metric (NC, DAC, TTC, C, EP, PDMS) per test split, the curated synthetic_navtest
+first, per-family PDMS, the paired per-scene bootstrap 95 % CI of ``--reference`` minus every other row (overall and
+per family), validation PDMS (held-out train logs) against test PDMS (the generalisation gap), BEV IoU.
+
+    python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--seeds 0,1,2]
+        [--variants prodrive,wo_wm,wo_et,wo_pg,transfuser] [--reference prodrive]
+        [--test-splits synthetic_navtest,synthetic_test] [--results benchmarks/results/NAME --commit]
+
 A variant ``NAME@N`` trains on the first N training scenes (``data.limit_scenes``): ``--variants
 transfuser@1000,transfuser@2000,transfuser`` is a learning curve at one budget.
 """
@@ -15,7 +25,9 @@ transfuser@1000,transfuser@2000,transfuser`` is a learning curve at one budget.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -23,7 +35,8 @@ from pathlib import Path
 
 VARIANTS = {
     "prodrive": ["model=prodrive"],
-    "prodrive_kinematic": ["model=prodrive", "model.trajectory_decoding=kinematic"],
+    "prodrive_waypoints": ["model=prodrive", "model.trajectory_decoding=waypoints"],  # the paper's decoding
+    "prodrive_kinematic": ["model=prodrive", "model.trajectory_decoding=kinematic"],  # = prodrive on small
     "wo_wm": ["model=prodrive", "model.world_model=false"],
     "wo_et": ["model=prodrive", "model.ego_token_injection=false"],
     "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
@@ -38,13 +51,15 @@ VARIANTS = {
     "ltf": ["model=ltf"],
     "ego_status_mlp": ["model=ego_status_mlp", "train.batch_size=32", "train.max_epochs=30"],
 }
-
-
-def sh(cmd: list[str]) -> float:
-    print("+", " ".join(cmd), flush=True)
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True)
-    return time.perf_counter() - t0
+BASELINES = ("constant_velocity", "human", "pdm_closed")  # deterministic: one evaluation each, no training
+METRICS = (
+    ("NC", "no_at_fault_collisions"),
+    ("DAC", "drivable_area_compliance"),
+    ("TTC", "time_to_collision_within_bound"),
+    ("C", "comfort"),
+    ("EP", "ego_progress"),
+    ("PDMS", "score"),
+)
 
 
 def parallel(cmds: list[list[str]], logs: list[Path]) -> float:
@@ -61,236 +76,402 @@ def parallel(cmds: list[list[str]], logs: list[Path]) -> float:
     return time.perf_counter() - t0
 
 
+def ci_cell(c) -> str:
+    """A :class:`~prodrive.evaluation.compare.PairedCI` in PDMS points, starred when it excludes 0."""
+    return f"{100 * c.mean:+.1f} [{100 * c.low:+.1f}, {100 * c.high:+.1f}]{'*' if c.excludes_zero else ''}"
+
+
+def eval_done(eval_dir: Path, agent: str) -> bool:
+    summary = eval_dir / f"{agent}.summary.json"
+    return summary.is_file() and json.loads(summary.read_text()).get("complete", False)
+
+
+class Study:
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.exe = str(Path(sys.executable).with_name("prodrive"))
+        self.out = Path(args.out)
+        self.test_splits = args.test_splits.split(",")
+        self.variants = args.variants.split(",")
+        self.seeds = [int(s) for s in str(args.seeds).split(",")]
+        for v in self.variants:
+            if v.partition("@")[0] not in VARIANTS:
+                raise SystemExit(f"unknown variant {v!r}; known: {sorted(VARIANTS)}")
+        if args.reference and args.reference not in self.variants + list(BASELINES):
+            raise SystemExit(f"--reference {args.reference!r} is not among the variants {self.variants}")
+        times_path = self.out / "times.json"
+        self.times = json.loads(times_path.read_text()) if times_path.is_file() else {}
+
+    # --- layout ----------------------------------------------------------------------------------------------------
+    def run_dir(self, v: str, seed: int) -> Path:
+        return self.out / "runs" / v / f"seed{seed}"
+
+    def eval_dir(self, split: str, v: str, seed: int | None) -> Path:
+        return self.out / "eval" / split / v / ("" if seed is None else f"seed{seed}")
+
+    @staticmethod
+    def agent_of(v: str) -> str:
+        return VARIANTS[v.partition("@")[0]][0].split("=")[1]
+
+    def cache_of(self, split: str) -> Path:  # the curated filters select scenes of the unfiltered splits
+        return self.caches[
+            "synthetic_train" if split in ("synthetic_train", "synthetic_navtrain") else "synthetic_test"
+        ]
+
+    def _time(self, key: str, seconds: float) -> None:
+        from prodrive.data.atomic import atomic_write_text
+
+        self.times[key] = seconds
+        atomic_write_text(self.out / "times.json", json.dumps(self.times, indent=1) + "\n")
+
+    # --- steps -----------------------------------------------------------------------------------------------------
+    def prepare(self) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.caches = {}
+        for split in ("synthetic_train", "synthetic_test"):
+            own = Path(self.args.world) / "metric_cache" / split
+            self.caches[split] = own if (own / "manifest.json").is_file() else self.out / f"mc_{split}"
+            if self.caches[split] != own:  # cache-metrics resumes by itself
+                cmd = [self.exe, "cache-metrics", "--data", self.args.world, "--split", split]
+                self._time(
+                    f"mc_{split}", parallel([cmd + ["--out", str(self.caches[split])]], [self.out / f"mc_{split}.log"])
+                )
+        from prodrive.data.loader import SceneLoader
+        from prodrive.data.paths import data_paths
+        from prodrive.data.scene_filter import load_scene_filter
+        from prodrive.models.prodrive_config import prodrive_config
+        from prodrive.training.feature_cache import FeatureBuilderConfig, build_feature_cache
+
+        paths, yaml_path = data_paths(self.args.world, "synthetic_train")
+        loader = SceneLoader(
+            paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root
+        )
+        t0 = time.perf_counter()  # resumes: finished scenes are skipped
+        build_feature_cache(
+            loader,
+            self.out / "feature_cache",
+            FeatureBuilderConfig.from_model(prodrive_config("small")),
+            workers=self.args.workers,
+        )
+        self._time("feature_cache", time.perf_counter() - t0)
+
+    def train_cmd(self, v: str, seed: int) -> list[str]:
+        base, _, limit = v.partition("@")
+        sizes = [f"data.limit_scenes={int(limit)}"] if limit else []
+        if base == "ego_status_mlp":
+            over = VARIANTS[base] + sizes + ["train.lr=1e-3", "train.progress=false", f"train.seed={seed}"]
+        else:
+            over = (
+                VARIANTS[base]
+                + sizes
+                + [
+                    "model.preset=small",
+                    f"data.metric_cache={self.caches['synthetic_train']}",
+                    f"data.feature_cache={self.out / 'feature_cache'}",
+                    f"train.lr={self.args.lr}",
+                    f"train.lr_env={self.args.lr}",
+                    "train.batch_size=8",
+                    "train.max_epochs=100",
+                    f"train.max_time_minutes={self.args.minutes}",
+                    "train.progress=false",
+                    f"train.seed={seed}",
+                ]
+            )
+        run = self.run_dir(v, seed)
+        return [self.exe, "train", "--data", self.args.world, "--out", str(run), "--workers", "1", *over]
+
+    def run_chunk(self, chunk: list[tuple[str, int]]) -> None:
+        todo = [(v, s) for v, s in chunk if not (self.run_dir(v, s) / "train_summary.json").is_file()]
+        if todo:
+            cmds = [self.train_cmd(v, s) for v, s in todo]
+            logs = [self.run_dir(v, s) / "train.log" for v, s in todo]
+            self._time("train_" + "+".join(f"{v}/seed{s}" for v, s in todo), parallel(cmds, logs))
+        for split in self.test_splits:
+            evals = []
+            for v, s in chunk:
+                d = self.eval_dir(split, v, s)
+                if not eval_done(d, self.agent_of(v)):
+                    ckpt = self.run_dir(v, s) / "checkpoints" / "last.ckpt"
+                    evals.append((d, self.eval_cmd(self.agent_of(v), split, d) + ["--checkpoint", str(ckpt)]))
+            if evals:
+                t = parallel([c for _, c in evals], [d.with_suffix(".log") for d, _ in evals])
+                self._time(f"eval_{split}_" + "+".join(str(d) for d, _ in evals), t)
+        bev = []
+        for v, s in chunk:
+            js = self.out / "bev_iou" / v / f"seed{s}.json"
+            if self.agent_of(v) in ("transfuser", "ltf", "prodrive") and not v.startswith("wo_wm") and not js.is_file():
+                ckpt = self.run_dir(v, s) / "checkpoints" / "last.ckpt"
+                cmd = [self.exe, "eval-bev", "--agent", self.agent_of(v), "--checkpoint", str(ckpt)]
+                bev.append((js, cmd + ["--data", self.args.world, "--split", self.test_splits[0], "--out", str(js)]))
+        if bev:
+            self._time(
+                "bev_iou_" + "+".join(str(j) for j, _ in bev),
+                parallel([c for _, c in bev], [j.with_suffix(".log") for j, _ in bev]),
+            )
+
+    def eval_cmd(self, agent: str, split: str, out: Path) -> list[str]:
+        return [
+            self.exe,
+            "eval",
+            "--agent",
+            agent,
+            "--data",
+            self.args.world,
+            "--split",
+            split,
+            "--metric-cache",
+            str(self.cache_of(split)),
+            "--out",
+            str(out),
+        ]
+
+    def run_baselines(self) -> None:
+        for split in self.test_splits:
+            todo = [b for b in BASELINES if not eval_done(self.eval_dir(split, b, None), b)]
+            for i in range(0, len(todo), self.args.parallel):
+                part = todo[i : i + self.args.parallel]
+                dirs = [self.eval_dir(split, b, None) for b in part]
+                t = parallel([self.eval_cmd(b, split, d) for b, d in zip(part, dirs)], [d / "eval.log" for d in dirs])
+                self._time(f"eval_{split}_" + "+".join(part), t)
+
+    def main(self) -> None:
+        self.prepare()
+        self.run_baselines()
+        units = [(v, s) for s in self.seeds for v in self.variants]  # seed-major: every variant gets seed 0 first
+        for i in range(0, len(units), self.args.parallel):
+            self.run_chunk(units[i : i + self.args.parallel])
+            self.report()
+        print(self.report())
+
+    # --- report ----------------------------------------------------------------------------------------------------
+    def rows(self) -> list[tuple[str, list[int | None]]]:
+        """(row name, finished seeds) per variant with at least one complete evaluation on every test split, then
+        the baselines (one deterministic run each)."""
+        out = []
+        for v in self.variants:
+            done = [
+                s
+                for s in self.seeds
+                if all(eval_done(self.eval_dir(sp, v, s), self.agent_of(v)) for sp in self.test_splits)
+            ]
+            if done:
+                out.append((v, done))
+        out += [
+            (b, [None]) for b in BASELINES if all(eval_done(self.eval_dir(sp, b, None), b) for sp in self.test_splits)
+        ]
+        return out
+
+    def report(self) -> str:
+        from prodrive.data.atomic import atomic_write_text
+        from prodrive.evaluation.compare import mean_std, paired_bootstrap, read_scene_scores, seed_mean
+
+        rows = self.rows()
+        agent = lambda v: v if v in BASELINES else self.agent_of(v)  # noqa: E731
+        results: dict[str, dict] = {}
+        md: list[str] = [
+            f"Study: `{' '.join(sys.argv)}` ({len(self.seeds)} seed(s) planned; the `seeds` column counts the finished"
+            " ones). Mean +- std over seeds; CIs are paired per-scene bootstraps (10,000 resamples) of the seed-mean"
+            " PDMS.",
+            "",
+        ]
+        for split in self.test_splits:
+            summaries = {
+                v: [json.loads((self.eval_dir(split, v, s) / f"{agent(v)}.summary.json").read_text()) for s in seeds]
+                for v, seeds in rows
+            }
+            scenes = {
+                v: seed_mean([read_scene_scores(self.eval_dir(split, v, s), agent(v)) for s in seeds])
+                for v, seeds in rows
+            }
+            fams = sorted({f for sc in scenes.values() for f in sc.families.values()})
+            res = results[split] = {}
+            lines = [f"### {split}", "", "| agent | seeds | " + " | ".join(m for m, _ in METRICS) + " | scenes |"]
+            lines.append("|---|---|" + "---|" * (len(METRICS) + 1))
+            for v, seeds in rows:
+                ms = {m: mean_std([100 * s["metrics"][key] for s in summaries[v]]) for m, key in METRICS}
+                fam = {
+                    f: mean_std([100 * s["per_family"][f]["pdms"] for s in summaries[v] if f in s["per_family"]])
+                    for f in fams
+                    if any(f in s["per_family"] for s in summaries[v])
+                }
+                res[v] = {
+                    "seeds": seeds,
+                    "metrics": ms,
+                    "per_family": fam,
+                    "scenes": f"{summaries[v][0]['scored']}/{summaries[v][0]['expected']}",
+                }
+                cells = [f"{m:.1f} ± {sd:.1f}" if len(seeds) > 1 else f"{m:.1f}" for m, sd in ms.values()]
+                lines.append(f"| {v} | {len(seeds)} | " + " | ".join(cells) + f" | {res[v]['scenes']} |")
+            n_fam = {f: sum(1 for t, ff in next(iter(scenes.values())).families.items() if ff == f) for f in fams}
+            lines += [
+                "",
+                "| agent | " + " | ".join(f"{f} ({n_fam[f]})" for f in fams) + " |",
+                "|---|" + "---|" * len(fams),
+            ]
+            for v, _ in rows:
+                fam = res[v]["per_family"]
+                lines.append(f"| {v} | " + " | ".join(f"{fam[f][0]:.1f}" if f in fam else "-" for f in fams) + " |")
+            ref = self.args.reference
+            if ref and ref in scenes:
+                lines += [
+                    "",
+                    f"Paired bootstrap 95 % CI of {ref} minus each row (PDMS points; * = the CI excludes 0):",
+                    "",
+                    "| vs | all | " + " | ".join(fams) + " |",
+                    "|---|---|" + "---|" * len(fams),
+                ]
+                for v, _ in rows:
+                    if v == ref:
+                        continue
+                    cis = {"all": paired_bootstrap(scenes[ref].scores, scenes[v].scores)}
+                    cis.update({f: paired_bootstrap(scenes[ref].of_family(f), scenes[v].of_family(f)) for f in fams})
+                    res[v]["ci_vs_reference"] = {k: vars(c) for k, c in cis.items()}
+                    lines.append(f"| {v} | " + " | ".join(ci_cell(cis[k]) for k in ["all", *fams]) + " |")
+            md += lines + [""]
+        curves = self.val_curves(rows)
+        gap_lines = self.generalisation(rows, curves, results)
+        md += gap_lines
+        bev_iou = self.bev_table(rows, md)
+        table = "\n".join(md)
+        atomic_write_text(self.out / "learning.md", table + "\n")
+        payload = {
+            "args": vars(self.args),
+            "times_s": self.times,
+            "results": results,
+            "val_curves": curves,
+            "bev_iou": bev_iou,
+        }
+        atomic_write_text(self.out / "learning.json", json.dumps(payload, indent=1) + "\n")
+        self.plot(curves)
+        if self.args.results:
+            prefix = Path(self.args.results)
+            prefix.parent.mkdir(parents=True, exist_ok=True)
+            files = []
+            for ext in ("json", "md", "png"):
+                src = self.out / ("val_curves.png" if ext == "png" else f"learning.{ext}")
+                if src.is_file():
+                    shutil.copyfile(src, prefix.with_suffix(f".{ext}"))
+                    files.append(str(prefix.with_suffix(f".{ext}")))
+            if self.args.commit and files:
+                subprocess.run(["git", "add", *files], check=True)
+                done = sum(len(s) for v, s in rows if v not in BASELINES)
+                msg = f"study {prefix.name}: {done} of {len(self.variants) * len(self.seeds)} (variant, seed) runs done"
+                subprocess.run(["git", "commit", "-q", "-m", msg, "--", *files], check=False)
+        return table
+
+    def val_curves(self, rows) -> dict[str, dict[str, list[list[float]]]]:
+        """Per variant and seed: [train minutes, val PDMS] per validation epoch, from the run's CSV log."""
+        curves: dict[str, dict[str, list[list[float]]]] = {}
+        for v, seeds in rows:
+            if v in BASELINES:
+                continue
+            for s in seeds:
+                pts = []
+                for metrics in sorted((self.run_dir(v, s) / "logs").glob("version_*/metrics.csv")):
+                    with metrics.open() as f:
+                        for r in csv.DictReader(f):
+                            if r.get("val/pdms_selected") and r.get("val/train_minutes"):
+                                pts.append([float(r["val/train_minutes"]), 100 * float(r["val/pdms_selected"])])
+                if pts:
+                    curves.setdefault(v, {})[f"seed{s}"] = sorted(pts)
+        return curves
+
+    def generalisation(self, rows, curves, results) -> list[str]:
+        """Last validation PDMS (held-out train logs) beside test PDMS per variant."""
+        lines = [
+            "Generalisation: the last validation PDMS (held-out train logs, exact PDMS of the driven plan) against test"
+            " PDMS (mean over seeds):",
+            "",
+            "| agent | val PDMS | "
+            + " | ".join(f"{sp} PDMS" for sp in self.test_splits)
+            + " | gap (val - first test) |",
+            "|---|---|" + "---|" * (len(self.test_splits) + 1),
+        ]
+        for v, _ in rows:
+            if v not in curves:
+                continue
+            val = sum(c[-1][1] for c in curves[v].values()) / len(curves[v])
+            tests = [results[sp][v]["metrics"]["PDMS"][0] for sp in self.test_splits]
+            for sp, t in zip(self.test_splits, tests):
+                results[sp][v]["val_pdms"] = val
+            lines.append(
+                f"| {v} | {val:.1f} | " + " | ".join(f"{t:.1f}" for t in tests) + f" | {val - tests[0]:+.1f} |"
+            )
+        return lines + [""]
+
+    def bev_table(self, rows, md: list[str]) -> dict:
+        from prodrive.maps.raster import BEV_CLASSES
+
+        out = {}
+        for v, seeds in rows:
+            runs = [self.out / "bev_iou" / v / f"seed{s}.json" for s in seeds]
+            runs = [json.loads(p.read_text()) for p in runs if p.is_file()]
+            if runs:
+                out[v] = {
+                    "seeds": len(runs),
+                    "per_class": {c: sum(r["per_class"][c] for r in runs) / len(runs) for c in BEV_CLASSES[1:]},
+                    "mean_iou": sum(r["mean_iou"] for r in runs) / len(runs),
+                }
+        if out:
+            md += [
+                f"BEV IoU on {self.test_splits[0]} (argmax of the BEV head vs the 7-class target, mean over seeds):",
+                "",
+                "| agent | " + " | ".join(BEV_CLASSES[1:]) + " | mean |",
+                "|---|" + "---|" * len(BEV_CLASSES),
+            ]
+            for v, r in out.items():
+                md.append(
+                    f"| {v} | "
+                    + " | ".join(f"{100 * r['per_class'][c]:.1f}" for c in BEV_CLASSES[1:])
+                    + f" | {100 * r['mean_iou']:.1f} |"
+                )
+            md.append("")
+        return out
+
+    def plot(self, curves) -> None:
+        if not curves:
+            return
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for i, (v, per_seed) in enumerate(sorted(curves.items())):
+            for j, (_, pts) in enumerate(sorted(per_seed.items())):
+                style = ("-", "--", ":", "-.")[j % 4]  # one colour per variant, one line style per seed
+                ax.plot(*zip(*pts), color=f"C{i}", ls=style, alpha=0.8, label=v if j == 0 else None, marker=".")
+        ax.set_xlabel("training wall time [min] (one core)")
+        ax.set_ylabel("validation PDMS (held-out train logs)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        tmp = self.out / "val_curves.tmp.png"
+        fig.savefig(tmp, dpi=110)
+        plt.close(fig)
+        tmp.replace(self.out / "val_curves.png")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--world", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--minutes", type=float, default=12.0)
     ap.add_argument("--variants", default="prodrive,wo_wm,wo_et,wo_pg,transfuser")
+    ap.add_argument("--seeds", default="0", help="comma-separated training seeds (train.seed)")
+    ap.add_argument("--reference", default="", help="the row every other row is compared with (paired bootstrap)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--lr", default="1e-3")
     ap.add_argument("--parallel", type=int, default=2, help="trainings run side by side (1 torch thread each)")
     ap.add_argument(
         "--test-splits", default="synthetic_navtest,synthetic_test", help="evaluation splits, headline first"
     )
+    ap.add_argument("--results", default="", help="also copy the tables to PREFIX.{json,md,png} after every chunk")
+    ap.add_argument("--commit", action="store_true", help="git-commit the --results files after every chunk")
     args = ap.parse_args()
-    exe = str(Path(sys.executable).with_name("prodrive"))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    times = {}
-    caches = {}
-    for split in ("synthetic_train", "synthetic_test"):
-        own = Path(args.world) / "metric_cache" / split
-        if (own / "manifest.json").is_file():
-            caches[split] = own
-            continue
-        caches[split] = out / f"mc_{split}"
-        times[f"mc_{split}"] = sh(
-            [
-                exe,
-                "cache-metrics",
-                "--data",
-                args.world,
-                "--split",
-                split,
-                "--out",
-                str(caches[split]),
-                "--workers",
-                str(args.workers),
-            ]
-        )
-    test_splits = args.test_splits.split(",")
-
-    def cache_of(split: str) -> Path:  # the curated filters select scenes of the unfiltered splits
-        return caches["synthetic_train" if split in ("synthetic_train", "synthetic_navtrain") else "synthetic_test"]
-
-    # the feature cache of the small preset, once, before the trainings share it
-    from prodrive.data.loader import SceneLoader
-    from prodrive.data.paths import data_paths
-    from prodrive.data.scene_filter import load_scene_filter
-    from prodrive.models.prodrive_config import prodrive_config
-    from prodrive.training.feature_cache import FeatureBuilderConfig, build_feature_cache
-
-    paths, yaml_path = data_paths(args.world, "synthetic_train")
-    loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root)
-    t0 = time.perf_counter()
-    build_feature_cache(
-        loader, out / "feature_cache", FeatureBuilderConfig.from_model(prodrive_config("small")), workers=args.workers
-    )
-    times["feature_cache"] = time.perf_counter() - t0
-    variants = args.variants.split(",")
-    jobs = []
-    for v in variants:
-        # "NAME@N": the variant trained on the first N training scenes only (a learning curve at a fixed budget)
-        base, _, limit = v.partition("@")
-        if base not in VARIANTS:
-            raise SystemExit(f"unknown variant {base!r}; known: {sorted(VARIANTS)}")
-        sizes = [f"data.limit_scenes={int(limit)}"] if limit else []
-        over = (
-            VARIANTS[base]
-            + sizes
-            + [
-                *([] if base == "ego_status_mlp" else ["model.preset=small"]),
-                f"data.metric_cache={caches['synthetic_train']}",
-                f"data.feature_cache={out / 'feature_cache'}",
-                f"train.lr={args.lr}",
-                f"train.lr_env={args.lr}",
-                "train.batch_size=8",
-                "train.max_epochs=100",
-                f"train.max_time_minutes={args.minutes}",
-                "train.progress=false",
-            ]
-        )
-        if base == "ego_status_mlp":
-            over = VARIANTS[base] + sizes + ["train.lr=1e-3", "train.progress=false"]
-        run = out / "runs" / v
-        agent = VARIANTS[base][0].split("=")[1]
-        jobs.append((v, agent, run, [exe, "train", "--data", args.world, "--out", str(run), "--workers", "1", *over]))
-    for i in range(0, len(jobs), args.parallel):
-        chunk = jobs[i : i + args.parallel]
-        times["train_" + "+".join(j[0] for j in chunk)] = parallel(
-            [j[3] for j in chunk], [j[2] / "train.log" for j in chunk]
-        )
-        for split in test_splits:
-            evals = [
-                [
-                    exe,
-                    "eval",
-                    "--agent",
-                    agent,
-                    "--checkpoint",
-                    str(run / "checkpoints" / "last.ckpt"),
-                    "--data",
-                    args.world,
-                    "--split",
-                    split,
-                    "--metric-cache",
-                    str(cache_of(split)),
-                    "--out",
-                    str(out / "eval" / split / v),
-                ]
-                for v, agent, run, _ in chunk
-            ]
-            times[f"eval_{split}_" + "+".join(j[0] for j in chunk)] = parallel(
-                evals, [out / "eval" / split / f"{j[0]}.log" for j in chunk]
-            )
-        # per-class BEV IoU of the BEV heads on the headline split (perception, beside the planning score)
-        bev = {
-            v: [
-                exe,
-                "eval-bev",
-                "--agent",
-                agent,
-                "--checkpoint",
-                str(run / "checkpoints" / "last.ckpt"),
-                "--data",
-                args.world,
-                "--split",
-                test_splits[0],
-                "--out",
-                str(out / "bev_iou" / f"{v}.json"),
-            ]
-            for v, agent, run, _ in chunk
-            if agent in ("transfuser", "ltf", "prodrive") and not v.startswith("wo_wm")
-        }
-        if bev:
-            times["bev_iou_" + "+".join(bev)] = parallel(
-                list(bev.values()), [out / "bev_iou" / f"{v}.log" for v in bev]
-            )
-    results: dict[str, dict] = {split: {} for split in test_splits}
-    bev_iou = {p.stem: json.loads(p.read_text()) for p in sorted((out / "bev_iou").glob("*.json"))}
-    for split in test_splits:
-        for v, agent, run, _ in jobs:
-            summary = json.loads((out / "eval" / split / v / f"{agent}.summary.json").read_text())
-            train_summary = run / "train_summary.json"
-            results[split][v] = {
-                "eval": summary,
-                "train": json.loads(train_summary.read_text()) if train_summary.is_file() else None,
-            }
-        for base in ("constant_velocity", "human", "pdm_closed"):
-            sh(
-                [
-                    exe,
-                    "eval",
-                    "--agent",
-                    base,
-                    "--data",
-                    args.world,
-                    "--split",
-                    split,
-                    "--metric-cache",
-                    str(cache_of(split)),
-                    "--out",
-                    str(out / "eval" / split / base),
-                ]
-            )
-            results[split][base] = {
-                "eval": json.loads((out / "eval" / split / base / f"{base}.summary.json").read_text()),
-                "train": None,
-            }
-    cols = (
-        "no_at_fault_collisions",
-        "drivable_area_compliance",
-        "time_to_collision_within_bound",
-        "comfort",
-        "ego_progress",
-        "score",
-    )
-    md = []
-    for split in test_splits:
-        lines = [
-            f"### {split}",
-            "",
-            "| agent | NC | DAC | TTC | C | EP | PDMS | scenes | train steps | train time |",
-            "|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        for v, r in results[split].items():
-            m = r["eval"]["metrics"]
-            t = r["train"] or {}
-            lines.append(
-                f"| {v} | "
-                + " | ".join(f"{100 * m[c]:.1f}" for c in cols)
-                + f" | {r['eval']['scored']}/{r['eval']['expected']} | "
-                + (f"{t.get('global_step', '')} | {t.get('seconds', 0) / 60:.1f} min |" if t else " | |")
-            )
-        fams = sorted({f for r in results[split].values() for f in r["eval"]["per_family"]})
-        lines += [
-            "",
-            "| agent | "
-            + " | ".join(
-                f"{f} ({results[split]['human']['eval']['per_family'].get(f, {}).get('scenes', 0)})" for f in fams
-            )
-            + " |",
-            "|---|" + "---|" * len(fams),
-        ]
-        for v, r in results[split].items():
-            pf = r["eval"]["per_family"]
-            lines.append(
-                f"| {v} | " + " | ".join(f"{100 * pf[f]['pdms']:.1f}" if f in pf else "-" for f in fams) + " |"
-            )
-        md += lines + [""]
-    if bev_iou:
-        from prodrive.maps.raster import BEV_CLASSES
-
-        md += [
-            f"### BEV IoU on {test_splits[0]} (argmax of the BEV head vs the 7-class target)",
-            "",
-            "| agent | " + " | ".join(BEV_CLASSES[1:]) + " | mean |",
-            "|---|" + "---|" * len(BEV_CLASSES),
-        ]
-        for v, r in bev_iou.items():
-            md.append(
-                f"| {v} | "
-                + " | ".join(f"{100 * r['per_class'][c]:.1f}" for c in BEV_CLASSES[1:])
-                + f" | {100 * r['mean_iou']:.1f} |"
-            )
-        md.append("")
-    table = "\n".join(md)
-    print(table)
-    (out / "learning.md").write_text(table + "\n")
-    (out / "learning.json").write_text(
-        json.dumps({"args": vars(args), "times_s": times, "results": results, "bev_iou": bev_iou}, indent=1) + "\n"
-    )
+    if args.commit and not args.results:
+        raise SystemExit("--commit needs --results PREFIX")
+    Study(args).main()
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from prodrive.data.paths import DataPaths
 from prodrive.data.scene_filter import SceneFilter
 from prodrive.errors import ProdriveError
 from prodrive.evaluation.cache import cache_file
+from prodrive.evaluation.compare import log_families
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring.interchange import scene_from_interchange
@@ -69,14 +70,6 @@ def _check(traj) -> np.ndarray:
     if not np.isfinite(poses).all():
         raise ValueError("trajectory contains NaN or inf")
     return poses
-
-
-def _families(data_root: Path) -> dict[str, str]:
-    manifest = data_root / "world.json"
-    if not manifest.is_file():
-        return {}
-    logs = json.loads(manifest.read_text()).get("logs", {})
-    return {name: info.get("family", "?") for name, info in logs.items()}
 
 
 def evaluate_agent(
@@ -244,7 +237,7 @@ def _write_outputs(
     means = {f: float(np.mean([r[f] for r in ok])) if ok else float("nan") for f in RESULT_FIELDS}
     w.writerow([len(rows), "average", not failed and not missing] + [means[f] for f in CSV_COLUMNS[2:]])
     atomic_write_text(out / f"{name}.csv", buf.getvalue())
-    fam = _families(job.paths.data_root)
+    fam = log_families(job.paths.data_root)
     by_family: dict[str, list[float]] = defaultdict(list)
     for r in ok:
         by_family[fam.get(r["log_name"], "all")].append(r["score"])

@@ -1,0 +1,115 @@
+"""Comparing evaluated agents over seeds: mean +- std per metric and paired per-scene bootstrap CIs.
+
+A study evaluates each (agent, seed) with ``prodrive eval``; :func:`read_scene_scores` reads one run back (complete
+runs only: a comparison never averages over a silently partial set), :func:`seed_mean` averages an agent's seeds
+scene by scene, and :func:`paired_bootstrap` gives the CI of the mean per-scene difference of two agents on the same
+scenes (resampling scenes with replacement, the percentile interval). docs/benchmarks.md, "Seeded study".
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from prodrive.errors import DataFormatError
+
+
+@dataclass(frozen=True)
+class SceneScores:
+    """One agent's PDMS per scene (token -> score in [0, 1]) and each scene's scenario family."""
+
+    scores: dict[str, float]
+    families: dict[str, str]
+
+    def of_family(self, family: str) -> dict[str, float]:
+        return {t: s for t, s in self.scores.items() if self.families.get(t) == family}
+
+
+@dataclass(frozen=True)
+class PairedCI:
+    """Mean of (a - b) over the shared scenes and its bootstrap interval (PDMS units: [0, 1])."""
+
+    mean: float
+    low: float
+    high: float
+    scenes: int
+
+    @property
+    def excludes_zero(self) -> bool:
+        return self.low > 0.0 or self.high < 0.0
+
+
+def log_families(data_root: str | Path) -> dict[str, str]:
+    """Log name -> scenario family from a generated world's ``world.json`` (empty for real data)."""
+    manifest = Path(data_root) / "world.json"
+    if not manifest.is_file():
+        return {}
+    logs = json.loads(manifest.read_text()).get("logs", {})
+    return {name: info.get("family", "?") for name, info in logs.items()}
+
+
+def read_scene_scores(eval_dir: str | Path, agent: str) -> SceneScores:
+    """The per-scene PDMS of a finished ``prodrive eval`` run in ``eval_dir`` (``<agent>.summary.json`` + ``.jsonl``).
+
+    Raises :class:`DataFormatError` naming the file when the run is missing, partial or its log disagrees with it.
+    """
+    eval_dir = Path(eval_dir)
+    summary_path = eval_dir / f"{agent}.summary.json"
+    if not summary_path.is_file():
+        raise DataFormatError(f"{summary_path}: no finished evaluation")
+    summary = json.loads(summary_path.read_text())
+    if not summary.get("complete"):
+        raise DataFormatError(
+            f"{summary_path}: partial evaluation ({summary.get('scored')} of {summary.get('expected')} scenes)"
+        )
+    fam = log_families(summary["data_root"])
+    scores, families = {}, {}
+    for line in (eval_dir / f"{agent}.jsonl").read_text().splitlines():
+        if not line.strip():
+            continue
+        row = json.loads(line)
+        if row.get("status") == "ok":
+            scores[row["token"]] = float(row["score"])
+            families[row["token"]] = fam.get(row["log_name"], "all")
+    if len(scores) != summary["scored"]:
+        log = eval_dir / f"{agent}.jsonl"
+        raise DataFormatError(f"{log}: {len(scores)} scored rows, the summary says {summary['scored']}")
+    return SceneScores(scores, families)
+
+
+def seed_mean(runs: list[SceneScores]) -> SceneScores:
+    """Per-scene mean over the seeds of one agent; every seed must have scored the same scenes."""
+    if not runs:
+        raise ValueError("seed_mean needs at least one run")
+    tokens = set(runs[0].scores)
+    for r in runs[1:]:
+        if set(r.scores) != tokens:
+            raise ValueError(f"seeds scored different scenes ({len(tokens ^ set(r.scores))} differ)")
+    return SceneScores({t: float(np.mean([r.scores[t] for r in runs])) for t in sorted(tokens)}, runs[0].families)
+
+
+def paired_bootstrap(
+    a: dict[str, float], b: dict[str, float], resamples: int = 10000, level: float = 0.95, seed: int = 0
+) -> PairedCI:
+    """CI of mean(a - b) over the same scenes: resample scenes with replacement ``resamples`` times (fixed ``seed``),
+    the percentile interval at ``level``. Both must cover the same tokens."""
+    if set(a) != set(b):
+        raise ValueError(f"paired bootstrap over different scene sets ({len(set(a) ^ set(b))} tokens differ)")
+    if not a:
+        return PairedCI(float("nan"), float("nan"), float("nan"), 0)
+    tokens = sorted(a)
+    diff = np.array([a[t] - b[t] for t in tokens])  # (n,) per-scene PDMS difference
+    rng = np.random.default_rng(seed)
+    means = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(1)  # (resamples,)
+    tail = 100.0 * (1.0 - level) / 2.0
+    low, high = np.percentile(means, [tail, 100.0 - tail])
+    return PairedCI(float(diff.mean()), float(low), float(high), len(diff))
+
+
+def mean_std(values: list[float]) -> tuple[float, float]:
+    """Mean and sample standard deviation (ddof 1; 0 for a single value)."""
+    v = np.asarray(values, dtype=np.float64)
+    return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0
