@@ -118,6 +118,9 @@ def test_ci_preset_trains_checkpoints_resumes_and_evaluates(ci_world, ci_caches,
     assert abs(wm["pdms_world_model_choice"] - res["pdms"]) < 1e-9  # the agent drives the R-argmax
     for key in ("train/wm_rank_corr", "train/rerank_gain", "train/bev_future_miou"):
         assert key in summary["metrics"], key
+    for it in (1, 2):  # the future BEV of every world-model iteration against the scene at its horizon, per class
+        assert 0.0 <= summary["metrics"][f"val/bev_future_miou_it{it}"] <= 1.0
+        assert 0.0 <= summary["metrics"][f"val/bev_future_iou_it{it}_road"] <= 1.0
     from prodrive.cli.main import main
 
     png = tmp_path / "rollout.png"

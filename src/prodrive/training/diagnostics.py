@@ -1,6 +1,7 @@
 """World-model diagnostics: does R^k rank the K proposals the way their true PDMS does, and what does reranking gain.
 
-Used by ProDrive's training logs (``train/`` and ``val/wm_rank_corr``, ``rerank_gain``, ``bev_future_miou``) and by
+Used by ProDrive's training logs (``train/`` and ``val/wm_rank_corr``, ``rerank_gain``, ``bev_future_miou``; per
+iteration and class ``val/bev_future_iou_it<i>_<class>``) and by
 ``prodrive eval`` for agents with a world model (per scene, and averaged in the summary).
 """
 
@@ -41,13 +42,18 @@ def reranking(reward: torch.Tensor, ego_score: torch.Tensor, pdms: torch.Tensor)
     }
 
 
-def class_iou(logits: torch.Tensor, target: torch.Tensor, num_classes: int) -> torch.Tensor:
-    """(B, C, H, W) logits, (B, H, W) labels -> (C,) IoU of the argmax per class over the batch (NaN if absent)."""
+def class_counts(logits: torch.Tensor, target: torch.Tensor, num_classes: int) -> torch.Tensor:
+    """(B, C, H, W) logits, (B, H, W) labels -> (C, 2) float64 [intersection, union] cell counts of the argmax per
+    class (summed over batches, they give the IoU over a whole split)."""
     pred = logits.argmax(1)
-    out = torch.full((num_classes,), torch.nan, dtype=torch.float64, device=logits.device)
+    out = torch.zeros(num_classes, 2, dtype=torch.float64, device=logits.device)
     for c in range(num_classes):
         p, t = pred == c, target == c
-        union = (p | t).sum()
-        if union > 0:
-            out[c] = (p & t).sum().double() / union.double()
+        out[c, 0], out[c, 1] = (p & t).sum(), (p | t).sum()
     return out
+
+
+def class_iou(logits: torch.Tensor, target: torch.Tensor, num_classes: int) -> torch.Tensor:
+    """(B, C, H, W) logits, (B, H, W) labels -> (C,) IoU of the argmax per class over the batch (NaN if absent)."""
+    counts = class_counts(logits, target, num_classes)
+    return torch.where(counts[:, 1] > 0, counts[:, 0] / counts[:, 1].clamp(min=1.0), torch.nan)

@@ -48,7 +48,9 @@ class FeatureBuilderConfig:
     bev_map_hw: tuple[int, int] = (128, 256)  # rows x forward over 32 m, columns y over +-32 m
     num_poses: int = 8
     num_boxes: int = 30
-    version: int = 1  # bump when a builder's code changes
+    # waypoints ahead of the future BEV map of each world-model iteration (t_i + 1; the last is num_poses)
+    future_steps: tuple[int, ...] = (4, 8)
+    version: int = 2  # bump when a builder's code changes
 
     @classmethod
     def from_model(cls, cfg: ProDriveConfig) -> "FeatureBuilderConfig":
@@ -60,6 +62,7 @@ class FeatureBuilderConfig:
             bev_map_hw=tuple(cfg.bev_map_hw),
             num_poses=cfg.num_poses,
             num_boxes=cfg.num_detections,
+            future_steps=tuple(t + 1 for t in cfg.state_steps),
         )
 
     @property
@@ -87,7 +90,10 @@ def build_sample(scene, cfg: FeatureBuilderConfig) -> dict[str, np.ndarray]:
         "agent_states": states.numpy(),
         "agent_labels": labels.numpy(),  # (N, 5), (N,)
         "bev": bev_semantic_target(scene, cfg.raster).numpy().astype(np.int8),  # (H, W)
-        "bev_future": future_bev_target(scene, cfg.raster, cfg.num_poses).numpy().astype(np.int8),  # (H, W)
+        # (N, H, W): the scene at each world-model iteration's horizon, in the current frame; the last is the M_f target
+        "bev_future_steps": np.stack(
+            [future_bev_target(scene, cfg.raster, n).numpy().astype(np.int8) for n in cfg.future_steps]
+        ),
     }
 
 
@@ -222,6 +228,7 @@ class FeatureCacheDataset(Dataset):
             "agent_states": torch.from_numpy(a["agent_states"]).float(),
             "agent_labels": torch.from_numpy(a["agent_labels"]),
             "bev": torch.from_numpy(a["bev"].astype(np.int64)),
-            "bev_future": torch.from_numpy(a["bev_future"].astype(np.int64)),
+            "bev_future_steps": torch.from_numpy(a["bev_future_steps"].astype(np.int64)),  # (N, H, W)
         }
+        targets["bev_future"] = targets["bev_future_steps"][-1]  # (H, W) at num_poses: M_f's target
         return feats, targets, tok

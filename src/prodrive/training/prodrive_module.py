@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import torch
 
+from prodrive.maps.raster import BEV_CLASSES
 from prodrive.models.prodrive import ProDrive, ProDriveOutput
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
-from prodrive.training.diagnostics import class_iou, reranking
+from prodrive.training.diagnostics import class_counts, class_iou, reranking
 from prodrive.training.lightning_base import TermLoggingModule
 from prodrive.training.pdm_targets import AnchorTargets, online_targets
 
@@ -27,6 +28,7 @@ class ProDriveModule(TermLoggingModule):
         self.cfg: ExperimentConfig = from_dict(config)
         self.model = ProDrive(self.cfg.model.prodrive)
         self._anchor: AnchorTargets | None = None
+        self._future_counts: torch.Tensor | None = None  # (N, 8, 2) validation [intersection, union] per iteration
 
     # --- targets -------------------------------------------------------------------------------------------------
     @property
@@ -41,7 +43,9 @@ class ProDriveModule(TermLoggingModule):
         return self.model(features)
 
     # --- losses --------------------------------------------------------------------------------------------------
-    def compute_losses(self, out: ProDriveOutput, targets: dict, tokens: list[str]) -> tuple[torch.Tensor, dict, dict]:
+    def compute_losses(
+        self, out: ProDriveOutput, targets: dict, tokens: list[str], stage: str = "train"
+    ) -> tuple[torch.Tensor, dict, dict]:
         cfg, lw = self.cfg.model.prodrive, self.cfg.loss
         gt = targets["trajectory"]
         traj = out.ego.trajectories
@@ -112,12 +116,45 @@ class ProDriveModule(TermLoggingModule):
         if out.bev_future is not None and out.bev_current is not None:
             iou = class_iou(out.bev_future.detach(), fut_t, out.bev_future.shape[1])
             metrics["bev_future_miou"] = torch.nan_to_num(torch.nanmean(iou[1:].float()), nan=0.0)
+            if stage == "val" and "bev_future_steps" in targets:
+                self._accumulate_future_iou(out, targets["bev_future_steps"], traj, px)
         return total, terms, metrics
+
+    def _accumulate_future_iou(self, out: ProDriveOutput, steps: torch.Tensor, traj: torch.Tensor, px: float) -> None:
+        """Add the [intersection, union] counts of every world-model iteration's decoded BEV against the scene at that
+        iteration's horizon (``steps`` (B, N, H, W)), the ego box drawn at the candidate's pose of that waypoint."""
+        bi = torch.arange(traj.shape[0], device=traj.device)
+        counts = []
+        with torch.no_grad():
+            for i, logits in enumerate(self.model.decode_iterations(out, out.future_index)):
+                pose = traj[bi, out.future_index, self.cfg.model.prodrive.state_steps[i]].detach()
+                target = Ls.draw_ego_boxes(steps[:, i], pose, EGO_CLASS, px)
+                counts.append(class_counts(logits, target, logits.shape[1]))
+        acc = torch.stack(counts)  # (N, 8, 2)
+        self._future_counts = acc if self._future_counts is None else self._future_counts + acc
+
+    def on_validation_epoch_start(self) -> None:
+        self._future_counts = None
+
+    def on_validation_epoch_end(self) -> None:
+        """``val/bev_future_iou_it<i>_<class>`` and ``val/bev_future_miou_it<i>`` over the whole validation split."""
+        super().on_validation_epoch_end()
+        if self._future_counts is None:
+            return
+        counts = self.trainer.strategy.reduce(self._future_counts, reduce_op="sum")
+        names = (*BEV_CLASSES, "ego")
+        for i, per_class in enumerate(counts):
+            iou = torch.where(per_class[:, 1] > 0, per_class[:, 0] / per_class[:, 1].clamp(min=1.0), torch.nan)
+            for c in range(1, len(names)):
+                if not torch.isnan(iou[c]):
+                    self.log(f"val/bev_future_iou_it{i + 1}_{names[c]}", iou[c].float(), sync_dist=False)
+            self.log(f"val/bev_future_miou_it{i + 1}", torch.nanmean(iou[1:]).float(), sync_dist=False)
+        self._future_counts = None
 
     def _step(self, batch, stage: str) -> torch.Tensor:
         feats, targets, tokens = batch
         out = self.model(feats, self.cfg.loss.future_proposal, targets["trajectory"])
-        total, terms, metrics = self.compute_losses(out, targets, list(tokens))
+        total, terms, metrics = self.compute_losses(out, targets, list(tokens), stage)
         self.log_terms(stage, total, terms, metrics, len(tokens))
         return total
 
