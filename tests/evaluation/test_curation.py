@@ -4,6 +4,7 @@ import json
 
 from prodrive.data.scene_filter import load_scene_filter
 from prodrive.evaluation.curation import CURATED_SPLITS
+from prodrive.maps.schema import SemanticMapLayer
 from prodrive.world.config import world_config
 from prodrive.world.generator import generate_world
 
@@ -47,4 +48,15 @@ def test_a_rejected_attempt_is_resimulated_and_recorded(tmp_path):
     m = generate_world(cfg, tmp_path, seed=2, workers=1, progress=False, judge=_reject_first_attempt)
     (log,) = m["logs"].values()
     assert log["attempts"] == 2 and log["kept_attempt"] == 1 and log["expert_check"]["accepted"]
-    assert len(log["repairs"]) == 1 and "3 scenes" in log["repairs"][0]["reason"]
+    assert len(log["repairs"]) == 2 and "3 scenes" in log["repairs"][0]["reason"]
+    # with 3 attempts the second half starts at attempt 1: it runs on a regenerated map, and the world's map is it
+    assert "map regenerated" in log["repairs"][1]["reason"] and log["map_variant"] == 1
+    from prodrive.maps.api import load_map_api
+    from prodrive.world.generator import build_spec_tile, plan_logs
+
+    (spec,) = plan_logs(cfg, 2)
+    regenerated, first = build_spec_tile(spec, cfg, 1), build_spec_tile(spec, cfg, 0)
+    assert regenerated.lane_width != first.lane_width and log["lane_width"] == round(regenerated.lane_width, 3)
+    written = load_map_api(tmp_path / "maps", spec.location)
+    lane = regenerated.layers.layers["lanes_polygons"][0]
+    assert written.get_map_object(str(lane["fid"]), SemanticMapLayer.LANE).polygon.equals(lane["geometry"])

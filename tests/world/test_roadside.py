@@ -78,3 +78,21 @@ def test_parked_cars_stand_in_their_bays_are_vehicles_and_show_no_brake_lights()
         assert t.parked and not t.braking.any()  # switched off, unlike a car stopped in traffic
     stopped = [t for t in world.tracks if t.category == "vehicle" and not t.parked and (t.xyhv[:, 3] < 0.3).any()]
     assert all(t.braking[t.xyhv[:, 3] < 0.3].all() for t in stopped)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_lane_width_varies_between_tiles_and_every_lane_has_its_tiles_width(family):
+    from prodrive.world.network import LANE_WIDTH_RANGE
+
+    widths = []
+    for seed in range(4):
+        tile = build_tile(np.random.default_rng(seed), family, np.array([0.0, 0.0]), 10_000, 250.0, "EPSG:32611")
+        lo, hi = LANE_WIDTH_RANGE
+        assert lo <= tile.lane_width <= hi
+        for row in tile.layers.layers["lanes_polygons"]:  # a straight-ish lane strip: area / length = its width
+            center = next(
+                r["geometry"] for r in tile.layers.layers["baseline_paths"] if r["lane_fid"] == row["lane_fid"]
+            )
+            assert row["geometry"].area / center.length == pytest.approx(tile.lane_width, rel=0.03)
+        widths.append(tile.lane_width)
+    assert max(widths) - min(widths) > 0.1

@@ -110,11 +110,13 @@ def plan_logs(cfg: WorldConfig, seed: int) -> list[LogSpec]:
     return specs
 
 
-def build_spec_tile(spec: LogSpec, cfg: WorldConfig, attempt: int = 0) -> Tile:
+def build_spec_tile(spec: LogSpec, cfg: WorldConfig, variant: int = 0) -> Tile:
+    """The log's map tile; ``variant`` > 0 is a regenerated map (another geometry and lane width at the same place),
+    used when the expert cannot be made clean on the first one (:func:`generate_log`)."""
     crs, (ox, oy) = _LOCATION_GRID[spec.location]
     k = spec.tile_index
     origin = np.array([ox + (k % 10) * TILE_SPACING, oy + (k // 10) * TILE_SPACING])
-    rng = np.random.default_rng([spec.seed, 1])  # the map does not change between attempts
+    rng = np.random.default_rng([spec.seed, 1] if variant == 0 else [spec.seed, 1, variant])
     length = cfg.frames_per_log * 0.5 * 16.0 + 40.0
     return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs)
 
@@ -125,14 +127,17 @@ def generate_log(args: tuple) -> dict:
 
     ``args`` is (spec, cfg, out) or (spec, cfg, out, judge). ``judge(frames, map_api) -> {"ok", "score", ...}`` scores
     an attempt (lower score is better); the first accepted attempt is kept, else the best one. Every rejected attempt
-    is recorded under ``repairs`` in the returned row (world.json).
+    is recorded under ``repairs`` in the returned row (world.json). The first half of the attempts re-simulate the
+    traffic on the log's map; if none is accepted, the second half run on a regenerated map (another junction or curve
+    geometry and lane width, ``map_variant`` 1 in the row; the world's maps are written from the kept variant).
     """
     spec, cfg, out = args[:3]
     judge = args[3] if len(args) > 3 else None
     import cv2
 
     cv2.setNumThreads(1)
-    tile = build_spec_tile(spec, cfg)
+    variant = 0
+    tile = build_spec_tile(spec, cfg, variant)
     api = MapAPI.from_layers(spec.location, tile.layers)
     rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
 
@@ -147,11 +152,16 @@ def generate_log(args: tuple) -> dict:
             vehicle_name=f"veh-{spec.index % 50:02d}",
         )
 
-    best = None  # (rank, attempt, world, frames, collisions, verdict)
+    best = None  # (rank, attempt, world, frames, collisions, verdict, map variant, tile)
     repairs: list[dict] = []
     tried = 0
     for attempt in range(cfg.max_attempts):
         tried = attempt + 1
+        if attempt == max(1, cfg.max_attempts // 2) and variant == 0:
+            variant = 1  # no clean attempt on this map: regenerate it
+            tile = build_spec_tile(spec, cfg, variant)
+            api = MapAPI.from_layers(spec.location, tile.layers)
+            repairs.append({"attempt": attempt, "reason": "map regenerated (variant 1)"})
         rng = np.random.default_rng([spec.seed, 2, attempt])
         world = build_log_world(rng, tile, api, cfg.frames_per_log, list(spec.events))
         collisions = expert_collisions(world)
@@ -159,13 +169,13 @@ def generate_log(args: tuple) -> dict:
             repairs.append({"attempt": attempt, "reason": f"expert collision on {len(collisions)} steps"})
             rank = (1, len(collisions))
             if best is None or rank < best[0]:
-                best = (rank, attempt, world, None, collisions, None)
+                best = (rank, attempt, world, None, collisions, None, variant, tile)
             continue
         frames = make_frames(world)
         verdict = judge(frames, api) if judge is not None else {"ok": True, "score": 0}
         rank = (0, verdict["score"])
         if best is None or rank < best[0]:
-            best = (rank, attempt, world, frames, collisions, verdict)
+            best = (rank, attempt, world, frames, collisions, verdict, variant, tile)
         if verdict["ok"]:
             break
         repairs.append(
@@ -175,7 +185,7 @@ def generate_log(args: tuple) -> dict:
                 "faults": dict(list(verdict.get("faults", {}).items())[:5]),
             }
         )
-    _, attempt, world, frames, collisions, verdict = best
+    _, attempt, world, frames, collisions, verdict, variant, tile = best
     if frames is None:  # every attempt collided: the least-colliding one is written (and reported)
         frames = make_frames(world)
     data_split = SYNTHETIC_SPLITS[spec.split]
@@ -188,6 +198,8 @@ def generate_log(args: tuple) -> dict:
         "log_name": spec.log_name,
         "split": spec.split,
         "family": spec.family,
+        "map_variant": variant,
+        "lane_width": round(tile.lane_width, 3),
         "events": list(spec.events),
         "location": spec.location,
         "num_frames": len(frames),
@@ -217,18 +229,6 @@ def generate_world(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     specs = plan_logs(cfg, seed)
-    # Maps: every tile of a location goes into that location's GPKG; each city needs at least one connector.
-    maps: dict[str, MapLayers] = {}
-    for spec in specs:
-        tile = build_spec_tile(spec, cfg)
-        maps.setdefault(spec.location, MapLayers(crs=tile.layers.crs)).extend(tile.layers)
-    depot_index = 90
-    for loc in MAP_LOCATIONS:
-        if loc not in maps or not maps[loc].layers["lane_connectors"]:
-            depot = LogSpec("synthetic_train", -1, "depot", "cross_junction", (), loc, depot_index, seed + 7, 0)
-            tile = build_spec_tile(depot, cfg)
-            maps.setdefault(loc, MapLayers(crs=tile.layers.crs)).extend(tile.layers)
-    write_maps_root(out / "maps", maps, version=MAP_VERSION_TAG)
     workers = workers or min(len(specs), os.cpu_count() or 1)
     jobs = [(s, cfg, str(out)) + ((judge,) if judge is not None else ()) for s in specs]
     results: list[dict] = []
@@ -243,6 +243,20 @@ def generate_world(
             bar.update()
     bar.close()
     results.sort(key=lambda r: (r["split"], r["log_name"]))
+    # Maps, written from each log's kept map variant: every tile of a location goes into that location's GPKG; each
+    # city needs at least one connector.
+    variants = {r["log_name"]: r["map_variant"] for r in results}
+    maps: dict[str, MapLayers] = {}
+    for spec in specs:
+        tile = build_spec_tile(spec, cfg, variants[spec.log_name])
+        maps.setdefault(spec.location, MapLayers(crs=tile.layers.crs)).extend(tile.layers)
+    depot_index = 90
+    for loc in MAP_LOCATIONS:
+        if loc not in maps or not maps[loc].layers["lane_connectors"]:
+            depot = LogSpec("synthetic_train", -1, "depot", "cross_junction", (), loc, depot_index, seed + 7, 0)
+            tile = build_spec_tile(depot, cfg)
+            maps.setdefault(loc, MapLayers(crs=tile.layers.crs)).extend(tile.layers)
+    write_maps_root(out / "maps", maps, version=MAP_VERSION_TAG)
     for split, data_split in SYNTHETIC_SPLITS.items():
         logs = [r["log_name"] for r in results if r["split"] == split]
         save_scene_filter(out / "scene_filters" / f"{split}.yaml", SceneFilter(frame_interval=1, log_names=tuple(logs)))

@@ -14,7 +14,8 @@ from shapely.geometry import LineString, Polygon
 
 from prodrive.maps.schema import MapLayers
 
-LANE_WIDTH = 3.5  # [m]
+LANE_WIDTH = 3.5  # [m] the default; each generated tile draws its own (LANE_WIDTH_RANGE)
+LANE_WIDTH_RANGE = (3.0, 3.9)  # [m] nuPlan's urban lanes are roughly 3.0-3.9 m wide
 SIDEWALK_WIDTH = 3.0  # [m]
 BAY_WIDTH = 2.5  # [m] kerbside parking bay
 
@@ -87,6 +88,7 @@ class NetworkBuilder:
     lights: dict[int, int] = field(default_factory=dict)  # lane connector id -> signal group
     connector_turn: dict[int, str] = field(default_factory=dict)  # lane connector id -> straight/left/right
     bays: list[np.ndarray] = field(default_factory=list)  # centre lines (P, 2) of kerbside parking bays
+    lane_width: float = LANE_WIDTH  # [m] every lane and connector of this builder
 
     def fid(self) -> int:
         self.next_fid += 1
@@ -100,12 +102,12 @@ class NetworkBuilder:
     ) -> Direction:
         """Add a roadblock whose lanes lie to the right of the directed polyline ``ref``."""
         rb = self.fid()
-        bounds = [offset_polyline(ref, start_offset - k * LANE_WIDTH) for k in range(num_lanes + 1)]
+        bounds = [offset_polyline(ref, start_offset - k * self.lane_width) for k in range(num_lanes + 1)]
         bids = [self._boundary(b, 2 if k in (0, num_lanes) else 1) for k, b in enumerate(bounds)]
         lane_ids, centers = [], []
         for k in range(num_lanes):
             lid = self.fid()
-            center = offset_polyline(ref, start_offset - (k + 0.5) * LANE_WIDTH)
+            center = offset_polyline(ref, start_offset - (k + 0.5) * self.lane_width)
             self.layers.add(
                 "lanes_polygons",
                 fid=lid,
@@ -177,8 +179,8 @@ class NetworkBuilder:
             h0 = float(np.arctan2(*(a[-1] - a[-2])[::-1]))
             h3 = float(np.arctan2(*(b[1] - b[0])[::-1]))
             center = bezier(a[-1], h0, b[0], h3)
-            left = offset_polyline(center, LANE_WIDTH / 2)
-            right = offset_polyline(center, -LANE_WIDTH / 2)
+            left = offset_polyline(center, self.lane_width / 2)
+            right = offset_polyline(center, -self.lane_width / 2)
             poly = strip_polygon(left, right)
             polys.append(poly)
             cid = self.fid()
@@ -262,7 +264,7 @@ def build_junction(
                 c = inc.centerlines[k]
                 end, h = c[-1], np.arctan2(*(c[-1] - c[-2])[::-1])
                 back = end - 0.5 * np.array([np.cos(h), np.sin(h)])  # stop line at the junction mouth
-                stop = _oriented_rect(back, h, 0.6, LANE_WIDTH)
+                stop = _oriented_rect(back, h, 0.6, b.lane_width)
                 stop_ids[lid] = b.layers.add("stop_polygons", fid=b.fid(), geometry=stop, stop_polygon_type_fid=2)
         edges = []
         if arm.forward is not None:

@@ -11,7 +11,7 @@ from prodrive.datatypes.vehicle import PACIFICA
 from prodrive.geometry.polyline import PolylinePath
 from prodrive.maps.api import MapAPI
 from prodrive.world.agents import IND_HAZARD, IND_LEFT, IND_RIGHT, LaneChange, PathFollower, TrackRecord
-from prodrive.world.network import LANE_WIDTH, Direction
+from prodrive.world.network import Direction
 from prodrive.world.simulation import DT, EgoExpert, advance, path_speed_caps, simulate
 from prodrive.world.tiles import Tile
 
@@ -291,7 +291,7 @@ def _cut_in(c: EventContext) -> None:
     dst = c.adjacent[ego_k]
     p_ci = rec.xyhv[n_ci - 1]
     s_dst = float(dst.project(p_ci[None, :2])[0][0])
-    lc = LaneChange(t0=t_ci, duration=3.0, offset0=LANE_WIDTH * (1 if side < ego_k else -1))
+    lc = LaneChange(t0=t_ci, duration=3.0, offset0=c.tile.lane_width * (1 if side < ego_k else -1))
     slow = c.v_ego * float(rng.uniform(0.55, 0.8))
     # from t_ci the actor follows the ego lane, starting laterally on its source lane
     pf = PathFollower(rec, dst, s_dst, c.v_ego * 0.9, slow, lane_change=lc)
@@ -392,9 +392,10 @@ def _jaywalk(c: EventContext) -> None:
     p = c.route_path.interpolate(s_cross)
     normal = np.array([-np.sin(p[2]), np.cos(p[2])])
     right = rng.random() < 0.5  # start from the right kerb (ego side) or the far one
-    road_w = sum(d.num_lanes for d in (tile.roads[0].forward, tile.roads[0].backward) if d is not None) * LANE_WIDTH
-    fwd_w = (tile.roads[0].forward.num_lanes if tile.roads[0].forward is not None else 0) * LANE_WIDTH
-    kerb_r = p[:2] - normal * (fwd_w - LANE_WIDTH * (c.ego_k + 0.5) + 0.8)
+    lw = tile.lane_width
+    road_w = sum(d.num_lanes for d in (tile.roads[0].forward, tile.roads[0].backward) if d is not None) * lw
+    fwd_w = (tile.roads[0].forward.num_lanes if tile.roads[0].forward is not None else 0) * lw
+    kerb_r = p[:2] - normal * (fwd_w - lw * (c.ego_k + 0.5) + 0.8)
     kerb_l = kerb_r + normal * (road_w + 1.6)
     a_pt, b_pt = (kerb_r, kerb_l) if right else (kerb_l, kerb_r)
     heading = float(np.arctan2(*(b_pt - a_pt)[::-1]))

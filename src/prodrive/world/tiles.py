@@ -11,6 +11,7 @@ from shapely.geometry import Polygon
 from prodrive.maps.schema import MapLayers
 from prodrive.world.network import (
     LANE_WIDTH,
+    LANE_WIDTH_RANGE,
     SIDEWALK_WIDTH,
     Junction,
     NetworkBuilder,
@@ -39,6 +40,7 @@ class Tile:
         ego_lane_ids: ego's lane / connector sequence. route_roadblock_ids: the route.
         signal_groups, green_time, all_red_time, signal_offset: the fixed-time signal plan (one group per arm).
         bays: centre lines (P, 2) of kerbside parking bays. roadside: kerbs, frontages and street furniture.
+        lane_width: [m] of every lane and connector (drawn per tile from ``LANE_WIDTH_RANGE``).
     """
 
     family: str
@@ -56,6 +58,7 @@ class Tile:
     all_red_time: float = 1.0  # [s]
     signal_offset: float = 0.0  # [s]
     bays: list[np.ndarray] = field(default_factory=list)
+    lane_width: float = LANE_WIDTH  # [m] of every lane of the tile
     roadside: RoadsideStructure = field(default_factory=RoadsideStructure.empty)
 
     def is_red(self, connector_id: int, t: float) -> bool:
@@ -82,6 +85,8 @@ def build_tile(
     b = NetworkBuilder(MapLayers(crs=crs), next_fid=fid_base)
     heading = float(rng.uniform(-np.pi, np.pi))
     speed = float(rng.choice([11.1, 13.4, 15.6]))  # 40, 48, 56 km/h
+    # the lane width varies between tiles, so a planner has to perceive the road instead of memorising one width
+    b.lane_width = float(rng.uniform(*LANE_WIDTH_RANGE))
     kerbs: list[np.ndarray] = []
     spots: list[tuple[float, float, float]] = []
     junction = None
@@ -135,7 +140,7 @@ def build_tile(
         lanes = [(int(rng.choice([1, 2, 2, 3])),) * 2 for _ in angles]
         lanes = [(n, n) for (n, _) in lanes]
         max_lanes = max(n for n, _ in lanes)
-        radius = max_lanes * LANE_WIDTH + 10.0 + SIDEWALK_WIDTH  # room for turns a tracked 2 Hz path can follow
+        radius = max_lanes * b.lane_width + 10.0 + SIDEWALK_WIDTH  # room for turns a tracked 2 Hz path can follow
         arm_len = length * 0.6 + 80.0
         junction = build_junction(
             b,
@@ -180,6 +185,7 @@ def build_tile(
         green_time=float(rng.uniform(7.0, 10.0)),
         signal_offset=float(rng.uniform(0.0, 40.0)),
         bays=list(b.bays),
+        lane_width=b.lane_width,
     )
     tile.roadside = build_roadside(
         np.random.default_rng(int(rng.integers(2**62))), kerbs, drivable_union(tile), walkway_union(tile)
