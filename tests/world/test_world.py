@@ -28,6 +28,29 @@ def test_same_preset_and_seed_give_byte_identical_files(tmp_path):
     assert not _tree_identical(tmp_path / "a", tmp_path / "c")
 
 
+def test_an_interrupted_generation_resumes_to_the_same_world_and_refuses_another_config(tmp_path):
+    import shutil
+
+    from prodrive.errors import ConfigError
+
+    cfg = world_config("ci", num_train_logs=2, num_test_logs=0, frames_per_log=16)
+    m = generate_world(cfg, tmp_path / "a", seed=5, workers=1, progress=False)
+    generate_world(cfg, tmp_path / "b", seed=5, workers=1, progress=False)
+    # "kill" b after its first log: the second log's row, pickle and sensors are gone, world.json too
+    second = sorted(m["logs"])[1]
+    (tmp_path / "b" / ".generation" / f"{second}.json").unlink()
+    (tmp_path / "b" / "navsim_logs" / "trainval" / f"{second}.pkl").unlink()
+    shutil.rmtree(tmp_path / "b" / "sensor_blobs" / "trainval" / second)
+    (tmp_path / "b" / "world.json").unlink()
+    first_pkl = tmp_path / "b" / "navsim_logs" / "trainval" / f"{sorted(m['logs'])[0]}.pkl"
+    before = first_pkl.stat().st_mtime_ns
+    generate_world(cfg, tmp_path / "b", seed=5, workers=1, progress=False)
+    assert first_pkl.stat().st_mtime_ns == before  # the finished log was not generated again
+    assert _tree_identical(tmp_path / "a", tmp_path / "b")
+    with pytest.raises(ConfigError, match="started with another config"):
+        generate_world(cfg, tmp_path / "b", seed=6, workers=1, progress=False)
+
+
 def test_ci_world_meets_its_size_and_has_disjoint_splits(ci_manifest):
     s = ci_manifest["splits"]
     assert s["synthetic_train"]["num_scenes"] >= 40 and s["synthetic_test"]["num_scenes"] >= 20

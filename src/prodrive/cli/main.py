@@ -386,8 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     w = sub.add_parser("world", help="generate a synthetic NAVSIM-format world")
-    w.add_argument("--preset", choices=["ci", "small", "full"], default="ci")
-    w.add_argument("--out", required=True)
+    w.add_argument("--preset", choices=["ci", "small", "medium", "full"], default="ci")
+    w.add_argument("--out", required=True, help="world folder; rerunning the same command resumes an interrupted run")
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     w.add_argument("--train-logs", type=int, default=None)

@@ -61,6 +61,11 @@ PRESETS: dict[str, WorldConfig] = {
 }
 
 
+# the learning curve's 16k-scene point: the `small` sensors and test split with 4x its training logs (340 x 47 = 15,980
+# training scenes); about 3 h on 2 cores, resumable (rerun the same command)
+PRESETS["medium"] = replace(PRESETS["small"], preset="medium", num_train_logs=340)
+
+
 def world_config(preset: str, **overrides) -> WorldConfig:
     """The preset ``preset`` with field overrides (unknown fields raise ``TypeError``)."""
     if preset not in PRESETS:

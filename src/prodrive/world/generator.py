@@ -218,6 +218,27 @@ def generate_log(args: tuple) -> dict:
     }
 
 
+def _start_or_resume(out: Path, cfg: WorldConfig, seed: int, judged: bool) -> Path:
+    """The folder of finished-log rows (``OUT/.generation``); a rerun with the same plan resumes from it, one with
+    another config, seed or generator version is refused (it would mix two worlds)."""
+    from prodrive.errors import ConfigError
+
+    progress_dir = out / ".generation"
+    plan = {"generator": __version__, "seed": seed, "config": asdict(cfg), "expert_check": judged}
+    plan_path = progress_dir / "plan.json"
+    text = json.dumps(plan, indent=1, sort_keys=True, default=str) + "\n"
+    if plan_path.is_file():
+        if plan_path.read_text() != text:
+            raise ConfigError(
+                f"{plan_path}: {out} was started with another config, seed or generator version; "
+                "use a fresh --out (or delete the folder)"
+            )
+    else:
+        progress_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(plan_path, text)
+    return progress_dir
+
+
 def generate_world(
     cfg: WorldConfig, out: str | Path, seed: int = 0, workers: int | None = None, progress: bool = True, judge=None
 ) -> dict:
@@ -225,22 +246,35 @@ def generate_world(
 
     ``judge``: an optional picklable ``judge(frames, map_api)`` that accepts or rejects each simulated attempt of a
     log (see :func:`generate_log`); ``prodrive world`` passes the scorer's expert check.
+
+    Resumable: each finished log's row is kept in ``OUT/.generation``; rerunning the same command skips those logs
+    (generation is deterministic per log, so the result is the same as one uninterrupted run).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     specs = plan_logs(cfg, seed)
-    workers = workers or min(len(specs), os.cpu_count() or 1)
-    jobs = [(s, cfg, str(out)) + ((judge,) if judge is not None else ()) for s in specs]
+    progress_dir = _start_or_resume(out, cfg, seed, judge is not None)
     results: list[dict] = []
-    bar = tqdm(total=len(jobs), desc="generating logs", unit="log", disable=not progress)
+    for spec in specs:  # logs finished by an earlier, interrupted run: their row is written after their files
+        row = progress_dir / f"{spec.log_name}.json"
+        if row.is_file():
+            results.append(json.loads(row.read_text()))
+    finished = {r["log_name"] for r in results}
+    jobs = [(s, cfg, str(out)) + ((judge,) if judge is not None else ()) for s in specs if s.log_name not in finished]
+    workers = workers or min(max(len(jobs), 1), os.cpu_count() or 1)
+    bar = tqdm(total=len(specs), initial=len(finished), desc="generating logs", unit="log", disable=not progress)
+
+    def record(r: dict) -> None:
+        atomic_write_text(progress_dir / f"{r['log_name']}.json", json.dumps(r, sort_keys=True, default=str) + "\n")
+        results.append(r)
+        bar.update()
+
     if workers > 1:
         for r in imap_unordered(generate_log, jobs, workers):
-            results.append(r)
-            bar.update()
+            record(r)
     else:
         for job in jobs:
-            results.append(generate_log(job))
-            bar.update()
+            record(generate_log(job))
     bar.close()
     results.sort(key=lambda r: (r["split"], r["log_name"]))
     # Maps, written from each log's kept map variant: every tile of a location goes into that location's GPKG; each
