@@ -42,6 +42,8 @@ VARIANTS = {
     "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
     "transfuser": ["model=transfuser"],
     "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
+    "transfuser_ema": ["model=transfuser", "train.ema_decay=0.999"],
+    "prodrive_ema": ["model=prodrive", "train.ema_decay=0.999"],
     "transfuser_s16": ["model=transfuser", "model.transfuser_bev_stride=16"],
     "transfuser_privileged_s16": [
         "model=transfuser",

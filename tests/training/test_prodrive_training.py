@@ -425,3 +425,34 @@ def test_without_proactive_gradient_the_align_loss_does_not_reach_the_planner(ci
         out = module.model(feats, "random", targets["trajectory"])
         _, terms, _ = module.compute_losses(out, targets, list(module.store.index)[:2])
         assert terms["align"].requires_grad == pg  # w/o PG: L_align (part of L_reward) trains nothing of the planner
+
+
+def test_weight_ema_is_what_checkpoints_hold_and_agents_drive(ci_world, tmp_path):
+    from prodrive.agents import build_agent
+    from prodrive.training.train import train
+
+    cfg = apply_overrides(
+        ExperimentConfig(),
+        [
+            "model=transfuser",
+            "model.preset=ci",
+            "train.max_epochs=1",
+            "train.batch_size=4",
+            "train.ema_decay=0.5",
+            "train.progress=false",
+            "data.limit_scenes=16",
+        ],
+    )
+    last = train(_loader(ci_world), cfg, tmp_path / "ema")
+    epoch = torch.load(next((tmp_path / "ema" / "checkpoints").glob("epoch*.ckpt")), weights_only=True)
+    # mid-run checkpoints: state_dict = the average (what agents load), current_model_state = the raw weights
+    avg, raw = epoch["state_dict"], epoch["current_model_state"]
+    assert any(not torch.equal(avg[k], raw[k]) for k in avg if avg[k].is_floating_point())
+    final = torch.load(last, weights_only=True)["state_dict"]
+    assert all(torch.equal(final[k], avg[k]) for k in avg)  # one epoch: the final model is that average
+    agent = build_agent("transfuser", str(last))
+    agent.initialize()
+    w = "model.traj_head.0.weight"
+    assert torch.equal(agent.model.traj_head[0].weight, avg[w])
+    with pytest.raises(ConfigError, match="ema_decay"):
+        apply_overrides(ExperimentConfig(), ["model=transfuser", "train.ema_decay=1.0"])

@@ -50,6 +50,9 @@ class TrainConfig:
     num_threads: int = 1
     log_every_n_steps: int = 10
     checkpoint_every_n_steps: int = 0  # also refresh last.ckpt every N steps (0 = at epoch ends only)
+    # exponential moving average of the weights, updated every step (Lightning's EMAWeightAveraging); validation and
+    # the checkpoints' state_dict (what agents load) use the average; 0 = off
+    ema_decay: float = 0.0
     logger: str = "csv"  # csv or tensorboard
     progress: bool = True
 
@@ -150,6 +153,8 @@ def validate(cfg: ExperimentConfig) -> None:
         value = getattr(getattr(cfg, section), name)
         if value not in allowed:
             raise ConfigError(f"{section}.{name} must be one of {list(allowed)}, got {value!r}")
+    if not 0.0 <= cfg.train.ema_decay < 1.0:
+        raise ConfigError(f"train.ema_decay must be in [0, 1), got {cfg.train.ema_decay}")
     if cfg.model.transfuser_input == "privileged" and cfg.model.agent != "transfuser":
         raise ConfigError(
             f"model.transfuser_input=privileged applies to model=transfuser only, not {cfg.model.agent!r}"

@@ -158,6 +158,8 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
                 every_n_train_steps=t.checkpoint_every_n_steps,
             )
         )
+    if t.ema_decay > 0:  # the averaged weights are validated and saved as the checkpoint's state_dict
+        callbacks.append(L.pytorch.callbacks.EMAWeightAveraging(decay=t.ema_decay))
     trainer = _trainer(cfg, out_dir, callbacks)
     last = out_dir / "checkpoints" / "last.ckpt"
     t0 = time.perf_counter()
