@@ -12,10 +12,10 @@ from torch.utils.data import DataLoader, Dataset
 
 from prodrive.agents.checkpoint import checkpoint_meta
 from prodrive.agents.features import status_feature
-from prodrive.data.atomic import atomic_write_text
 from prodrive.data.loader import SceneLoader
 from prodrive.models.ego_mlp import EgoMLPConfig, EgoStatusMLP
 from prodrive.training.config import ExperimentConfig, to_dict
+from prodrive.training.lightning_base import write_train_summary
 from prodrive.training.targets import trajectory_target
 
 
@@ -114,15 +114,5 @@ def train_ego_mlp(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path, pro
     last = out_dir / "checkpoints" / "last.ckpt"
     t0 = time.perf_counter()
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
-    summary = {
-        "agent": cfg.model.agent,
-        "epochs_done": trainer.current_epoch,
-        "global_step": trainer.global_step,
-        "seconds": time.perf_counter() - t0,
-        "train_scenes": len(train_tok),
-        "val_scenes": len(val_tok),
-        "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()},
-    }
-    # written last and atomically: its presence marks a finished run
-    atomic_write_text(out_dir / "train_summary.json", json.dumps(summary, indent=1) + "\n")
+    write_train_summary(out_dir, cfg.model.agent, trainer, time.perf_counter() - t0, len(train_tok), len(val_tok))
     return last

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import lightning as L
 import torch
 
 from prodrive.agents.checkpoint import checkpoint_meta
+from prodrive.data.atomic import atomic_write_text
 from prodrive.training.pdm_targets import MetricCacheStore
 
 
@@ -57,3 +61,21 @@ class TermLoggingModule(L.LightningModule):
 
     def validation_step(self, batch, _):
         return self._step(batch, "val")
+
+
+def write_train_summary(
+    out_dir: Path, agent: str, trainer: L.Trainer, seconds: float, train_scenes: int, val_scenes: int, **extra
+) -> None:
+    """``train_summary.json``: steps, time, data sizes and the last logged metrics; written last and atomically, so
+    its presence marks a finished run (benchmarks/bench_learning.py skips those)."""
+    summary = {
+        "agent": agent,
+        "epochs_done": trainer.current_epoch,
+        "global_step": trainer.global_step,
+        "seconds": seconds,
+        "train_scenes": train_scenes,
+        "val_scenes": val_scenes,
+        **extra,
+        "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()},
+    }
+    atomic_write_text(Path(out_dir) / "train_summary.json", json.dumps(summary, indent=1) + "\n")

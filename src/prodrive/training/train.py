@@ -16,13 +16,13 @@ import lightning as L
 import torch
 from torch.utils.data import DataLoader
 
-from prodrive.data.atomic import atomic_write_text
 from prodrive.data.loader import SceneLoader
 from prodrive.errors import ConfigError, DataFormatError
 from prodrive.models.prodrive_config import prodrive_config
 from prodrive.training.config import ExperimentConfig, to_dict
 from prodrive.training.ego_mlp import split_logs, train_ego_mlp
 from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDataset, build_feature_cache
+from prodrive.training.lightning_base import write_train_summary
 
 
 def _trainer(cfg: ExperimentConfig, out_dir: Path, callbacks: list) -> L.Trainer:
@@ -170,16 +170,9 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
     trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.is_file() else None)
     trainer.save_checkpoint(last, weights_only=False)  # full state, also after a max_time stop; all ranks call it
     if trainer.is_global_zero:
-        summary = {
-            "agent": cfg.model.agent,
-            "epochs_done": trainer.current_epoch,
-            "global_step": trainer.global_step,
-            "seconds": time.perf_counter() - t0,
-            "train_scenes": len(train_ds),
-            "val_scenes": len(val_ds) if val_ds else 0,
-            "parameters": sum(p.numel() for p in module.parameters()),
-            "metrics": {k: float(v) for k, v in trainer.callback_metrics.items()},
-        }
-        # written last and atomically: its presence marks a finished run (benchmarks/bench_learning.py skips those)
-        atomic_write_text(out_dir / "train_summary.json", json.dumps(summary, indent=1) + "\n")
+        n_val = len(val_ds) if val_ds else 0
+        params = sum(p.numel() for p in module.parameters())
+        write_train_summary(
+            out_dir, cfg.model.agent, trainer, time.perf_counter() - t0, len(train_ds), n_val, parameters=params
+        )
     return last
