@@ -12,3 +12,4 @@ def test_quick_demo_runs_end_to_end_and_reports_every_agent(tmp_path):
         assert (tmp_path / "demo" / "pictures" / pic).is_file() and f"pictures/{pic}" in text
     for agent in ("transfuser",):
         assert agent in text
+    assert "reranking gain" in text and "comfort" in text  # what ProDrive's world model adds, and its comfort

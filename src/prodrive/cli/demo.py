@@ -140,6 +140,8 @@ def run_demo(
     print(curated_table)
     print("synthetic_test (all scenes):")
     print(table)
+    rerank = _reranking_line(curated[-1])
+    print(rerank)
     print("[6/6] rendering one picture per scenario family and a scored scene")
     pics = save_family_pictures(world, out / "pictures", "synthetic_train", dpi=60)
     scored = _scored_picture(out, cache)
@@ -170,6 +172,7 @@ def run_demo(
         "```",
         "",
     ]
+    lines += [rerank, ""]
     lines += ["PDMS on synthetic_test (every scene):", "", "```", table, "```", ""]
     for title, rows in (("synthetic_navtest", curated), ("synthetic_test", summaries)):
         fams = sorted({f for s_ in rows for f in s_["per_family"]})
@@ -237,6 +240,21 @@ def run_demo(
 
     print(f"wrote {report}")
     return report
+
+
+def _reranking_line(summary: dict) -> str:
+    """ProDrive's comfort and what its world model's reranking gains, from an evaluation summary's world_model block
+    (every proposal of every scene scored exactly)."""
+    wm = summary.get("world_model")
+    if not wm:
+        return f"{summary['agent']}: no world-model diagnostics (model.world_model=false)"
+    return (
+        f"ProDrive on synthetic_navtest: comfort {100 * summary['metrics']['comfort']:.1f} %; PDMS of the world "
+        f"model's choice {100 * wm['pdms_world_model_choice']:.1f}, of the ego scorer's choice "
+        f"{100 * wm['pdms_ego_scorer_choice']:.1f} (reranking gain {100 * wm['rerank_gain']:+.1f}), of a random "
+        f"proposal {100 * wm['pdms_random_proposal']:.1f}, of the best of K {100 * wm['pdms_best_of_k']:.1f}; "
+        f"rank correlation of R with the true PDMS {wm['wm_rank_corr']:.2f} (mean over {wm['scenes']} scenes)"
+    )
 
 
 def _scored_picture(out: Path, cache: Path) -> Path | None:
