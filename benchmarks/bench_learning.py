@@ -37,6 +37,7 @@ VARIANTS = {
     "prodrive": ["model=prodrive"],
     "prodrive_waypoints": ["model=prodrive", "model.trajectory_decoding=waypoints"],  # the paper's decoding
     "prodrive_kinematic": ["model=prodrive", "model.trajectory_decoding=kinematic"],  # = prodrive on small
+    "prodrive_align_pdms": ["model=prodrive", "loss.align_norm=pdms"],  # L_align target: R as PDMS, not min-max
     "wo_wm": ["model=prodrive", "model.world_model=false"],
     "wo_et": ["model=prodrive", "model.ego_token_injection=false"],
     "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
