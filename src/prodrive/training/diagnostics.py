@@ -53,7 +53,11 @@ def class_counts(logits: torch.Tensor, target: torch.Tensor, num_classes: int) -
     return out
 
 
+def iou_from_counts(counts: torch.Tensor) -> torch.Tensor:
+    """(C, 2) [intersection, union] counts -> (C,) IoU per class (NaN where the class is absent from both)."""
+    return torch.where(counts[:, 1] > 0, counts[:, 0] / counts[:, 1].clamp(min=1.0), torch.nan)
+
+
 def class_iou(logits: torch.Tensor, target: torch.Tensor, num_classes: int) -> torch.Tensor:
     """(B, C, H, W) logits, (B, H, W) labels -> (C,) IoU of the argmax per class over the batch (NaN if absent)."""
-    counts = class_counts(logits, target, num_classes)
-    return torch.where(counts[:, 1] > 0, counts[:, 0] / counts[:, 1].clamp(min=1.0), torch.nan)
+    return iou_from_counts(class_counts(logits, target, num_classes))

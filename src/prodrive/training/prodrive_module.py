@@ -14,7 +14,7 @@ from prodrive.maps.raster import BEV_CLASSES
 from prodrive.models.prodrive import ProDrive, ProDriveOutput
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
-from prodrive.training.diagnostics import class_counts, class_iou, reranking
+from prodrive.training.diagnostics import class_counts, class_iou, iou_from_counts, reranking
 from prodrive.training.lightning_base import TermLoggingModule
 from prodrive.training.pdm_targets import AnchorTargets, online_targets
 
@@ -144,7 +144,7 @@ class ProDriveModule(TermLoggingModule):
         counts = self.trainer.strategy.reduce(self._future_counts, reduce_op="sum")
         names = (*BEV_CLASSES, "ego")
         for i, per_class in enumerate(counts):
-            iou = torch.where(per_class[:, 1] > 0, per_class[:, 0] / per_class[:, 1].clamp(min=1.0), torch.nan)
+            iou = iou_from_counts(per_class)
             for c in range(1, len(names)):
                 if not torch.isnan(iou[c]):
                     self.log(f"val/bev_future_iou_it{i + 1}_{names[c]}", iou[c].float(), sync_dist=False)
