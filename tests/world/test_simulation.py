@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from prodrive.geometry.polyline import PolylinePath
-from prodrive.world.simulation import DT, EGO_LENGTH, EGO_REAR_TO_CENTER, EgoExpert, Obstacles, find_leader
+from prodrive.world.simulation import (
+    DT,
+    EGO_LENGTH,
+    EGO_REAR_TO_CENTER,
+    EGO_WIDTH,
+    EgoExpert,
+    Obstacles,
+    find_leader,
+)
 
 
 def _obstacles(xs, ys, v=0.0, length=4.5, width=1.9, owner=None) -> Obstacles:
@@ -37,14 +45,15 @@ def test_find_leader_skips_itself_and_sees_nothing_on_an_empty_road():
     assert find_leader(STRAIGHT, 10.0, 2.5, 1.0, _obstacles([], []), self_id=0)[0] == np.inf
 
 
+class NoSignals:  # the ego has no stop lines, so the tile is never asked
+    def is_red(self, *_):
+        return False
+
+
 def test_the_expert_stops_behind_a_stopped_car_without_touching_it_and_comfortably():
     ego = EgoExpert(path=STRAIGHT, s=10.0, v=13.0, v0=13.0)
     car_x = 120.0
     obs = _obstacles([car_x], [0.0], owner=[5])
-
-    class NoSignals:  # the ego has no stop lines, so the tile is never asked
-        def is_red(self, *_):
-            return False
 
     accels = []
     for n in range(300):
@@ -56,6 +65,39 @@ def test_the_expert_stops_behind_a_stopped_car_without_touching_it_and_comfortab
     assert 1.0 < car_x - 2.25 - front < 8.0  # stopped a jam distance behind the rear bumper
     assert min(accels) >= ego.a_min - 1e-9
     assert np.abs(np.diff(accels) / DT).max() <= max(ego.jerk_down, 3.0) + 1e-6
+
+
+def _drive(ego: EgoExpert, obs: Obstacles, steps: int) -> np.ndarray:
+    for n in range(steps):
+        ego.record(n * DT)
+        ego.step(n * DT, NoSignals(), obs)
+    return np.array(ego.states)  # (steps, 5) x, y, heading, v, a; rear axle
+
+
+def test_the_expert_nudges_past_kerb_side_cones_without_stopping_and_returns_to_its_lane():
+    cones_x = 100.0 + 3.0 * np.arange(6)
+    obs = _obstacles(cones_x, np.full(6, -1.2), length=0.4, width=0.4, owner=np.arange(6) + 10)
+    ego = EgoExpert(path=STRAIGHT, s=10.0, v=12.0, v0=12.0)
+    states = _drive(ego, obs, 250)
+    assert states[:, 3].min() > 11.0  # never brakes for them
+    centre_x = states[:, 0] + EGO_REAR_TO_CENTER * np.cos(states[:, 2])
+    alongside = (centre_x > cones_x[0] - 5.0) & (centre_x < cones_x[-1] + 5.0)
+    right_edge = states[alongside, 1] - EGO_WIDTH / 2  # heading ~0, so the box's right side
+    assert right_edge.min() > -1.2 + 0.2 + 0.5  # half a metre of clearance to the cones' inner edge
+    assert abs(states[-1, 1]) < 0.05 and ego.nudge is None  # back on its path once past
+    assert np.abs(states[:, 2]).max() < 0.2
+
+
+def test_the_expert_waits_behind_objects_it_cannot_pass_within_its_road():
+    centred = _obstacles([100.0], [0.0], length=0.4, width=0.4, owner=[3])
+    both_sides = _obstacles([100.0, 103.0], [-1.2, 1.2], length=0.4, width=0.4, owner=[3, 4])
+    walker = _obstacles([100.0], [-1.2], length=0.6, width=0.6, owner=[3])
+    walker.margin, walker.extra_gap = np.full(1, 1.5), np.full(1, 2.0)
+    for obs in (centred, both_sides, walker):
+        ego = EgoExpert(path=STRAIGHT, s=10.0, v=12.0, v0=12.0)
+        states = _drive(ego, obs, 300)
+        assert states[-1, 3] < 0.05 and states[-1, 0] < 100.0
+        assert np.abs(states[:, 1]).max() < 1e-9  # no shift
 
 
 def test_every_family_event_is_registered_and_an_unknown_event_is_refused():

@@ -19,6 +19,11 @@ STOP_LINE_MARGIN = 0.7  # [m] front bumper to stop line when waiting at a red li
 # in curves and overshoots stops, so a driver that passes a walker at 1 m is scored as an at-fault collision.
 PED_LATERAL_MARGIN = 1.5  # [m] extra lateral clearance
 PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
+# Nudging: a driver passes a static object that juts into its lane (kerb-side cones, a barrier, a badly parked car) by
+# shifting within the road, as PDM-Closed's lateral-offset proposals do (their +-1 m), instead of stopping behind it.
+NUDGE_MAX = 1.4  # [m] largest lateral shift
+NUDGE_CLEARANCE = 0.55  # [m] lateral clearance kept to the object (the expert's leader margin 0.5 plus 5 cm)
+NUDGE_CLUSTER = 40.0  # [m] objects this close behind the first one are passed in the same nudge
 
 
 def advance(s: float, v: float, a: float, release_at_rest: bool = True) -> tuple[float, float, float]:
@@ -91,6 +96,35 @@ class Obstacles:
         return Obstacles(*(np.concatenate([getattr(p, f) for p in parts]) for f in Obstacles.__dataclass_fields__))
 
 
+@dataclass(frozen=True)
+class Nudge:
+    """A lateral shift ``offset`` [m] (left +) off the path, held for rear-axle arc lengths [s_in, s_out] and blended
+    in over [s_in - ramp, s_in] and out over [s_out, s_out + ramp] (quintic smoothstep, so no jerk at its ends)."""
+
+    s_in: float
+    s_out: float
+    offset: float
+    ramp: float
+
+    def at(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """(offset [m], d offset / ds) at rear-axle arc lengths ``s`` [m]."""
+        from prodrive.world.agents import smoothstep5
+
+        s = np.asarray(s, dtype=float)
+        u_in = (s - (self.s_in - self.ramp)) / self.ramp
+        u_out = (s - self.s_out) / self.ramp
+        value = self.offset * (smoothstep5(u_in) - smoothstep5(u_out))
+
+        def slope(u: np.ndarray) -> np.ndarray:
+            u = np.clip(u, 0.0, 1.0)
+            return 30.0 * u**2 * (1 - u) ** 2 / self.ramp
+
+        return value, self.offset * (slope(u_in) - slope(u_out))
+
+    def done(self, s: float) -> bool:
+        return s > self.s_out + self.ramp
+
+
 def find_leader(
     path: PolylinePath,
     s_self: float,
@@ -99,8 +133,14 @@ def find_leader(
     obs: Obstacles,
     self_id: int,
     margin: float = 0.35,
+    nudge: Nudge | None = None,
+    rear_to_center: float = 0.0,
 ) -> tuple[float, float]:
-    """Nearest blocking obstacle ahead along ``path``: (gap [m] bumper to bumper, its speed along the path [m/s])."""
+    """Nearest blocking obstacle ahead along ``path``: (gap [m] bumper to bumper, its speed along the path [m/s]).
+
+    With a ``nudge``, the corridor is shifted by the offset the vehicle will have when its centre reaches each
+    obstacle (the nudge is in rear-axle arc length, ``rear_to_center`` behind the centre).
+    """
     if len(obs.x) == 0:
         return np.inf, 0.0
     sel = obs.owner != self_id
@@ -114,6 +154,8 @@ def find_leader(
     eff_l = c * obs.length[sel] + s * obs.width[sel]
     v_along = obs.v[sel] * np.cos(dh)
     extra_lat = obs.margin[sel] if obs.margin is not None else 0.0
+    if nudge is not None:
+        lat = lat - nudge.at(s_c - rear_to_center)[0]
     ahead = (
         (s_c > s_self + 0.5) & (s_c < s_self + LOOKAHEAD) & (np.abs(lat) < half_width + eff_w / 2 + margin + extra_lat)
     )
@@ -174,6 +216,7 @@ class EgoExpert:
     lane_change: LaneChange | None = None
     old_path: PolylinePath | None = None
     old_s: float = 0.0
+    nudge: Nudge | None = None
     stop_lines: list[tuple[float, int]] = field(default_factory=list)
     speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
     T: float = 1.6
@@ -188,6 +231,9 @@ class EgoExpert:
     def rear_pose(self, t: float) -> np.ndarray:
         p = self.path.interpolate(self.s)
         off, doff_ds = self._offset()
+        if self.nudge is not None:
+            n_off, n_slope = self.nudge.at(self.s)
+            off, doff_ds = off + float(n_off), doff_ds + float(n_slope)
         h = p[2]
         xy = p[:2] + off * np.array([-np.sin(h), np.cos(h)])
         return np.array([xy[0], xy[1], h + float(np.arctan(doff_ds))])
@@ -218,7 +264,14 @@ class EgoExpert:
     def step(self, t: float, tile: Tile, obs: Obstacles) -> None:
         half_l, half_w = EGO_LENGTH / 2, EGO_WIDTH / 2
         s_c = self.s + EGO_REAR_TO_CENTER
-        gap, v_lead = find_leader(self.path, s_c, half_l, half_w, obs, self_id=-1, margin=0.5)
+        if self.nudge is not None and self.nudge.done(self.s):
+            self.nudge = None
+        lc = self.lane_change
+        if self.nudge is None and (lc is None or self.s >= lc.t0 + lc.duration):
+            self.nudge = self._plan_nudge(obs)
+        gap, v_lead = find_leader(
+            self.path, s_c, half_l, half_w, obs, -1, 0.5, nudge=self.nudge, rear_to_center=EGO_REAR_TO_CENTER
+        )
         if (
             self.lane_change is not None
             and self.old_path is not None
@@ -244,6 +297,44 @@ class EgoExpert:
         a = float(np.clip(a_cmd, self.a - self.jerk_down * DT, self.a + release * DT))
         self.s, self.v, self.a = advance(self.s, self.v, a)
         self.old_s += self.v * DT
+
+    def _plan_nudge(self, obs: Obstacles) -> Nudge | None:
+        """A nudge past the static objects ahead that jut into the ego's corridor from one side, if a shift of at
+        most NUDGE_MAX clears them all (walkers, moving traffic and objects in the lane's middle are waited for)."""
+        if len(obs.x) == 0:
+            return None
+        margin = obs.margin if obs.margin is not None else np.zeros(len(obs.x))
+        static = (obs.v < 0.1) & (obs.lookahead_time == 0) & (margin == 0) & (obs.owner != -1)
+        if not static.any():
+            return None
+        s_c = self.s + EGO_REAR_TO_CENTER
+        pts = np.stack([obs.x[static], obs.y[static]], -1)
+        s_o, lat, hp = project_window(self.path, s_c, s_c + LOOKAHEAD + NUDGE_CLUSTER, pts)
+        dh = obs.h[static] - hp
+        c, sn = np.abs(np.cos(dh)), np.abs(np.sin(dh))
+        eff_w = c * obs.width[static] + sn * obs.length[static]
+        eff_l = c * obs.length[static] + sn * obs.width[static]
+        half_w = EGO_WIDTH / 2
+        need = half_w + NUDGE_CLEARANCE - (np.abs(lat) - eff_w / 2)  # shift that clears each object [m]
+        ahead = (s_o > s_c + EGO_LENGTH / 2 + 2.0) & (s_o < s_c + LOOKAHEAD + NUDGE_CLUSTER) & (need > 0)
+        if not ahead.any():
+            return None
+        s_first = float(s_o[ahead].min())
+        if s_first > s_c + LOOKAHEAD:
+            return None  # not yet in the leader search's view
+        group = ahead & (s_o < s_first + NUDGE_CLUSTER)
+        sides = np.sign(lat[group])
+        shift = float(need[group].max())
+        if shift > NUDGE_MAX or np.any(sides != sides[0]) or sides[0] == 0:
+            return None
+        ramp = max(15.0, 3.0 * self.v)
+        half_l = EGO_LENGTH / 2
+        s_in = float((s_o - eff_l / 2)[group].min()) - EGO_REAR_TO_CENTER - half_l - 1.0
+        s_out = float((s_o + eff_l / 2)[group].max()) - EGO_REAR_TO_CENTER + half_l + 1.5
+        room = s_in - self.s
+        if room < 8.0:
+            return None  # too close to shift smoothly: wait behind it
+        return Nudge(s_in=s_in, s_out=s_out, offset=-float(sides[0]) * shift, ramp=min(ramp, room))
 
     def _maybe_change_lane(self, t: float, obs: Obstacles) -> None:
         if self.lane_change is not None and self.s < self.lane_change.t0 + self.lane_change.duration:
@@ -279,6 +370,7 @@ class EgoExpert:
                     continue  # not enough room at speed: slow down behind the blocker first
                 length = room  # crawling: a short manoeuvre at walking pace
             self.lane_change = LaneChange(t0=s_new, duration=length, offset0=float(lat0[0]))
+            self.nudge = None  # the lane change starts from where the nudge had put the ego
             self.stop_lines = []
             return
 
