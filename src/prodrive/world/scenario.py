@@ -12,7 +12,7 @@ from prodrive.geometry.polyline import PolylinePath
 from prodrive.maps.api import MapAPI
 from prodrive.world.agents import IND_HAZARD, IND_LEFT, IND_RIGHT, LaneChange, PathFollower, TrackRecord
 from prodrive.world.network import Direction
-from prodrive.world.simulation import DT, EgoExpert, advance, path_speed_caps, simulate
+from prodrive.world.simulation import DT, EGO_LATERAL_ACCEL, EgoExpert, advance, path_speed_caps, simulate
 from prodrive.world.tiles import Tile
 
 #: Which events each family can host.
@@ -497,7 +497,7 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
         adjacent_paths=adjacent if not junction else {},
         lane_index=ego_k,
         stop_lines=ego_stop_lines,
-        speed_caps=path_speed_caps(route_path, lane_caps),
+        speed_caps=path_speed_caps(route_path, lane_caps, a_lat=EGO_LATERAL_ACCEL),
     )
     ctx = EventContext(
         rng,

@@ -185,6 +185,9 @@ def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: floa
     return np.inf
 
 
+EGO_LATERAL_ACCEL = 3.0  # [m/s^2] the expert's curve speed cap (traffic keeps 2.5); navsim's comfort bound is 4.89
+
+
 def path_speed_caps(
     path: PolylinePath, lane_speed: list[tuple[float, float, float]], a_lat: float = 2.5
 ) -> list[tuple[float, float, float]]:
@@ -220,7 +223,7 @@ class EgoExpert:
     stop_lines: list[tuple[float, int]] = field(default_factory=list)
     speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
     T: float = 1.6
-    s0: float = 4.0
+    s0: float = 3.0
     a_max: float = 1.5
     b: float = 2.0
     a_min: float = -3.8
