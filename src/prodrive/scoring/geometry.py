@@ -277,11 +277,12 @@ def first_contacts(
     """Per (scene, proposal, object): whether the ego polygon ever intersects the object, and the first step it does.
 
     navsim's NC and TTC put an object on a permanent ignore list at its first contact, so only the first contact of
-    each (proposal, object) pair matters. Candidates come from a two-level broad phase, without a (B, K, T, A) tensor:
-    the boxes swept by every proposal and every object over ``chunk`` consecutive steps ((B, K, T / chunk, A)), then
-    the per-step boxes of the surviving triples. The exact separating-axis test (:func:`sat_intersects`) then runs in
-    rounds over each triple's candidate steps in time order (windows of 1, 2, 4, ... steps), and a triple leaves at the
-    first window with a hit, its earliest hit there being its first contact. The box levels only drop pairs whose
+    each (proposal, object) pair matters. Candidates come from a three-level broad phase, without a (B, K, T, A)
+    tensor: the boxes swept by every proposal and every object over the whole horizon ((B, K, A)), then over ``chunk``
+    consecutive steps (for the surviving triples only), then the per-step boxes of the surviving (triple, chunk)
+    pairs. The exact separating-axis test (:func:`sat_intersects`) then runs in rounds over each triple's candidate
+    steps in time order (windows of 1, 2, 4, ... steps), and a triple leaves at the first window with a hit, its
+    earliest hit there being its first contact. The box levels only drop pairs whose
     per-step axis-aligned boxes are disjoint, so the result is that of testing every pair at every step.
 
     Args:
@@ -314,14 +315,29 @@ def first_contacts(
     if step_mask is not None:
         emin = torch.where(step_mask[..., None], emin, torch.full_like(emin, torch.inf))
         emax = torch.where(step_mask[..., None], emax, torch.full_like(emax, -torch.inf))
-    ecmin, ecmax = _chunk_bounds(emin, emax, 2, chunk)  # (B, K, C, 2) swept per chunk
-    ocmin, ocmax = _chunk_bounds(omin, omax, 1, chunk)  # (B, C, A, 2)
-    swept = ((ecmax[:, :, :, None] >= ocmin[:, None]) & (ocmax[:, None] >= ecmin[:, :, :, None])).all(
-        -1
-    )  # (B, K, C, A)
-    bi, ki, ci, ai = torch.nonzero(swept, as_tuple=True)  # time-ordered per (b, k, a): chunks ascend within a triple
+    # level 0: the boxes swept over the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
+    whole = (
+        (emax.amax(2)[:, :, None] >= omin.amin(1)[:, None]) & (omax.amax(1)[:, None] >= emin.amin(2)[:, :, None])
+    ).all(-1)
+    bi, ki, ai = torch.nonzero(whole, as_tuple=True)  # (P0,) each
     if len(bi) == 0:
         return has, first
+    # level 1: the boxes swept per chunk of steps, for the surviving triples only; (P0, C, 2) gathered flat
+    ecmin, ecmax = _chunk_bounds(emin, emax, 2, chunk)  # (B, K, C, 2)
+    ocmin, ocmax = _chunk_bounds(omin, omax, 1, chunk)  # (B, C, A, 2)
+    n_chunks = ecmin.shape[2]
+    ec = torch.arange(n_chunks, device=bi.device)
+    ie = ((bi * k + ki)[:, None] * n_chunks + ec).reshape(-1)
+    io = ((bi[:, None] * n_chunks + ec) * a_n + ai[:, None]).reshape(-1)
+    swept = torch.ones(len(ie), dtype=torch.bool, device=bi.device)
+    for d in range(2):
+        e_lo, e_hi = ecmin[..., d].reshape(-1).index_select(0, ie), ecmax[..., d].reshape(-1).index_select(0, ie)
+        o_lo, o_hi = ocmin[..., d].reshape(-1).index_select(0, io), ocmax[..., d].reshape(-1).index_select(0, io)
+        swept &= (e_hi >= o_lo) & (o_hi >= e_lo)
+    pi, ci = torch.nonzero(swept.view(-1, n_chunks), as_tuple=True)  # chunks ascend within a triple
+    if len(pi) == 0:
+        return has, first
+    bi, ki, ai = bi[pi], ki[pi], ai[pi]
     ti = ci[:, None] * chunk + torch.arange(chunk, device=ci.device)  # (P1, chunk) steps of each triple's chunk
     tc = ti.clamp(max=t - 1)
     # per-step boxes of those steps, gathered from flat (x, y) columns (faster than 3-index advanced indexing)
@@ -338,10 +354,9 @@ def first_contacts(
     bc, kc, tc, ac = bi[pi], ki[pi], ti[pi, si], ai[pi]  # candidate pairs (P,)
     if len(bc) == 0:
         return has, first
-    # candidates in (triple, step) order, and each one's rank among its triple's candidates
+    # the candidates are in (triple, step) order already: triples come out of level 0 in (b, k, a) order, chunks
+    # ascend within a triple and steps within a chunk; each one's rank among its triple's candidates
     triple = (bc * k + kc) * a_n + ac
-    order = torch.argsort(triple * t + tc)
-    bc, kc, tc, ac, triple = bc[order], kc[order], tc[order], ac[order], triple[order]
     _, counts = torch.unique_consecutive(triple, return_counts=True)
     starts = torch.repeat_interleave(torch.cumsum(counts, 0) - counts, counts)
     rank = torch.arange(len(triple), device=triple.device) - starts
