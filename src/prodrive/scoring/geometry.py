@@ -272,7 +272,7 @@ def first_contacts(
     ego_box: tuple | None = None,
     obj_box: tuple | None = None,
     step_mask: torch.Tensor | None = None,
-    chunk: int = 8,
+    chunk: int = 16,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Per (scene, proposal, object): whether the ego polygon ever intersects the object, and the first step it does.
 
