@@ -219,12 +219,31 @@ def corner_box(poly: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     )
 
 
+def _edge_normals(xs: torch.Tensor, ys: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """:func:`_axes` of (V, P) vertex columns as V (nx, ny) pairs of (P,) columns (the same subtractions)."""
+    v = xs.shape[0]
+    return [(-(ys[(i + 1) % v] - ys[i]), xs[(i + 1) % v] - xs[i]) for i in range(v)]
+
+
+def _extent(
+    xs: torch.Tensor, ys: torch.Tensor, nx: torch.Tensor, ny: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`_project` of (V, P) vertex columns on one (P,) axis: min and max of ``x * nx + y * ny`` (P,) each."""
+    lo = hi = xs[0] * nx + ys[0] * ny
+    for i in range(1, xs.shape[0]):
+        p = xs[i] * nx + ys[i] * ny
+        lo, hi = torch.minimum(lo, p), torch.maximum(hi, p)
+    return lo, hi
+
+
 def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """:func:`convex_intersects_dense` of P pairs in two passes: the normals of the first two edges of each polygon
     (the two directions of a box), then, for the pairs none of those separates, the remaining normals.
 
     Each axis is projected with the same arithmetic as the dense test (``x * nx + y * ny``, exact min / max) and a
     pair is separated iff some axis of the full set separates it, so every answer is the dense test's bit for bit.
+    The polygons are held as (V, P) coordinate columns and every axis is one elementwise pass (reductions over the
+    4 vertices or 8 axes of tiny trailing dims cost several times more).
 
     Args:
         a: (P, Va, 2), b: (P, Vb, 2) convex polygons (vertices in order).
@@ -235,19 +254,23 @@ def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     out = torch.zeros(a.shape[0], dtype=torch.bool, device=a.device)
     if a.shape[0] == 0:
         return out
-    ax_a, ax_b = _axes(a), _axes(b)  # (P, Va, 2), (P, Vb, 2) edge normals
+    cols = [c.t().contiguous() for c in (a[..., 0], a[..., 1], b[..., 0], b[..., 1])]  # (V, P) each
 
-    def separated(axes: torch.Tensor, pa: torch.Tensor, pb: torch.Tensor) -> torch.Tensor:
-        amin, amax = _project(pa, axes)
-        bmin, bmax = _project(pb, axes)
-        return (((amax < bmin) | (bmax < amin)) & ~(axes == 0).all(-1)).any(-1)
+    def separated(cols: list[torch.Tensor], first: bool) -> torch.Tensor:
+        ax, ay, bx, by = cols
+        pick = slice(0, 2) if first else slice(2, None)
+        axes = _edge_normals(ax, ay)[pick] + _edge_normals(bx, by)[pick]
+        sep = torch.zeros(ax.shape[1], dtype=torch.bool, device=ax.device)
+        for nx, ny in axes:
+            a_lo, a_hi = _extent(ax, ay, nx, ny)
+            b_lo, b_hi = _extent(bx, by, nx, ny)
+            sep |= ((a_hi < b_lo) | (b_hi < a_lo)) & ~((nx == 0) & (ny == 0))  # a zero axis never separates
+        return sep
 
-    first = torch.cat([ax_a[:, :2], ax_b[:, :2]], dim=1)
-    alive = torch.nonzero(~separated(first, a, b), as_tuple=True)[0]
+    alive = torch.nonzero(~separated(cols, True), as_tuple=True)[0]
     if len(alive) == 0:
         return out
-    rest = torch.cat([ax_a[alive, 2:], ax_b[alive, 2:]], dim=1)
-    out[alive[~separated(rest, a[alive], b[alive])]] = True
+    out[alive[~separated([c[:, alive] for c in cols], False)]] = True
     return out
 
 
