@@ -305,8 +305,8 @@ def first_contacts(
     consecutive steps (for the surviving triples only), then the per-step boxes of the surviving (triple, chunk)
     pairs. The exact separating-axis test (:func:`sat_intersects`) then runs in rounds over each triple's candidate
     steps in time order (windows of 1, 2, 4, ... steps), and a triple leaves at the first window with a hit, its
-    earliest hit there being its first contact. The box levels only drop pairs whose
-    per-step axis-aligned boxes are disjoint, so the result is that of testing every pair at every step.
+    earliest hit there being its first contact. The box levels only drop pairs whose per-step axis-aligned boxes are
+    disjoint, so the result is that of testing every pair at every step.
 
     Args:
         ego: (B, K, T, 4, 2) ego polygons of K proposals in each of B scenes, or a function (scene, proposal, step)
@@ -328,16 +328,16 @@ def first_contacts(
     if a_n == 0 or k == 0:
         return has, first
     omin, omax = corner_box(obj) if obj_box is None else obj_box  # (B, F, A, 2)
-    if frames is None:
-        omin, omax, valid = omin[:, :t], omax[:, :t], valid[:, :t]
-    else:  # only the bounds are gathered per step; the polygons of the few candidate pairs below
-        omin, omax, valid = omin[:, frames], omax[:, frames], valid[:, frames]  # (B, T, A, 2)
     # an absent object (and a masked ego step) has an empty box, so no box test below can pass for it
-    omin = torch.where(valid[..., None], omin, torch.full_like(omin, torch.inf))
-    omax = torch.where(valid[..., None], omax, torch.full_like(omax, -torch.inf))
+    omin = torch.where(valid[..., None], omin, torch.inf)
+    omax = torch.where(valid[..., None], omax, -torch.inf)
+    if frames is None:
+        omin, omax = omin[:, :t], omax[:, :t]
+    else:  # only the bounds are gathered per step; the polygons of the few candidate pairs below
+        omin, omax = omin[:, frames], omax[:, frames]  # (B, T, A, 2)
     if step_mask is not None:
-        emin = torch.where(step_mask[..., None], emin, torch.full_like(emin, torch.inf))
-        emax = torch.where(step_mask[..., None], emax, torch.full_like(emax, -torch.inf))
+        emin = torch.where(step_mask[..., None], emin, torch.inf)
+        emax = torch.where(step_mask[..., None], emax, -torch.inf)
     # level 0: the boxes swept over the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
     whole = (
         (emax.amax(2)[:, :, None] >= omin.amin(1)[:, None]) & (omax.amax(1)[:, None] >= emin.amin(2)[:, :, None])
