@@ -52,6 +52,12 @@ def smoothstep5(u: np.ndarray | float) -> np.ndarray:
     return u**3 * (10 - 15 * u + 6 * u**2)
 
 
+def smoothstep5_slope(u: np.ndarray | float) -> np.ndarray:
+    """d smoothstep5 / du = 30 u^2 (1 - u)^2 on [0, 1], 0 outside."""
+    u = np.clip(u, 0.0, 1.0)
+    return 30 * u**2 * (1 - u) ** 2
+
+
 @dataclass
 class LaneChange:
     """A lateral transition onto ``path``: offset goes from ``offset0`` to 0 over [t0, t0 + duration]."""
@@ -94,7 +100,7 @@ class PathFollower:
             return 0.0, 0.0
         if u <= 0.0:
             return lc.offset0, 0.0
-        du = 30 * u**2 * (1 - u) ** 2 / lc.duration
+        du = smoothstep5_slope(u) / lc.duration
         return float(lc.offset0 * (1 - smoothstep5(u))), float(-lc.offset0 * du)
 
     def pose(self, t: float) -> np.ndarray:

@@ -8,7 +8,17 @@ import numpy as np
 
 from prodrive.datatypes.vehicle import PACIFICA
 from prodrive.geometry.polyline import PolylinePath
-from prodrive.world.agents import IND_LEFT, IND_OFF, IND_RIGHT, LaneChange, PathFollower, TrackRecord, idm_accel
+from prodrive.world.agents import (
+    IND_LEFT,
+    IND_OFF,
+    IND_RIGHT,
+    LaneChange,
+    PathFollower,
+    TrackRecord,
+    idm_accel,
+    smoothstep5,
+    smoothstep5_slope,
+)
 from prodrive.world.tiles import Tile
 
 DT = 0.1  # [s] simulation step
@@ -19,6 +29,10 @@ STOP_LINE_MARGIN = 0.7  # [m] front bumper to stop line when waiting at a red li
 # in curves and overshoots stops, so a driver that passes a walker at 1 m is scored as an at-fault collision.
 PED_LATERAL_MARGIN = 1.5  # [m] extra lateral clearance
 PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
+# ... but only for walkers heading into the path: one strolling along the walkway beside the lane (or standing there)
+# keeps this smaller margin, else a driver in the kerb lane would follow it at walking pace. A waiting walker's known
+# future (the anticipation samples) still carries the full margin once it steps out.
+PED_PARALLEL_MARGIN = 0.5  # [m]
 # Nudging: a driver passes a static object that juts into its lane (kerb-side cones, a barrier, a badly parked car) by
 # shifting within the road, as PDM-Closed's lateral-offset proposals do (their +-1 m), instead of stopping behind it.
 NUDGE_MAX = 1.4  # [m] largest lateral shift
@@ -108,18 +122,11 @@ class Nudge:
 
     def at(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """(offset [m], d offset / ds) at rear-axle arc lengths ``s`` [m]."""
-        from prodrive.world.agents import smoothstep5
-
         s = np.asarray(s, dtype=float)
         u_in = (s - (self.s_in - self.ramp)) / self.ramp
         u_out = (s - self.s_out) / self.ramp
         value = self.offset * (smoothstep5(u_in) - smoothstep5(u_out))
-
-        def slope(u: np.ndarray) -> np.ndarray:
-            u = np.clip(u, 0.0, 1.0)
-            return 30.0 * u**2 * (1 - u) ** 2 / self.ramp
-
-        return value, self.offset * (slope(u_in) - slope(u_out))
+        return value, self.offset * (smoothstep5_slope(u_in) - smoothstep5_slope(u_out)) / self.ramp
 
     def done(self, s: float) -> bool:
         return s > self.s_out + self.ramp
@@ -153,7 +160,10 @@ def find_leader(
     eff_w = c * obs.width[sel] + s * obs.length[sel]
     eff_l = c * obs.length[sel] + s * obs.width[sel]
     v_along = obs.v[sel] * np.cos(dh)
-    extra_lat = obs.margin[sel] if obs.margin is not None else 0.0
+    extra_lat = 0.0
+    if obs.margin is not None:
+        towards = np.sign(lat) * obs.v[sel] * np.sin(dh) < -0.2  # [m/s] lateral speed towards the path's centre
+        extra_lat = np.where(towards, obs.margin[sel], np.minimum(obs.margin[sel], PED_PARALLEL_MARGIN))
     if nudge is not None:
         lat = lat - nudge.at(s_c - rear_to_center)[0]
     ahead = (
@@ -252,9 +262,7 @@ class EgoExpert:
             return 0.0, 0.0
         if u <= 0.0:
             return lc.offset0, 0.0
-        from prodrive.world.agents import smoothstep5
-
-        return float(lc.offset0 * (1 - smoothstep5(u))), float(-lc.offset0 * 30 * u**2 * (1 - u) ** 2 / lc.duration)
+        return float(lc.offset0 * (1 - smoothstep5(u))), float(-lc.offset0 * smoothstep5_slope(u) / lc.duration)
 
     def desired_speed(self) -> float:
         v0 = self.v0
