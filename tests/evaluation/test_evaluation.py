@@ -10,7 +10,7 @@ from prodrive.data.paths import data_paths
 from prodrive.data.scene_filter import load_scene_filter
 from prodrive.datatypes import SensorConfig, Trajectory
 from prodrive.evaluation.cache import CacheJob, cache_file, cache_metrics
-from prodrive.evaluation.evaluate import EvalJob, EvaluationIncompleteError, evaluate_agent
+from prodrive.evaluation.evaluate import EvalJob, EvaluationIncompleteError, evaluate_agent, evaluate_agents
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +45,24 @@ def test_human_scores_high_and_beats_constant_velocity(test_cache, tmp_path):
         "comfort,driving_direction_compliance,score"
     )
     assert lines[-1].split(",")[1] == "average" and len(lines) == human["expected"] + 2
+
+
+def test_agents_evaluated_in_one_pass_score_as_they_do_alone_and_resume_per_agent(test_cache, tmp_path):
+    paths, sf, out, _ = test_cache
+    alone = {}
+    for agent in (HumanAgent(), ConstantVelocityAgent()):
+        evaluate_agent(agent, EvalJob(paths, sf, out, tmp_path / "alone"), progress=False)
+        alone[agent.name()] = (tmp_path / "alone" / f"{agent.name()}.csv").read_text()
+    # constant velocity already done here: the pass only computes the human
+    shutil.copy(tmp_path / "alone" / "constant_velocity.jsonl", tmp_path / "constant_velocity.jsonl")
+    summaries = evaluate_agents(
+        [HumanAgent(), ConstantVelocityAgent()], EvalJob(paths, sf, out, tmp_path), progress=False
+    )
+    assert [s["agent"] for s in summaries] == ["human", "constant_velocity"] and all(s["complete"] for s in summaries)
+    for name, csv in alone.items():
+        assert (tmp_path / f"{name}.csv").read_text() == csv  # bit for bit the same rows
+    with pytest.raises(ValueError, match="names must differ"):
+        evaluate_agents([HumanAgent(), HumanAgent()], EvalJob(paths, sf, out, tmp_path / "x"), progress=False)
 
 
 class _Flaky(AbstractAgent):

@@ -100,21 +100,6 @@ def test_the_expert_waits_behind_objects_it_cannot_pass_within_its_road():
         assert np.abs(states[:, 1]).max() < 1e-9  # no shift
 
 
-def _walker(x: float, y: float, heading: float, v: float) -> Obstacles:
-    w = _obstacles([x], [y], v=v, length=0.6, width=0.6, owner=[3])
-    w.h, w.margin, w.extra_gap = np.full(1, heading), np.full(1, 1.5), np.full(1, 2.0)
-    return w
-
-
-def test_a_walker_strolling_along_the_walkway_does_not_hold_the_expert_up_but_one_stepping_out_does():
-    beside = _walker(60.0, -3.1, 0.0, 1.2)  # on the walkway, 3.1 m right of the lane's centre, walking along
-    crossing = _walker(60.0, -3.1, np.pi / 2, 1.2)  # the same place, heading into the road
-    gap_beside, _ = find_leader(STRAIGHT, 10.0, 2.5, 1.15, beside, -1, margin=0.5)
-    gap_crossing, _ = find_leader(STRAIGHT, 10.0, 2.5, 1.15, crossing, -1, margin=0.5)
-    assert gap_beside == np.inf
-    assert gap_crossing < 50.0
-
-
 def test_every_family_event_is_registered_and_an_unknown_event_is_refused():
     from prodrive.maps.api import MapAPI
     from prodrive.world.scenario import EVENT_REGISTRY, FAMILY_EVENTS, build_log_world

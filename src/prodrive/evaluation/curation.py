@@ -9,7 +9,7 @@ Two steps turn a generated world into a benchmark (docs/world.md):
    what was repaired and what, if anything, is left.
 2. **Curation** (:func:`curate_world`, NAVSIM's navtrain / navtest recipe): the metric caches of both splits are built
    from the written files (``<world>/metric_cache/<split>``), the human and the constant-velocity agent are evaluated
-   on every scene, and two scene filters with explicit tokens are written: ``synthetic_navtrain`` (from
+   on every scene (in one pass), and two scene filters with explicit tokens are written: ``synthetic_navtrain`` (from
    ``synthetic_train``) and ``synthetic_navtest`` (from ``synthetic_test``) keep the scenes where constant velocity
    scores at most ``threshold`` (the ego history cannot simply be extrapolated) and the human at least ``threshold``.
    The unfiltered splits stay.
@@ -31,7 +31,7 @@ from prodrive.data.paths import data_paths
 from prodrive.data.scene_filter import SceneFilter, load_scene_filter, save_scene_filter
 from prodrive.datatypes.sensors import SensorConfig
 from prodrive.evaluation.cache import CacheJob, cache_metrics
-from prodrive.evaluation.evaluate import EvalJob, evaluate_agent
+from prodrive.evaluation.evaluate import EvalJob, evaluate_agents
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.metric_cache import build_metric_cache
 from prodrive.scoring.navsim_inputs import metric_cache_inputs
@@ -125,8 +125,9 @@ def curate_world(world: Path, threshold: float = 0.8, workers: int | None = None
                 f"metric caching failed for {cm['counts']['failed']} scenes of {split}: {cm['failed'][:3]}"
             )
         scores = {}
-        for agent in (HumanAgent(), ConstantVelocityAgent()):
-            evaluate_agent(agent, EvalJob(paths, sf, cache, world / "curation" / split), progress=progress)
+        agents = (HumanAgent(), ConstantVelocityAgent())  # one pass over the scenes for both
+        evaluate_agents(list(agents), EvalJob(paths, sf, cache, world / "curation" / split), progress=progress)
+        for agent in agents:
             rows = [
                 json.loads(line)
                 for line in (world / "curation" / split / f"{agent.name()}.jsonl").read_text().splitlines()

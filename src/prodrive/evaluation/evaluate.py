@@ -77,75 +77,119 @@ def evaluate_agent(
 ) -> dict:
     """Evaluate ``agent``; returns the summary (also written). Raises :class:`EvaluationIncompleteError` at the end
     (after writing everything) when scenes are missing or failed and ``job.allow_partial`` is False."""
-    out = Path(job.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    name = agent.name()
-    log_path = out / f"{name}.jsonl"
+    return evaluate_agents([agent], job, config, progress)[0]
+
+
+def _resume_log(path: Path) -> dict[str, dict]:
     done: dict[str, dict] = {}
-    if log_path.is_file():  # resume
-        for line in log_path.read_text().splitlines():
+    if path.is_file():
+        for line in path.read_text().splitlines():
             if line.strip():
                 row = json.loads(line)
                 done[row["token"]] = row
-    agent.initialize()
+    return done
+
+
+def _failed_row(tok: str, log: str, e: Exception) -> dict:
+    return {
+        "token": tok,
+        "log_name": log,
+        "status": "failed",
+        "error": f"{type(e).__name__}: {e}",
+        "traceback": traceback.format_exc(limit=2),
+    }
+
+
+def evaluate_agents(
+    agents: list[AbstractAgent], job: EvalJob, config: PDMScorerConfig = PDMScorerConfig(), progress: bool = True
+) -> list[dict]:
+    """Evaluate several agents in one pass over the scenes (how curation scores the human and constant velocity).
+
+    Each scene's metric cache is read, verified and turned into a scoring scene once, and the scene and agent input
+    are loaded once, for every agent that has not scored it yet; each agent keeps its own resume log and outputs,
+    exactly those :func:`evaluate_agent` writes (its trajectories are scored in their own batch, as alone). The
+    agents must want the same sensors and map. Returns the summaries in ``agents``' order; raises
+    :class:`EvaluationIncompleteError` after writing everything when one is incomplete and ``job.allow_partial`` is
+    False.
+    """
+    if not agents:
+        return []
+    first = agents[0]
+    for a in agents[1:]:
+        if a.get_sensor_config() != first.get_sensor_config() or a.requires_map != first.requires_map:
+            raise ValueError(f"{a.name()} and {first.name()} want different sensors or maps: evaluate them apart")
+    names = [a.name() for a in agents]
+    if len(set(names)) != len(names):
+        raise ValueError(f"agent names must differ: {names}")
+    out = Path(job.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    log_paths = [out / f"{n}.jsonl" for n in names]
+    done = [_resume_log(p) for p in log_paths]
+    for a in agents:
+        a.initialize()
     loader = SceneLoader(
         job.paths.navsim_logs,
         job.paths.sensor_blobs,
         job.scene_filter,
-        agent.get_sensor_config(),
-        maps_root=job.paths.maps_root if agent.requires_map else None,
+        first.get_sensor_config(),
+        maps_root=job.paths.maps_root if any(a.requires_map for a in agents) else None,
     )
     tokens = loader.tokens
     per_log = {tok: log for log, toks in loader.get_tokens_list_per_log().items() for tok in toks}
     manifest = load_manifest(job.cache_dir, require_complete=False)
     cache_hash = manifest.get("hash")
-    todo = [t for t in tokens if t not in done]
+    todo = [t for t in tokens if any(t not in d for d in done)]
     bar = tqdm(
-        total=len(tokens), initial=len(tokens) - len(todo), desc=f"eval {name}", unit="scene", disable=not progress
+        total=len(tokens),
+        initial=len(tokens) - len(todo),
+        desc=f"eval {' + '.join(names)}",
+        unit="scene",
+        disable=not progress,
     )
     t0 = time.perf_counter()
+    files = [open(p, "a") for p in log_paths]
     try:
-        with open(log_path, "a") as logf:
-            for start in range(0, len(todo), job.batch_size):
-                chunk = todo[start : start + job.batch_size]
-                ready, rows = [], []
-                for tok in chunk:
-                    log = per_log[tok]
-                    path = cache_file(job.cache_dir, log, tok)
-                    if not path.is_file():
-                        rows.append(
+        for start in range(0, len(todo), job.batch_size):
+            chunk = todo[start : start + job.batch_size]
+            ready: list[list[tuple]] = [[] for _ in agents]
+            rows: list[list[dict]] = [[] for _ in agents]
+            for tok in chunk:
+                log = per_log[tok]
+                need = [i for i, d in enumerate(done) if tok not in d]
+                path = cache_file(job.cache_dir, log, tok)
+                if not path.is_file():
+                    for i in need:
+                        rows[i].append(
                             {"token": tok, "log_name": log, "status": "missing", "error": f"no metric cache {path}"}
                         )
-                        continue
-                    block = read_verified(
-                        job.cache_dir, manifest, log, tok, job.verify_cache
-                    )  # a changed file stops the run
+                    continue
+                block = read_verified(job.cache_dir, manifest, log, tok, job.verify_cache)  # a changed file stops it
+                try:
+                    scene = loader.get_scene_from_token(tok) if any(agents[i].requires_scene for i in need) else None
+                    agent_input = loader.get_agent_input_from_token(tok)
+                    scoring_scene = scene_from_interchange(block, str(path))
+                except Exception as e:
+                    for i in need:
+                        rows[i].append(_failed_row(tok, log, e))
+                    continue
+                for i in need:
+                    agent = agents[i]
                     try:
-                        scene = loader.get_scene_from_token(tok) if agent.requires_scene else None
                         traj = agent.compute_trajectory(
-                            loader.get_agent_input_from_token(tok),
-                            scene,
+                            agent_input,
+                            scene if agent.requires_scene else None,
                             block if agent.requires_metric_cache else None,
                         )
-                        ready.append(
-                            (tok, log, _check(traj), scene_from_interchange(block, str(path)), agent.proposal_outputs())
-                        )
+                        ready[i].append((tok, log, _check(traj), scoring_scene, agent.proposal_outputs()))
                     except Exception as e:
-                        rows.append(
-                            {
-                                "token": tok,
-                                "log_name": log,
-                                "status": "failed",
-                                "error": f"{type(e).__name__}: {e}",
-                                "traceback": traceback.format_exc(limit=2),
-                            }
-                        )
-                if ready:
-                    props = torch.tensor(np.stack([r[2] for r in ready]))[:, None]  # (B, 1, 8, 3)
-                    res = score_proposals(props, SceneBatch.collate([r[3] for r in ready]), config)
-                    diag = _world_model_diagnostics(ready, config)
-                    for b, (tok, log, poses, _, _) in enumerate(ready):
-                        rows.append(
+                        rows[i].append(_failed_row(tok, log, e))
+            for i in range(len(agents)):
+                if ready[i]:
+                    props = torch.tensor(np.stack([r[2] for r in ready[i]]))[:, None]  # (B, 1, 8, 3)
+                    res = score_proposals(props, SceneBatch.collate([r[3] for r in ready[i]]), config)
+                    diag = _world_model_diagnostics(ready[i], config)
+                    for b, (tok, log, poses, _, _) in enumerate(ready[i]):
+                        rows[i].append(
                             {
                                 "token": tok,
                                 "log_name": log,
@@ -155,15 +199,26 @@ def evaluate_agent(
                                 "trajectory": poses.tolist(),
                             }
                         )
-                for r in rows:
-                    logf.write(json.dumps(r) + "\n")
-                    done[r["token"]] = r
-                logf.flush()
-                bar.update(len(chunk))
+                for r in rows[i]:
+                    files[i].write(json.dumps(r) + "\n")
+                    done[i][r["token"]] = r
+                files[i].flush()
+            bar.update(len(chunk))
     finally:
+        for f in files:
+            f.close()
         bar.close()
-    rows = [done[t] for t in tokens if t in done]
-    return _write_outputs(name, job, rows, tokens, config, cache_hash, time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    summaries, errors = [], []
+    for name, d in zip(names, done):
+        try:
+            rows = [d[t] for t in tokens if t in d]
+            summaries.append(_write_outputs(name, job, rows, tokens, config, cache_hash, seconds))
+        except EvaluationIncompleteError as e:
+            errors.append(str(e))
+    if errors:
+        raise EvaluationIncompleteError("; ".join(errors))
+    return summaries
 
 
 def _world_model_diagnostics(ready: list[tuple], config: PDMScorerConfig) -> list[dict]:

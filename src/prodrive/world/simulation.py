@@ -29,10 +29,6 @@ STOP_LINE_MARGIN = 0.7  # [m] front bumper to stop line when waiting at a red li
 # in curves and overshoots stops, so a driver that passes a walker at 1 m is scored as an at-fault collision.
 PED_LATERAL_MARGIN = 1.5  # [m] extra lateral clearance
 PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
-# ... but only for walkers heading into the path: one strolling along the walkway beside the lane (or standing there)
-# keeps this smaller margin, else a driver in the kerb lane would follow it at walking pace. A waiting walker's known
-# future (the anticipation samples) still carries the full margin once it steps out.
-PED_PARALLEL_MARGIN = 0.5  # [m]
 # Nudging: a driver passes a static object that juts into its lane (kerb-side cones, a barrier, a badly parked car) by
 # shifting within the road, as PDM-Closed's lateral-offset proposals do (their +-1 m), instead of stopping behind it.
 NUDGE_MAX = 1.4  # [m] largest lateral shift
@@ -160,10 +156,7 @@ def find_leader(
     eff_w = c * obs.width[sel] + s * obs.length[sel]
     eff_l = c * obs.length[sel] + s * obs.width[sel]
     v_along = obs.v[sel] * np.cos(dh)
-    extra_lat = 0.0
-    if obs.margin is not None:
-        towards = np.sign(lat) * obs.v[sel] * np.sin(dh) < -0.2  # [m/s] lateral speed towards the path's centre
-        extra_lat = np.where(towards, obs.margin[sel], np.minimum(obs.margin[sel], PED_PARALLEL_MARGIN))
+    extra_lat = obs.margin[sel] if obs.margin is not None else 0.0
     if nudge is not None:
         lat = lat - nudge.at(s_c - rear_to_center)[0]
     ahead = (
