@@ -287,6 +287,16 @@ def _chunk_bounds(lo: torch.Tensor, hi: torch.Tensor, dim: int, chunk: int) -> t
     return lo.reshape(shape).amin(dim + 1), hi.reshape(shape).amax(dim + 1)
 
 
+def _gathered_overlap(a: tuple, ia: torch.Tensor, b: tuple, ib: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``mask`` and whether boxes ``a`` at flat indices ``ia`` overlap boxes ``b`` at ``ib``; ``a`` / ``b`` are
+    (lo, hi) pairs of (..., 2) bounds, gathered per coordinate from flat columns (faster than multi-index indexing)."""
+    for d in range(2):
+        a_lo, a_hi = (x[..., d].reshape(-1).index_select(0, ia) for x in a)
+        b_lo, b_hi = (x[..., d].reshape(-1).index_select(0, ib) for x in b)
+        mask = mask & (a_hi >= b_lo) & (b_hi >= a_lo)
+    return mask
+
+
 def first_contacts(
     ego,
     obj: torch.Tensor,
@@ -352,27 +362,17 @@ def first_contacts(
     ec = torch.arange(n_chunks, device=bi.device)
     ie = ((bi * k + ki)[:, None] * n_chunks + ec).reshape(-1)
     io = ((bi[:, None] * n_chunks + ec) * a_n + ai[:, None]).reshape(-1)
-    swept = torch.ones(len(ie), dtype=torch.bool, device=bi.device)
-    for d in range(2):
-        e_lo, e_hi = ecmin[..., d].reshape(-1).index_select(0, ie), ecmax[..., d].reshape(-1).index_select(0, ie)
-        o_lo, o_hi = ocmin[..., d].reshape(-1).index_select(0, io), ocmax[..., d].reshape(-1).index_select(0, io)
-        swept &= (e_hi >= o_lo) & (o_hi >= e_lo)
+    swept = _gathered_overlap((ecmin, ecmax), ie, (ocmin, ocmax), io, torch.ones_like(ie, dtype=torch.bool))
     pi, ci = torch.nonzero(swept.view(-1, n_chunks), as_tuple=True)  # chunks ascend within a triple
     if len(pi) == 0:
         return has, first
     bi, ki, ai = bi[pi], ki[pi], ai[pi]
     ti = ci[:, None] * chunk + torch.arange(chunk, device=ci.device)  # (P1, chunk) steps of each triple's chunk
     tc = ti.clamp(max=t - 1)
-    # per-step boxes of those steps, gathered from flat (x, y) columns (faster than 3-index advanced indexing)
+    # per-step boxes of those steps
     ie = ((bi * k + ki)[:, None] * t + tc).reshape(-1)
     io = ((bi[:, None] * t + tc) * a_n + ai[:, None]).reshape(-1)
-    overlap = ti.reshape(-1) < t
-    for d in range(2):
-        ex_lo, ex_hi = emin[..., d].reshape(-1), emax[..., d].reshape(-1)
-        ob_lo, ob_hi = omin[..., d].reshape(-1), omax[..., d].reshape(-1)
-        overlap &= (ex_hi.index_select(0, ie) >= ob_lo.index_select(0, io)) & (
-            ob_hi.index_select(0, io) >= ex_lo.index_select(0, ie)
-        )
+    overlap = _gathered_overlap((emin, emax), ie, (omin, omax), io, ti.reshape(-1) < t)
     pi, si = torch.nonzero(overlap.view(-1, chunk), as_tuple=True)
     bc, kc, tc, ac = bi[pi], ki[pi], ti[pi, si], ai[pi]  # candidate pairs (P,)
     if len(bc) == 0:
