@@ -128,6 +128,12 @@ class Nudge:
         return s > self.s_out + self.ramp
 
 
+def _extent_across_along(dh: np.ndarray, length: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Extent [m] of boxes turned by ``dh`` [rad] from a path: across it and along it, (A,) each."""
+    c, s = np.abs(np.cos(dh)), np.abs(np.sin(dh))
+    return c * width + s * length, c * length + s * width
+
+
 def find_leader(
     path: PolylinePath,
     s_self: float,
@@ -152,9 +158,7 @@ def find_leader(
     pts = np.stack([obs.x[sel], obs.y[sel]], -1)
     s_c, lat, hp = project_window(path, s_self - 5.0, s_self + LOOKAHEAD, pts)
     dh = obs.h[sel] - hp
-    c, s = np.abs(np.cos(dh)), np.abs(np.sin(dh))
-    eff_w = c * obs.width[sel] + s * obs.length[sel]
-    eff_l = c * obs.length[sel] + s * obs.width[sel]
+    eff_w, eff_l = _extent_across_along(dh, obs.length[sel], obs.width[sel])
     v_along = obs.v[sel] * np.cos(dh)
     extra_lat = obs.margin[sel] if obs.margin is not None else 0.0
     if nudge is not None:
@@ -315,9 +319,7 @@ class EgoExpert:
         pts = np.stack([obs.x[static], obs.y[static]], -1)
         s_o, lat, hp = project_window(self.path, s_c, s_c + LOOKAHEAD + NUDGE_CLUSTER, pts)
         dh = obs.h[static] - hp
-        c, sn = np.abs(np.cos(dh)), np.abs(np.sin(dh))
-        eff_w = c * obs.width[static] + sn * obs.length[static]
-        eff_l = c * obs.length[static] + sn * obs.width[static]
+        eff_w, eff_l = _extent_across_along(dh, obs.length[static], obs.width[static])
         half_w = EGO_WIDTH / 2
         need = half_w + NUDGE_CLEARANCE - (np.abs(lat) - eff_w / 2)  # shift that clears each object [m]
         ahead = (s_o > s_c + EGO_LENGTH / 2 + 2.0) & (s_o < s_c + LOOKAHEAD + NUDGE_CLUSTER) & (need > 0)
