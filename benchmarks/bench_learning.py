@@ -20,6 +20,13 @@ per family), validation PDMS (held-out train logs) against test PDMS (the genera
 
 A variant ``NAME@N`` trains on the first N training scenes (``data.limit_scenes``): ``--variants
 transfuser@1000,transfuser@2000,transfuser`` is a learning curve at one budget.
+
+Across sittings on machines that keep nothing but the repository, ``--keep DIR`` (a folder in the repository) holds
+the durable part of the study: after every chunk, each finished unit's training summary and CSV log, its evaluations
+and BEV IoU (no checkpoints, no caches) are copied there, and committed with ``--commit``; at start, whatever OUT lacks
+is restored from it, so the harness skips those units. DIR records the SHA-256 of the world's ``world.json``; a study
+restored onto a different world stops with one line (exit status 2). The world itself is regenerated with the same
+``prodrive world`` command (deterministic per seed).
 """
 
 from __future__ import annotations
@@ -54,6 +61,8 @@ VARIANTS = {
     "ltf": ["model=ltf"],
     "ego_status_mlp": ["model=ego_status_mlp", "train.batch_size=32", "train.max_epochs=30"],
 }
+KEEP_SKIP = ("checkpoints",)  # never archived by --keep: weights (large, and not needed once evaluated)
+KEEP_MAX_BYTES = 4_000_000
 BASELINES = ("constant_velocity", "human", "pdm_closed")  # deterministic: one evaluation each, no training
 METRICS = (
     ("NC", "no_at_fault_collisions"),
@@ -84,6 +93,21 @@ def ci_cell(c) -> str:
     return f"{100 * c.mean:+.1f} [{100 * c.low:+.1f}, {100 * c.high:+.1f}]{'*' if c.excludes_zero else ''}"
 
 
+def fail(msg: str) -> None:
+    """Bad input: one line on stderr, exit status 2."""
+    print(f"bench_learning: {msg}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def world_fingerprint(world: Path) -> str:
+    import hashlib
+
+    manifest = world / "world.json"
+    if not manifest.is_file():
+        fail(f"{manifest}: missing (not a generated world?)")
+    return hashlib.sha256(manifest.read_bytes()).hexdigest()
+
+
 def eval_done(eval_dir: Path, agent: str) -> bool:
     summary = eval_dir / f"{agent}.summary.json"
     return summary.is_file() and json.loads(summary.read_text()).get("complete", False)
@@ -99,9 +123,10 @@ class Study:
         self.seeds = [int(s) for s in str(args.seeds).split(",")]
         for v in self.variants:
             if v.partition("@")[0] not in VARIANTS:
-                raise SystemExit(f"unknown variant {v!r}; known: {sorted(VARIANTS)}")
+                fail(f"unknown variant {v!r}; known: {sorted(VARIANTS)}")
         if args.reference and args.reference not in self.variants + list(BASELINES):
-            raise SystemExit(f"--reference {args.reference!r} is not among the variants {self.variants}")
+            fail(f"--reference {args.reference!r} is not among the variants {self.variants}")
+        self.keep = Path(args.keep) if args.keep else None
         times_path = self.out / "times.json"
         self.times = json.loads(times_path.read_text()) if times_path.is_file() else {}
 
@@ -127,9 +152,62 @@ class Study:
         self.times[key] = seconds
         atomic_write_text(self.out / "times.json", json.dumps(self.times, indent=1) + "\n")
 
+    # --- --keep: the durable part of the study, in the repository ----------------------------------------------------
+    def restore(self) -> None:
+        """Check DIR's world fingerprint, then copy every kept file OUT lacks (first call of a sitting)."""
+        from prodrive.data.atomic import atomic_write_text
+
+        sha = world_fingerprint(Path(self.args.world))
+        stamp = self.keep / "world.json"
+        if stamp.is_file():
+            kept = json.loads(stamp.read_text())["world_sha256"]
+            if kept != sha:
+                fail(f"{stamp}: the kept study ran on world.json sha256 {kept[:12]}, --world is {sha[:12]}")
+        else:
+            self.keep.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(stamp, json.dumps({"world": str(self.args.world), "world_sha256": sha}, indent=1) + "\n")
+        n = 0
+        for src in (self.keep / "out").rglob("*") if (self.keep / "out").is_dir() else []:
+            dst = self.out / src.relative_to(self.keep / "out")
+            if src.is_file() and not dst.exists():
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(src, dst)
+                n += 1
+        if n:
+            print(f"restored {n} files of finished units from {self.keep}")
+
+    def unit_done(self, v: str, s: int | None) -> bool:
+        agent = v if s is None else self.agent_of(v)
+        return all(eval_done(self.eval_dir(sp, v, s), agent) for sp in self.test_splits)
+
+    def archive(self) -> list[str]:
+        """Copy the finished units' small files (no checkpoints) into DIR/out; returns DIR's paths for git."""
+        units = [(b, None) for b in BASELINES] + [(v, s) for s in self.seeds for v in self.variants]
+        for v, s in units:
+            if not self.unit_done(v, s):
+                continue
+            roots = [self.eval_dir(sp, v, s) for sp in self.test_splits]
+            if s is not None:
+                roots += [self.run_dir(v, s), self.out / "bev_iou" / v]
+            for root in roots:
+                for src in root.rglob("*") if root.is_dir() else []:
+                    rel = src.relative_to(self.out)
+                    if not src.is_file() or KEEP_SKIP[0] in rel.parts or src.stat().st_size > KEEP_MAX_BYTES:
+                        continue
+                    dst = self.keep / "out" / rel
+                    if not dst.is_file() or dst.stat().st_size != src.stat().st_size:
+                        dst.parent.mkdir(parents=True, exist_ok=True)
+                        shutil.copyfile(src, dst)
+        if (self.out / "times.json").is_file():
+            (self.keep / "out").mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(self.out / "times.json", self.keep / "out" / "times.json")
+        return [str(self.keep)]
+
     # --- steps -----------------------------------------------------------------------------------------------------
     def prepare(self) -> None:
         self.out.mkdir(parents=True, exist_ok=True)
+        if self.keep:
+            self.restore()
         self.caches = {}
         for split in ("synthetic_train", "synthetic_test"):
             own = Path(self.args.world) / "metric_cache" / split
@@ -355,6 +433,8 @@ class Study:
                 if src.is_file():
                     shutil.copyfile(src, prefix.with_suffix(f".{ext}"))
                     files.append(str(prefix.with_suffix(f".{ext}")))
+            if self.keep:
+                files += self.archive()
             if self.args.commit and files:
                 subprocess.run(["git", "add", *files], check=True)
                 done = sum(len(s) for v, s in rows if v not in BASELINES)
@@ -471,9 +551,12 @@ def main() -> None:
     )
     ap.add_argument("--results", default="", help="also copy the tables to PREFIX.{json,md,png} after every chunk")
     ap.add_argument("--commit", action="store_true", help="git-commit the --results files after every chunk")
+    ap.add_argument("--keep", default="", help="a repository folder that holds the finished units across sittings")
     args = ap.parse_args()
     if args.commit and not args.results:
-        raise SystemExit("--commit needs --results PREFIX")
+        fail("--commit needs --results PREFIX")
+    if args.keep and not args.results:
+        fail("--keep needs --results PREFIX (the tables are rebuilt and archived together)")
     Study(args).main()
 
 

@@ -1,0 +1,68 @@
+"""The learning study's ``--keep`` folder (benchmarks/bench_learning.py) carries finished units across sittings."""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import bench_learning  # noqa: E402
+
+
+def _args(tmp_path: Path, world: Path, out: str) -> argparse.Namespace:
+    return argparse.Namespace(
+        world=str(world),
+        out=str(tmp_path / out),
+        variants="transfuser",
+        seeds="0",
+        reference="",
+        test_splits="synthetic_navtest",
+        keep=str(tmp_path / "keep"),
+        results=str(tmp_path / "res" / "study"),
+        commit=False,
+    )
+
+
+def _finish_unit(study: bench_learning.Study) -> None:
+    """What a finished (transfuser, seed 0) unit leaves on disk: summary, log, checkpoint, evaluation."""
+    run = study.run_dir("transfuser", 0)
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints" / "last.ckpt").write_bytes(b"weights")
+    (run / "train_summary.json").write_text("{}")
+    ev = study.eval_dir("synthetic_navtest", "transfuser", 0)
+    ev.mkdir(parents=True)
+    (ev / "transfuser.summary.json").write_text(json.dumps({"complete": True}))
+    (ev / "transfuser.csv").write_text("token,score\n")
+
+
+def test_keep_restores_finished_units_without_checkpoints_into_a_fresh_out(tmp_path):
+    world = tmp_path / "world"
+    world.mkdir()
+    (world / "world.json").write_text('{"seed": 0}')
+    first = bench_learning.Study(_args(tmp_path, world, "out1"))
+    first.restore()  # stamps the world
+    _finish_unit(first)
+    first.archive()
+    assert not list((tmp_path / "keep").rglob("*.ckpt"))
+
+    second = bench_learning.Study(_args(tmp_path, world, "out2"))
+    second.out.mkdir()
+    second.restore()
+    assert (second.run_dir("transfuser", 0) / "train_summary.json").is_file()
+    assert second.unit_done("transfuser", 0)  # the harness skips its training and evaluation
+    assert not (second.run_dir("transfuser", 0) / "checkpoints").exists()
+
+
+def test_keep_refuses_a_different_world_with_exit_status_2(tmp_path, capsys):
+    world = tmp_path / "world"
+    world.mkdir()
+    (world / "world.json").write_text('{"seed": 0}')
+    bench_learning.Study(_args(tmp_path, world, "out1")).restore()
+    (world / "world.json").write_text('{"seed": 1}')
+    with pytest.raises(SystemExit) as exc:
+        bench_learning.Study(_args(tmp_path, world, "out2")).restore()
+    assert exc.value.code == 2
+    assert "world.json sha256" in capsys.readouterr().err
