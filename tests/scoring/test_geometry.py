@@ -54,7 +54,7 @@ def test_polygon_index_matches_shapely_contains_including_boundaries_and_holes()
     assert (got == ref).all()
 
 
-def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_edges_and_vertices():
+def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_quadrants_edges_and_vertices():
     rng = np.random.default_rng(1)
     polys = [
         shapely.box(-10, -5.25, 30, 5.25),
@@ -66,7 +66,7 @@ def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_edges_and_vertices(
     edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
     verts = np.concatenate([e[:, 0] for e in edges])
     on_edges = np.concatenate([e[:, 0] + rng.uniform(0, 1, (len(e), 1)) * (e[:, 1] - e[:, 0]) for e in edges])
-    cells = np.round(rng.uniform(-35, 35, (3000, 2)) * 2) / 2  # grid-line coordinates (cell side 0.5 m)
+    cells = np.round(rng.uniform(-35, 35, (3000, 2)) * 4) / 4  # cell and quadrant lines (cell side 0.5 m)
     pts = np.concatenate(
         [
             rng.uniform(-35, 35, (20000, 2)),

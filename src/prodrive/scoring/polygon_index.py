@@ -9,8 +9,9 @@ query's y are tested for incidence.
 For many queries (a batch of proposals) a :class:`CellGrid` answers most of them without the slab test: a uniform
 grid over the polygons is classified once per scene, per (cell, polygon), as inside, outside or boundary (an edge
 passes within ``GRID_MARGIN`` of the cell). Every point of an inside / outside cell is at least that far from every
-edge, where the float crossing-number test is provably right, so it gets its cell's answer; only points in boundary
-cells go through the slab test. Both paths give the same bits.
+edge, where the float crossing-number test is provably right, so it gets its cell's answer. A boundary (cell,
+polygon) pair is classified once more on its 2 x 2 quadrants the same way; only points in boundary quadrants go
+through the slab test (about half as many as boundary cells held). Both paths give the same bits.
 """
 
 from __future__ import annotations
@@ -34,9 +35,10 @@ class CellGrid:
 
     Attributes:
         origin: (2,) lower-left corner [m]. cell: side [m]. nx, ny: cells along x and y (cell id ix * ny + iy).
-        start: (nx * ny + 1,) int32 offsets into ``polys`` / ``state`` (compressed rows: cells list only the polygons
-            they are inside of or on the boundary of). polys: (E,) int16 polygon ids. state: (E,) int8, 1 = the cell is
-            inside the polygon, 2 = boundary (the exact test decides).
+        start: (nx * ny + 1,) int32 offsets into ``polys`` / ``quadrant_state`` (compressed rows: cells list only the
+            polygons they are inside of or on the boundary of). polys: (E,) int16 polygon ids. quadrant_state: (E, 4)
+            int8, the class of each quadrant of the entry's cell (index 2 * qx + qy, qx / qy = 0 for the lower half):
+            0 outside, 1 inside, 2 boundary (the exact test decides); all 1 for an inside entry.
     """
 
     origin: torch.Tensor
@@ -45,15 +47,17 @@ class CellGrid:
     ny: int
     start: torch.Tensor
     polys: torch.Tensor
-    state: torch.Tensor
+    quadrant_state: torch.Tensor
 
     def lookup(
         self, px: torch.Tensor, py: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(Q,) points -> whether each lies in the window (Q,), and the entries of their cells as a sparse list:
-        point index, polygon id and state (1 inside, 2 boundary), (E,) each."""
-        ix = torch.floor((px - self.origin[0]) / self.cell).long()
-        iy = torch.floor((py - self.origin[1]) / self.cell).long()
+        point index, polygon id and state (0 outside, 1 inside, 2 boundary: the exact test decides), (E,) each."""
+        # quadrant indices first; the cell is their half (dividing by a power of two is exact, so both agree)
+        sx = torch.floor((px - self.origin[0]) / (0.5 * self.cell)).long()
+        sy = torch.floor((py - self.origin[1]) / (0.5 * self.cell)).long()
+        ix, iy = torch.div(sx, 2, rounding_mode="floor"), torch.div(sy, 2, rounding_mode="floor")
         ok = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
         cell = ix.clamp(0, self.nx - 1) * self.ny + iy.clamp(0, self.ny - 1)
         lo = self.start[cell].long()
@@ -61,7 +65,9 @@ class CellGrid:
         qi = torch.repeat_interleave(torch.arange(len(px), device=px.device), n)
         first = torch.cumsum(n, 0) - n
         j = lo[qi] + torch.arange(len(qi), device=px.device) - first[qi]
-        return ok, qi, self.polys[j].long(), self.state[j]
+        quad = (sx - 2 * ix) * 2 + (sy - 2 * iy)  # (Q,) each point's quadrant of its cell
+        state = self.quadrant_state.view(-1).index_select(0, j * 4 + quad.index_select(0, qi))
+        return ok, qi, self.polys.index_select(0, j).long(), state
 
 
 @dataclass
@@ -197,6 +203,7 @@ class PolygonIndex:
         cx, cy = c0[:, None, 0] + off[None, :, 0], c0[:, None, 1] + off[None, :, 1]  # (pieces, span^2)
         ok = (cx <= c1[:, None, 0]) & (cy <= c1[:, None, 1]) & (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
         boundary = np.unique((cx * ny + cy)[ok] * m + np.broadcast_to(own[pe][:, None], cx.shape)[ok])
+        quadrant_state = self._quadrant_states(boundary, origin, side, ny, m, e, own)
         # every other cell inside a polygon's box: runs of such cells along a column hold no edge, so one centre test
         # (exact slab test) classifies a whole run
         cand = []
@@ -222,9 +229,11 @@ class PolygonIndex:
             self._exact_pairs(t(centre[:, 0]), t(centre[:, 1]), torch.as_tensor(poly[heads], device=dev)).cpu().numpy()
         )
         inside = head_in[run]
+        near = (quadrant_state != 0).any(1)  # a boundary entry whose quadrants are all outside is no entry
+        boundary, quadrant_state = boundary[near], quadrant_state[near]
         cells = np.concatenate([boundary // m, cell[inside]])
         polys = np.concatenate([boundary % m, poly[inside]])
-        state = np.concatenate([np.full(len(boundary), 2, dtype=np.int8), np.ones(int(inside.sum()), dtype=np.int8)])
+        quadrant_state = np.concatenate([quadrant_state, np.ones((int(inside.sum()), 4), dtype=np.int8)])
         order = np.argsort(cells, kind="stable")
         count = np.bincount(cells, minlength=nx * ny)
         start = np.zeros(nx * ny + 1, dtype=np.int32)
@@ -236,8 +245,47 @@ class PolygonIndex:
             ny=ny,
             start=torch.as_tensor(start, device=dev),
             polys=torch.as_tensor(polys[order].astype(np.int16), device=dev),
-            state=torch.as_tensor(state[order], device=dev),
+            quadrant_state=torch.as_tensor(quadrant_state[order], device=dev),
         )
+
+    def _quadrant_states(
+        self, boundary: np.ndarray, origin: np.ndarray, side: float, ny: int, m: int, e: np.ndarray, own: np.ndarray
+    ) -> np.ndarray:
+        """(NB, 4) int8 class of every quadrant of the NB boundary (cell, polygon) keys ``cell * m + polygon``: 2 where
+        an edge of the polygon passes within ``GRID_MARGIN`` (edges cut into pieces no longer than a quadrant), else
+        the exact test of the quadrant's centre (1 inside, 0 outside), which holds for its every point."""
+        dev, dtype = self.bbox.device, self.bbox.dtype
+        half, qy = 0.5 * side, 2 * ny  # quadrant side, quadrants per grid column
+        cell, poly = boundary // m, boundary % m
+        # the quadrants' keys (quadrant id * m + polygon), quadrant id = (2 ix + dx) * 2 ny + 2 iy + dy
+        dx, dy = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
+        qx, qyy = 2 * (cell // ny)[:, None] + dx, 2 * (cell % ny)[:, None] + dy  # (NB, 4)
+        keys = (qx * qy + qyy) * m + poly[:, None]
+        # quadrants an edge piece touches, only for the polygons and cells at hand
+        sel = np.isin(own, np.unique(poly))
+        es, os_ = e[sel], own[sel]
+        length = np.hypot(*(es[:, 1] - es[:, 0]).T)
+        pieces = np.maximum(1, np.ceil(length / half)).astype(np.int64)
+        pe = np.repeat(np.arange(len(es)), pieces)
+        step = np.arange(len(pe)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+        s0, s1 = step / pieces[pe], (step + 1) / pieces[pe]
+        a, d = es[pe, 0], es[pe, 1] - es[pe, 0]
+        p0, p1 = a + d * s0[:, None], a + d * s1[:, None]
+        c0 = np.floor((np.minimum(p0, p1) - GRID_MARGIN - origin) / half).astype(np.int64)
+        c1 = np.floor((np.maximum(p0, p1) + GRID_MARGIN - origin) / half).astype(np.int64)
+        span = int((c1 - c0).max()) + 1 if len(pe) else 1
+        off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="ij"), -1).reshape(-1, 2)
+        cx, cy = c0[:, None, 0] + off[None, :, 0], c0[:, None, 1] + off[None, :, 1]  # (pieces, span^2)
+        ok = (cx <= c1[:, None, 0]) & (cy <= c1[:, None, 1]) & (cx >= 0) & (cy >= 0) & (cy < qy)
+        touched = np.unique((cx * qy + cy)[ok] * m + np.broadcast_to(os_[pe][:, None], cx.shape)[ok])
+        state = np.where(np.isin(keys, touched), 2, 0).astype(np.int8)
+        pure = np.nonzero(state.reshape(-1) == 0)[0]
+        if len(pure):
+            centre = origin + (np.stack([qx.reshape(-1)[pure], qyy.reshape(-1)[pure]], 1) + 0.5) * half
+            t = lambda v: torch.as_tensor(v, dtype=dtype, device=dev)  # noqa: E731
+            mi = torch.as_tensor(np.repeat(poly, 4)[pure], device=dev)
+            state.reshape(-1)[pure] = self._exact_pairs(t(centre[:, 0]), t(centre[:, 1]), mi).cpu().numpy()
+        return state
 
     def contains(
         self,
@@ -300,8 +348,8 @@ class PolygonIndex:
         if group_mask is not None:
             take &= group_mask[qi % group_mask.shape[0], mi]
         qi, mi, state = qi[take], mi[take], state[take]
-        edge = state == 2  # boundary cells: the exact test
-        hit = ~edge
+        edge = state == 2  # boundary quadrants: the exact test
+        hit = state == 1
         hit[edge] = self._exact_pairs(px[qi[edge]], py[qi[edge]], mi[edge])
         qi, mi = qi[hit], mi[hit]
         rest = torch.nonzero(~ok, as_tuple=True)[0]  # outside the window: the slab test
