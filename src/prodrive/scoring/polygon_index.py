@@ -16,7 +16,7 @@ through the slab test (about half as many as boundary cells held). Both paths gi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -48,6 +48,24 @@ class CellGrid:
     start: torch.Tensor
     polys: torch.Tensor
     quadrant_state: torch.Tensor
+    _subsets: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def subset(self, keep: torch.Tensor) -> "CellGrid":
+        """The grid restricted to the polygons ``keep`` (M,) bool (cached per mask): the entries of the others are
+        dropped once, not filtered on every lookup."""
+        key = keep.cpu().numpy().tobytes()
+        sub = self._subsets.get(key)
+        if sub is None:
+            take = keep[self.polys.long()]  # (E,)
+            owner = torch.repeat_interleave(
+                torch.arange(len(self.start) - 1, device=take.device), (self.start[1:] - self.start[:-1]).long()
+            )
+            start = torch.zeros_like(self.start)
+            start[1:] = torch.cumsum(torch.bincount(owner[take], minlength=len(self.start) - 1), 0)
+            sub = self._subsets[key] = CellGrid(
+                self.origin, self.cell, self.nx, self.ny, start, self.polys[take], self.quadrant_state[take]
+            )
+        return sub
 
     def lookup(
         self, px: torch.Tensor, py: torch.Tensor
@@ -341,13 +359,32 @@ class PolygonIndex:
             qi, mi = torch.nonzero(inb, as_tuple=True)  # candidate pairs
             hit = self._exact_pairs(px[qi], py[qi], mi)
             return qi[hit], mi[hit]
-        ok, qi, mi, state = self.grid(grid_center).lookup(px, py)  # (Q,), then (E,) entries of the points' cells
-        take = torch.ones_like(qi, dtype=torch.bool)
-        if polygon_mask is not None:
-            take &= polygon_mask[qi, mi] if polygon_mask.ndim == 2 else polygon_mask[mi]
-        if group_mask is not None:
-            take &= group_mask[qi % group_mask.shape[0], mi]
-        qi, mi, state = qi[take], mi[take], state[take]
+        grid = self.grid(grid_center)
+        if group_mask is not None and polygon_mask is None:
+            # one lookup per distinct row of the group mask, in the grid restricted to that row's polygons
+            g = group_mask.shape[0]
+            rows: dict[bytes, list[int]] = {}
+            for r in range(g):
+                rows.setdefault(group_mask[r, :m].cpu().numpy().tobytes(), []).append(r)
+            ok = torch.zeros(q, dtype=torch.bool, device=points.device)
+            parts = []
+            for slots in rows.values():
+                ids = (
+                    torch.arange(0, q, g, device=points.device)[:, None] + torch.tensor(slots, device=points.device)
+                ).reshape(-1)  # (Q / G * len(slots),) the points of these rows
+                ok_s, qi_s, mi_s, st_s = grid.subset(group_mask[slots[0], :m]).lookup(px[ids], py[ids])
+                ok[ids] = ok_s
+                parts.append((ids[qi_s], mi_s, st_s))
+            qi, mi, state = (torch.cat(c) for c in zip(*parts))
+        else:
+            ok, qi, mi, state = grid.lookup(px, py)  # (Q,), then (E,) entries of the points' cells
+            if polygon_mask is not None or group_mask is not None:
+                take = torch.ones_like(qi, dtype=torch.bool)
+                if polygon_mask is not None:
+                    take &= polygon_mask[qi, mi] if polygon_mask.ndim == 2 else polygon_mask[mi]
+                if group_mask is not None:
+                    take &= group_mask[qi % group_mask.shape[0], mi]
+                qi, mi, state = qi[take], mi[take], state[take]
         edge = state == 2  # boundary quadrants: the exact test
         hit = state == 1
         hit[edge] = self._exact_pairs(px[qi[edge]], py[qi[edge]], mi[edge])
