@@ -63,6 +63,7 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     corner_drivable = torch.zeros((b, s_all, 4), dtype=torch.bool, device=coords.device)
     center_route = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
     rear_inter = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
+    hits = []  # per scene: (point, polygon) hits with the point index offset to the whole batch
     for i, idx in enumerate(batch.polygon_indices):
         mi = idx.num_polygons
         centre = (
@@ -70,17 +71,19 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
             float(states[i, 0, 0, StateIndex.Y]),
         )  # the grid's window: ego start
         qi, pi = idx.contains_pairs(pts[i].reshape(-1, 2), group_mask=groups[i, :, :mi], grid_center=centre)
-        si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6
-        corner = slot < 4
-        lane_hit = corner & lanes[i, pi]
-        # each (state, corner, lane) hit is listed once, so summing distinct bits is an OR
-        corner_lanes[i].view(-1).index_put_(
-            (si[lane_hit] * m + pi[lane_hit],), (1 << slot[lane_hit]).to(torch.uint8), accumulate=True
-        )
-        drv = corner & drivable[i, pi]
-        corner_drivable[i, si[drv], slot[drv]] = True
-        center_route[i, si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
-        rear_inter[i, si[slot == 5]] = True
+        hits.append((qi + i * s_all * 6, pi + i * m))
+    qi, pi = (torch.cat(c) for c in zip(*hits))  # batch point id (scene * S + state) * 6 + slot; scene * M + polygon
+    si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6  # si: scene * S + state
+    corner = slot < 4
+    lane_hit = corner & lanes.view(-1)[pi]
+    # each (state, corner, lane) hit is listed once, so summing distinct bits is an OR
+    corner_lanes.view(-1).index_put_(
+        (si[lane_hit] * m + pi[lane_hit] % m,), (1 << slot[lane_hit]).to(torch.uint8), accumulate=True
+    )
+    drv = corner & drivable.view(-1)[pi]
+    corner_drivable.view(-1, 4)[si[drv], slot[drv]] = True
+    center_route.view(-1)[si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
+    rear_inter.view(-1)[si[slot == 5]] = True
     some_corner = (corner_lanes > 0).sum(-1)  # (B, S) lanes holding at least one corner
     all_corners = (corner_lanes == 15).any(-1)  # a lane holds the whole footprint
     multiple = (some_corner > 1) & ~all_corners
