@@ -274,27 +274,25 @@ def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return out
 
 
-def _chunk_bounds(lo: torch.Tensor, hi: torch.Tensor, dim: int, chunk: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Union boxes of consecutive ``chunk`` steps along ``dim`` of (..., T, ..., 2) bounds (last chunk padded empty)."""
-    t = lo.shape[dim]
-    pad = (-t) % chunk
-    if pad:
-        shape = list(lo.shape)
-        shape[dim] = pad
-        lo = torch.cat([lo, torch.full(shape, torch.inf, dtype=lo.dtype, device=lo.device)], dim)
-        hi = torch.cat([hi, torch.full(shape, -torch.inf, dtype=hi.dtype, device=hi.device)], dim)
-    shape = lo.shape[:dim] + (lo.shape[dim] // chunk, chunk) + lo.shape[dim + 1 :]
-    return lo.reshape(shape).amin(dim + 1), hi.reshape(shape).amax(dim + 1)
+def _pad_steps(lo: torch.Tensor, hi: torch.Tensor, steps: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(R, T, 2) bounds padded with empty boxes (+inf, -inf) to ``steps`` >= T steps along axis 1."""
+    pad = steps - lo.shape[1]
+    if pad == 0:
+        return lo.contiguous(), hi.contiguous()
+    shape = (lo.shape[0], pad, 2)
+    return (
+        torch.cat([lo, torch.full(shape, torch.inf, dtype=lo.dtype, device=lo.device)], 1),
+        torch.cat([hi, torch.full(shape, -torch.inf, dtype=hi.dtype, device=hi.device)], 1),
+    )
 
 
-def _gathered_overlap(a: tuple, ia: torch.Tensor, b: tuple, ib: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """``mask`` and whether boxes ``a`` at flat indices ``ia`` overlap boxes ``b`` at ``ib``; ``a`` / ``b`` are
-    (lo, hi) pairs of (..., 2) bounds, gathered per coordinate from flat columns (faster than multi-index indexing)."""
-    for d in range(2):
-        a_lo, a_hi = (x[..., d].reshape(-1).index_select(0, ia) for x in a)
-        b_lo, b_hi = (x[..., d].reshape(-1).index_select(0, ib) for x in b)
-        mask = mask & (a_hi >= b_lo) & (b_hi >= a_lo)
-    return mask
+def _row_overlap(a: tuple, ia: torch.Tensor, b: tuple, ib: torch.Tensor) -> torch.Tensor:
+    """Whether boxes overlap, row against row: ``a`` / ``b`` are (lo, hi) pairs of (R, W, 2) bounds; rows ``ia`` of
+    ``a`` against rows ``ib`` of ``b`` -> (P, W) bool. Whole rows are gathered (contiguous copies, faster than
+    gathering single coordinates)."""
+    a_lo, a_hi = (x.index_select(0, ia) for x in a)
+    b_lo, b_hi = (x.index_select(0, ib) for x in b)
+    return ((a_hi >= b_lo) & (b_hi >= a_lo)).all(-1)
 
 
 def first_contacts(
@@ -355,26 +353,27 @@ def first_contacts(
     bi, ki, ai = torch.nonzero(whole, as_tuple=True)  # (P0,) each
     if len(bi) == 0:
         return has, first
-    # level 1: the boxes swept per chunk of steps, for the surviving triples only; (P0, C, 2) gathered flat
-    ecmin, ecmax = _chunk_bounds(emin, emax, 2, chunk)  # (B, K, C, 2)
-    ocmin, ocmax = _chunk_bounds(omin, omax, 1, chunk)  # (B, C, A, 2)
-    n_chunks = ecmin.shape[2]
-    ec = torch.arange(n_chunks, device=bi.device)
-    ie = ((bi * k + ki)[:, None] * n_chunks + ec).reshape(-1)
-    io = ((bi[:, None] * n_chunks + ec) * a_n + ai[:, None]).reshape(-1)
-    swept = _gathered_overlap((ecmin, ecmax), ie, (ocmin, ocmax), io, torch.ones_like(ie, dtype=torch.bool))
-    pi, ci = torch.nonzero(swept.view(-1, n_chunks), as_tuple=True)  # chunks ascend within a triple
+    # the step axis padded to whole chunks with empty boxes and made contiguous per ego proposal and per object, so a
+    # chunk of steps is one row: ego (B * K, C, chunk, 2), objects (B * A, C, chunk, 2)
+    n_chunks = -(-t // chunk)
+    e_lo, e_hi = _pad_steps(emin.reshape(b * k, t, 2), emax.reshape(b * k, t, 2), n_chunks * chunk)
+    o_lo, o_hi = (x.permute(0, 2, 1, 3).reshape(b * a_n, t, 2) for x in (omin, omax))
+    o_lo, o_hi = _pad_steps(o_lo, o_hi, n_chunks * chunk)
+    e_steps = tuple(x.view(b * k * n_chunks, chunk, 2) for x in (e_lo, e_hi))
+    o_steps = tuple(x.view(b * a_n * n_chunks, chunk, 2) for x in (o_lo, o_hi))
+    # level 1: the boxes swept per chunk of steps, for the surviving triples only; (P0, C)
+    e_chunks = (e_steps[0].amin(1).view(b * k, n_chunks, 2), e_steps[1].amax(1).view(b * k, n_chunks, 2))
+    o_chunks = (o_steps[0].amin(1).view(b * a_n, n_chunks, 2), o_steps[1].amax(1).view(b * a_n, n_chunks, 2))
+    e_row, o_row = bi * k + ki, bi * a_n + ai  # (P0,)
+    swept = _row_overlap(e_chunks, e_row, o_chunks, o_row)
+    pi, ci = torch.nonzero(swept, as_tuple=True)  # chunks ascend within a triple
     if len(pi) == 0:
         return has, first
     bi, ki, ai = bi[pi], ki[pi], ai[pi]
-    ti = ci[:, None] * chunk + torch.arange(chunk, device=ci.device)  # (P1, chunk) steps of each triple's chunk
-    tc = ti.clamp(max=t - 1)
-    # per-step boxes of those steps
-    ie = ((bi * k + ki)[:, None] * t + tc).reshape(-1)
-    io = ((bi[:, None] * t + tc) * a_n + ai[:, None]).reshape(-1)
-    overlap = _gathered_overlap((emin, emax), ie, (omin, omax), io, ti.reshape(-1) < t)
-    pi, si = torch.nonzero(overlap.view(-1, chunk), as_tuple=True)
-    bc, kc, tc, ac = bi[pi], ki[pi], ti[pi, si], ai[pi]  # candidate pairs (P,)
+    # level 2: the per-step boxes of those chunks, (P1, chunk); padded steps never overlap
+    overlap = _row_overlap(e_steps, e_row[pi] * n_chunks + ci, o_steps, o_row[pi] * n_chunks + ci)
+    pi, si = torch.nonzero(overlap, as_tuple=True)
+    bc, kc, tc, ac = bi[pi], ki[pi], ci[pi] * chunk + si, ai[pi]  # candidate pairs (P,)
     if len(bc) == 0:
         return has, first
     # the candidates are in (triple, step) order already: triples come out of level 0 in (b, k, a) order, chunks
