@@ -10,6 +10,13 @@ command. After every finished chunk the tables are rebuilt from what is on disk 
 ``OUT/learning.{json,md}`` and ``OUT/val_curves.png`` (and, with ``--results PREFIX``, copied to
 ``PREFIX.{json,md,png}``; ``--commit`` also commits those three files, so a long study records itself as it goes).
 
+Curated validation: the ``synthetic_navtrain`` scenes of the held-out validation logs (the first 10 % of the training
+logs, as ``prodrive train`` holds them out) form ``OUT/scene_filters/synthetic_navval.yaml``; every checkpoint and
+baseline is evaluated on it (``OUT/eval/synthetic_navval``). It is the validation counterpart of the curated test
+split, the number to choose settings on (the unfiltered validation PDMS of the training logs is dominated by scenes a
+constant-velocity agent solves). ``--evaluate-only`` trains nothing: it runs the missing evaluations of the trained
+units and rebuilds the tables.
+
 Tables: mean +- std over seeds per metric (NC, DAC, TTC, C, EP, PDMS) per test split, the curated synthetic_navtest
 first, per-family PDMS, the paired per-scene bootstrap 95 % CI of ``--reference`` minus every other row (overall and
 per family), validation PDMS (held-out train logs) against test PDMS (the generalisation gap), BEV IoU.
@@ -63,6 +70,7 @@ VARIANTS = {
 }
 KEEP_SKIP = ("checkpoints",)  # never archived by --keep: weights (large, and not needed once evaluated)
 KEEP_MAX_BYTES = 4_000_000
+NAVVAL = "synthetic_navval"  # curated validation: navtrain scenes of the held-out training logs
 BASELINES = ("constant_velocity", "human", "pdm_closed")  # deterministic: one evaluation each, no training
 METRICS = (
     ("NC", "no_at_fault_collisions"),
@@ -186,7 +194,7 @@ class Study:
         for v, s in units:
             if not self.unit_done(v, s):
                 continue
-            roots = [self.eval_dir(sp, v, s) for sp in self.test_splits]
+            roots = [self.eval_dir(sp, v, s) for sp in self.eval_splits]
             if s is not None:
                 roots += [self.run_dir(v, s), self.out / "bev_iou" / v]
             for root in roots:
@@ -235,6 +243,26 @@ class Study:
             workers=self.args.workers,
         )
         self._time("feature_cache", time.perf_counter() - t0)
+        self.write_navval(loader)
+
+    def write_navval(self, loader) -> None:
+        """``OUT/scene_filters/synthetic_navval.yaml``: the synthetic_navtrain tokens of the validation logs."""
+        import dataclasses
+
+        from prodrive.data.scene_filter import load_scene_filter, save_scene_filter
+        from prodrive.training.config import DataConfig
+        from prodrive.training.ego_mlp import split_logs
+
+        _, val_tokens = split_logs(loader, DataConfig().val_fraction)
+        navtrain = load_scene_filter(Path(self.args.world) / "scene_filters" / "synthetic_navtrain.yaml")
+        if navtrain.tokens is None:
+            fail(f"{self.args.world}/scene_filters/synthetic_navtrain.yaml lists no tokens (an older world?)")
+        curated = set(navtrain.tokens)
+        tokens = tuple(t for t in val_tokens if t in curated)
+        wanted = set(tokens)
+        logs = tuple(sorted(log for log, ts in loader.get_tokens_list_per_log().items() if wanted & set(ts)))
+        self.navval = self.out / "scene_filters" / f"{NAVVAL}.yaml"
+        save_scene_filter(self.navval, dataclasses.replace(navtrain, tokens=tokens, log_names=logs))
 
     def train_cmd(self, v: str, seed: int) -> list[str]:
         base, _, limit = v.partition("@")
@@ -263,16 +291,18 @@ class Study:
 
     def run_chunk(self, chunk: list[tuple[str, int]]) -> None:
         todo = [(v, s) for v, s in chunk if not (self.run_dir(v, s) / "train_summary.json").is_file()]
-        if todo:
+        if self.args.evaluate_only:
+            chunk = [u for u in chunk if u not in todo]
+        elif todo:
             cmds = [self.train_cmd(v, s) for v, s in todo]
             logs = [self.run_dir(v, s) / "train.log" for v, s in todo]
             self._time("train_" + "+".join(f"{v}/seed{s}" for v, s in todo), parallel(cmds, logs))
-        for split in self.test_splits:
+        for split in self.eval_splits:
             evals = []
             for v, s in chunk:
                 d = self.eval_dir(split, v, s)
-                if not eval_done(d, self.agent_of(v)):
-                    ckpt = self.run_dir(v, s) / "checkpoints" / "last.ckpt"
+                ckpt = self.run_dir(v, s) / "checkpoints" / "last.ckpt"
+                if not eval_done(d, self.agent_of(v)) and ckpt.is_file():  # a restored unit has no checkpoint
                     evals.append((d, self.eval_cmd(self.agent_of(v), split, d) + ["--checkpoint", str(ckpt)]))
             if evals:
                 t = parallel([c for _, c in evals], [d.with_suffix(".log") for d, _ in evals])
@@ -280,8 +310,9 @@ class Study:
         bev = []
         for v, s in chunk:
             js = self.out / "bev_iou" / v / f"seed{s}.json"
-            if self.agent_of(v) in ("transfuser", "ltf", "prodrive") and not v.startswith("wo_wm") and not js.is_file():
-                ckpt = self.run_dir(v, s) / "checkpoints" / "last.ckpt"
+            ckpt = self.run_dir(v, s) / "checkpoints" / "last.ckpt"
+            bev_head = self.agent_of(v) in ("transfuser", "ltf", "prodrive") and not v.startswith("wo_wm")
+            if bev_head and not js.is_file() and ckpt.is_file():
                 cmd = [self.exe, "eval-bev", "--agent", self.agent_of(v), "--checkpoint", str(ckpt)]
                 bev.append((js, cmd + ["--data", self.args.world, "--split", self.test_splits[0], "--out", str(js)]))
         if bev:
@@ -291,23 +322,18 @@ class Study:
             )
 
     def eval_cmd(self, agent: str, split: str, out: Path) -> list[str]:
-        return [
-            self.exe,
-            "eval",
-            "--agent",
-            agent,
-            "--data",
-            self.args.world,
-            "--split",
-            split,
-            "--metric-cache",
-            str(self.cache_of(split)),
-            "--out",
-            str(out),
-        ]
+        data_split = "synthetic_train" if split == NAVVAL else split
+        cmd = [self.exe, "eval", "--agent", agent, "--data", self.args.world, "--split", data_split]
+        if split == NAVVAL:
+            cmd += ["--scene-filter", str(self.navval)]
+        return cmd + ["--metric-cache", str(self.cache_of(data_split)), "--out", str(out)]
+
+    @property
+    def eval_splits(self) -> list[str]:
+        return self.test_splits + [NAVVAL]
 
     def run_baselines(self) -> None:
-        for split in self.test_splits:
+        for split in self.eval_splits:
             todo = [b for b in BASELINES if not eval_done(self.eval_dir(split, b, None), b)]
             for i in range(0, len(todo), self.args.parallel):
                 part = todo[i : i + self.args.parallel]
@@ -459,27 +485,40 @@ class Study:
                     curves.setdefault(v, {})[f"seed{s}"] = sorted(pts)
         return curves
 
+    def navval_pdms(self, v: str, seeds: list[int | None]) -> tuple[float | None, int]:
+        """Mean PDMS over the seeds evaluated on the curated validation scenes, and the scene count (None, 0 if
+        none)."""
+        agent = v if v in BASELINES else self.agent_of(v)
+        done = [self.eval_dir(NAVVAL, v, s) for s in seeds if eval_done(self.eval_dir(NAVVAL, v, s), agent)]
+        if not done:
+            return None, 0
+        sums = [json.loads((d / f"{agent}.summary.json").read_text()) for d in done]
+        return sum(100 * x["metrics"]["score"] for x in sums) / len(sums), sums[0]["scored"]
+
     def generalisation(self, rows, curves, results) -> list[str]:
-        """Last validation PDMS (held-out train logs) beside test PDMS per variant."""
+        """Validation PDMS (held-out train logs: the last logged epoch on all their scenes, and the curated ones)
+        beside test PDMS per variant."""
         lines = [
-            "Generalisation: the last validation PDMS (held-out train logs, exact PDMS of the driven plan) against test"
-            " PDMS (mean over seeds):",
+            "Generalisation: validation PDMS on the held-out train logs (`val all`: the last validation epoch of the"
+            f" training log, all scenes; `val curated`: `{NAVVAL}`, their synthetic_navtrain scenes, evaluated like"
+            " the test splits) against test PDMS (mean over seeds):",
             "",
-            "| agent | val PDMS | "
+            "| agent | val all | val curated | "
             + " | ".join(f"{sp} PDMS" for sp in self.test_splits)
-            + " | gap (val - first test) |",
-            "|---|---|" + "---|" * (len(self.test_splits) + 1),
+            + " | gap (val curated - first test) |",
+            "|---|---|---|" + "---|" * (len(self.test_splits) + 1),
         ]
-        for v, _ in rows:
-            if v not in curves:
-                continue
-            val = sum(c[-1][1] for c in curves[v].values()) / len(curves[v])
+        fmt = lambda x: "-" if x is None else f"{x:.1f}"  # noqa: E731
+        for v, seeds in rows:
+            val = sum(c[-1][1] for c in curves[v].values()) / len(curves[v]) if v in curves else None
+            cur, n = self.navval_pdms(v, seeds)
             tests = [results[sp][v]["metrics"]["PDMS"][0] for sp in self.test_splits]
-            for sp, t in zip(self.test_splits, tests):
+            for sp in self.test_splits:
                 results[sp][v]["val_pdms"] = val
-            lines.append(
-                f"| {v} | {val:.1f} | " + " | ".join(f"{t:.1f}" for t in tests) + f" | {val - tests[0]:+.1f} |"
-            )
+                results[sp][v]["val_curated_pdms"] = cur
+                results[sp][v]["val_curated_scenes"] = n
+            gap = "-" if cur is None else f"{cur - tests[0]:+.1f}"
+            lines.append(f"| {v} | {fmt(val)} | {fmt(cur)} | " + " | ".join(f"{t:.1f}" for t in tests) + f" | {gap} |")
         return lines + [""]
 
     def bev_table(self, rows, md: list[str]) -> dict:
@@ -552,6 +591,9 @@ def main() -> None:
     ap.add_argument("--results", default="", help="also copy the tables to PREFIX.{json,md,png} after every chunk")
     ap.add_argument("--commit", action="store_true", help="git-commit the --results files after every chunk")
     ap.add_argument("--keep", default="", help="a repository folder that holds the finished units across sittings")
+    ap.add_argument(
+        "--evaluate-only", action="store_true", help="train nothing: evaluate the trained units, rebuild the tables"
+    )
     args = ap.parse_args()
     if args.commit and not args.results:
         fail("--commit needs --results PREFIX")

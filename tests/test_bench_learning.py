@@ -23,6 +23,7 @@ def _args(tmp_path: Path, world: Path, out: str) -> argparse.Namespace:
         keep=str(tmp_path / "keep"),
         results=str(tmp_path / "res" / "study"),
         commit=False,
+        evaluate_only=False,
     )
 
 

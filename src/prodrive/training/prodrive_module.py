@@ -43,6 +43,25 @@ class ProDriveModule(TermLoggingModule):
         return self.model(features)
 
     # --- losses --------------------------------------------------------------------------------------------------
+    def term_weights(self) -> dict[str, float]:
+        """The weight of every loss term in the total (paper Eq. 13 and the auxiliary heads; docs/model.md)."""
+        lw = self.cfg.loss
+        return {
+            "traj": lw.traj,
+            "score": lw.final,
+            "key_valid": lw.valid,
+            "key_state": lw.state,
+            "area": lw.area,
+            "ego_bev": lw.bev,
+            "det_cls": lw.det_cls,
+            "det_box": lw.det_box,
+            "im": lw.im,
+            "sim": lw.sim,
+            "align": lw.align,
+            "bev_cur": lw.cur,
+            "bev_fut": lw.fut,
+        }
+
     def compute_losses(
         self, out: ProDriveOutput, targets: dict, tokens: list[str], stage: str = "train"
     ) -> tuple[torch.Tensor, dict, dict]:
@@ -81,21 +100,7 @@ class ProDriveModule(TermLoggingModule):
             pose = traj[bi, out.future_index, -1].detach()
             fut_t = Ls.draw_ego_boxes(targets["bev_future"], pose, EGO_CLASS, px)
             terms["bev_fut"] = Ls.focal_loss(out.bev_future, fut_t, lw.focal_alpha, lw.focal_gamma)
-        weights = {
-            "traj": lw.traj,
-            "score": lw.final,
-            "key_valid": lw.valid,
-            "key_state": lw.state,
-            "area": lw.area,
-            "ego_bev": lw.bev,
-            "det_cls": lw.det_cls,
-            "det_box": lw.det_box,
-            "im": lw.im,
-            "sim": lw.sim,
-            "align": lw.align,
-            "bev_cur": lw.cur,
-            "bev_fut": lw.fut,
-        }
+        weights = self.term_weights()
         total = sum(weights[k] * v for k, v in terms.items())
         bi = torch.arange(traj.shape[0], device=traj.device)
         rr = reranking(r.score.detach(), out.ego.score_logits[..., -1].detach(), tg["pdms"])
