@@ -66,6 +66,9 @@ def main() -> None:
         _, terms, _ = module.compute_losses(out, targets, list(tokens))
         grads = {}
         for name, term in terms.items():
+            if not term.requires_grad:  # w/o PG detaches L_align entirely
+                grads[name] = torch.zeros(sum(p.numel() for p in params))
+                continue
             gs = torch.autograd.grad(weights[name] * term, params, retain_graph=True, allow_unused=True)
             grads[name] = torch.cat([(torch.zeros_like(p) if x is None else x).reshape(-1) for x, p in zip(gs, params)])
         own = sum(v for k, v in grads.items() if k in PLANNER_TERMS)
