@@ -26,7 +26,7 @@ GRID_MARGIN = (
 )
 GRID_CELL = 0.5  # [m] cell side
 GRID_RADIUS = 64.0  # [m] half-side of the grid's window around the ego (points outside it take the slab test)
-GRID_BUILD_QUERIES = 60_000  # queries a polygon index must have answered (all calls) before its grid is built (~25 ms)
+GRID_BUILD_QUERIES = 60_000  # queries an index must have answered (all calls) before its grid is built (~45 ms dense)
 
 
 @dataclass
