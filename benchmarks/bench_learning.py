@@ -70,6 +70,22 @@ VARIANTS = {
 }
 KEEP_SKIP = ("checkpoints",)  # never archived by --keep: weights (large, and not needed once evaluated)
 KEEP_MAX_BYTES = 4_000_000
+# navtest (NC, DAC, TTC, C, EP, PDMS): ProDrive paper Tables 1 and 2; constant velocity and PDM-Closed from the NAVSIM
+# paper; AD-MLP is the paper's ego-status MLP
+PAPER = {
+    "human": ("Human", (100.0, 100.0, 100.0, 99.9, 87.5, 94.8)),
+    "constant_velocity": ("Constant velocity (NAVSIM)", (68.0, 57.8, 50.0, 100.0, 19.4, 20.6)),
+    "ego_status_mlp": ("AD-MLP / EgoStatusMLP", (93.0, 77.3, 83.6, 100.0, 62.8, 65.6)),
+    "ltf": ("LTF", (97.4, 92.8, 92.4, 100.0, 79.0, 83.8)),
+    "transfuser": ("TransFuser", (97.7, 92.8, 92.8, 100.0, 79.2, 84.0)),
+    "pdm_closed": ("PDM-Closed (NAVSIM, privileged)", (94.6, 99.8, 86.9, 99.9, 89.9, 89.1)),
+    "prodrive": ("ProDrive", (98.0, 95.4, 93.7, 99.9, 80.7, 86.6)),
+    "wo_wm": ("w/o WM", (94.9, 93.9, 90.8, 99.9, 79.5, 83.5)),
+    "wo_et": ("w/o ET", (97.8, 94.3, 93.0, 99.9, 80.3, 85.5)),
+    "wo_pg": ("w/o PG", (97.6, 94.9, 93.1, 99.9, 80.3, 85.8)),
+}
+TABLE1 = ("human", "constant_velocity", "ego_status_mlp", "ltf", "transfuser", "pdm_closed", "prodrive")
+TABLE2 = ("wo_wm", "wo_et", "wo_pg", "prodrive")
 NAVVAL = "synthetic_navval"  # curated validation: navtrain scenes of the held-out training logs
 BASELINES = ("constant_velocity", "human", "pdm_closed")  # deterministic: one evaluation each, no training
 METRICS = (
@@ -435,6 +451,7 @@ class Study:
                     res[v]["ci_vs_reference"] = {k: vars(c) for k, c in cis.items()}
                     lines.append(f"| {v} | " + " | ".join(ci_cell(cis[k]) for k in ["all", *fams]) + " |")
             md += lines + [""]
+        md += self.paper_tables(results[self.test_splits[0]])
         curves = self.val_curves(rows)
         gap_lines = self.generalisation(rows, curves, results)
         md += gap_lines
@@ -467,6 +484,30 @@ class Study:
                 msg = f"study {prefix.name}: {done} of {len(self.variants) * len(self.seeds)} (variant, seed) runs done"
                 subprocess.run(["git", "commit", "-q", "-m", msg, "--", *files], check=False)
         return table
+
+    def paper_tables(self, res: dict) -> list[str]:
+        """The paper's Table 1 (methods) and Table 2 (ablations) layout on the headline split: ours (mean over the
+        finished seeds) with navtest's number in brackets."""
+        split = self.test_splits[0]
+        out = []
+        for title, names in (("Table 1 (methods)", TABLE1), ("Table 2 (ablations)", TABLE2)):
+            have = [v for v in names if v in res]
+            if not have:
+                continue
+            out += [
+                f"{title} in the paper's layout: {split}, ours (navtest in brackets); seeds = finished training seeds",
+                "",
+                "| method | seeds | " + " | ".join(m for m, _ in METRICS) + " |",
+                "|---|---|" + "---|" * len(METRICS),
+            ]
+            for v in have:
+                label, paper = PAPER[v]
+                ours = [res[v]["metrics"][m][0] for m, _ in METRICS]
+                n = "-" if v in BASELINES else str(len(res[v]["seeds"]))
+                cells = " | ".join(f"{o:.1f} ({q:.1f})" for o, q in zip(ours, paper))
+                out.append(f"| {label} | {n} | {cells} |")
+            out.append("")
+        return out
 
     def val_curves(self, rows) -> dict[str, dict[str, list[list[float]]]]:
         """Per variant and seed: [train minutes, val PDMS] per validation epoch, from the run's CSV log."""
