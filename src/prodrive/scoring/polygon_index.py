@@ -204,24 +204,10 @@ class PolygonIndex:
         hi = np.maximum(hi, lo)
         origin = lo - side
         nx, ny = (int(v) for v in np.floor((hi - origin) / side).astype(int) + 2)
-        # boundary (cell, polygon) pairs: every edge cut into pieces no longer than a cell, each piece's box (grown by
-        # the margin) marks the cells it touches
+        # boundary (cell, polygon) pairs
         e, own = self.edges.cpu().numpy()[: len(self.edge_owner)], self.edge_owner.cpu().numpy()
-        length = np.hypot(*(e[:, 1] - e[:, 0]).T)
-        pieces = np.maximum(1, np.ceil(length / side)).astype(np.int64)
-        pe = np.repeat(np.arange(len(e)), pieces)
-        step = np.arange(len(pe)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
-        s0, s1 = step / pieces[pe], (step + 1) / pieces[pe]
-        a, d = e[pe, 0], e[pe, 1] - e[pe, 0]
-        p0, p1 = a + d * s0[:, None], a + d * s1[:, None]
-        c0 = np.floor((np.minimum(p0, p1) - GRID_MARGIN - origin) / side).astype(np.int64)
-        c1 = np.floor((np.maximum(p0, p1) + GRID_MARGIN - origin) / side).astype(np.int64)
-        span = int((c1 - c0).max()) + 1 if len(pe) else 1
-        off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="ij"), -1).reshape(-1, 2)
-        cx, cy = c0[:, None, 0] + off[None, :, 0], c0[:, None, 1] + off[None, :, 1]  # (pieces, span^2)
-        ok = (cx <= c1[:, None, 0]) & (cy <= c1[:, None, 1]) & (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
-        boundary = np.unique((cx * ny + cy)[ok] * m + np.broadcast_to(own[pe][:, None], cx.shape)[ok])
-        quadrant_state = self._quadrant_states(boundary, origin, side, ny, m, e, own)
+        boundary = _touched_cells(e, own, origin, side, nx, ny, m)
+        quadrant_state = self._quadrant_states(boundary, origin, side, nx, ny, m, e, own)
         # every other cell inside a polygon's box: runs of such cells along a column hold no edge, so one centre test
         # (exact slab test) classifies a whole run
         cand = []
@@ -267,7 +253,15 @@ class PolygonIndex:
         )
 
     def _quadrant_states(
-        self, boundary: np.ndarray, origin: np.ndarray, side: float, ny: int, m: int, e: np.ndarray, own: np.ndarray
+        self,
+        boundary: np.ndarray,
+        origin: np.ndarray,
+        side: float,
+        nx: int,
+        ny: int,
+        m: int,
+        e: np.ndarray,
+        own: np.ndarray,
     ) -> np.ndarray:
         """(NB, 4) int8 class of every quadrant of the NB boundary (cell, polygon) keys ``cell * m + polygon``: 2 where
         an edge of the polygon passes within ``GRID_MARGIN`` (edges cut into pieces no longer than a quadrant), else
@@ -281,21 +275,7 @@ class PolygonIndex:
         keys = (qx * qy + qyy) * m + poly[:, None]
         # quadrants an edge piece touches, only for the polygons and cells at hand
         sel = np.isin(own, np.unique(poly))
-        es, os_ = e[sel], own[sel]
-        length = np.hypot(*(es[:, 1] - es[:, 0]).T)
-        pieces = np.maximum(1, np.ceil(length / half)).astype(np.int64)
-        pe = np.repeat(np.arange(len(es)), pieces)
-        step = np.arange(len(pe)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
-        s0, s1 = step / pieces[pe], (step + 1) / pieces[pe]
-        a, d = es[pe, 0], es[pe, 1] - es[pe, 0]
-        p0, p1 = a + d * s0[:, None], a + d * s1[:, None]
-        c0 = np.floor((np.minimum(p0, p1) - GRID_MARGIN - origin) / half).astype(np.int64)
-        c1 = np.floor((np.maximum(p0, p1) + GRID_MARGIN - origin) / half).astype(np.int64)
-        span = int((c1 - c0).max()) + 1 if len(pe) else 1
-        off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="ij"), -1).reshape(-1, 2)
-        cx, cy = c0[:, None, 0] + off[None, :, 0], c0[:, None, 1] + off[None, :, 1]  # (pieces, span^2)
-        ok = (cx <= c1[:, None, 0]) & (cy <= c1[:, None, 1]) & (cx >= 0) & (cy >= 0) & (cy < qy)
-        touched = np.unique((cx * qy + cy)[ok] * m + np.broadcast_to(os_[pe][:, None], cx.shape)[ok])
+        touched = _touched_cells(e[sel], own[sel], origin, half, 2 * nx, qy, m)
         state = np.where(np.isin(keys, touched), 2, 0).astype(np.int8)
         pure = np.nonzero(state.reshape(-1) == 0)[0]
         if len(pure):
@@ -493,3 +473,26 @@ class PolygonIndex:
         """Whether each point lies on one of its edges ``ids`` (P, S)."""
         ax, ay, bx, by, valid = self._gather(ids.t().contiguous())
         return self._incident(ax, ay, bx, by, valid, x[None], y[None])
+
+
+def _touched_cells(
+    e: np.ndarray, own: np.ndarray, origin: np.ndarray, side: float, nx: int, ny: int, m: int
+) -> np.ndarray:
+    """Sorted unique keys ``cell * m + polygon`` of the cells (side ``side``, ``nx`` x ``ny`` from ``origin``, id
+    ix * ny + iy) that an edge of the polygon comes within ``GRID_MARGIN`` of: every edge (E, 2, 2) of owner ``own``
+    (E,) is cut into pieces no longer than a cell, and each piece's box grown by the margin marks the cells it
+    touches."""
+    length = np.hypot(*(e[:, 1] - e[:, 0]).T)
+    pieces = np.maximum(1, np.ceil(length / side)).astype(np.int64)
+    pe = np.repeat(np.arange(len(e)), pieces)
+    step = np.arange(len(pe)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    s0, s1 = step / pieces[pe], (step + 1) / pieces[pe]
+    a, d = e[pe, 0], e[pe, 1] - e[pe, 0]
+    p0, p1 = a + d * s0[:, None], a + d * s1[:, None]
+    c0 = np.floor((np.minimum(p0, p1) - GRID_MARGIN - origin) / side).astype(np.int64)
+    c1 = np.floor((np.maximum(p0, p1) + GRID_MARGIN - origin) / side).astype(np.int64)
+    span = int((c1 - c0).max()) + 1 if len(pe) else 1
+    off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="ij"), -1).reshape(-1, 2)
+    cx, cy = c0[:, None, 0] + off[None, :, 0], c0[:, None, 1] + off[None, :, 1]  # (pieces, span^2)
+    ok = (cx <= c1[:, None, 0]) & (cy <= c1[:, None, 1]) & (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
+    return np.unique((cx * ny + cy)[ok] * m + np.broadcast_to(own[pe][:, None], cx.shape)[ok])
