@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gzip
 import json
 import shutil
 import subprocess
@@ -179,7 +180,7 @@ class Study:
     # --- --keep: the durable part of the study, in the repository ----------------------------------------------------
     def restore(self) -> None:
         """Check DIR's world fingerprint, then copy every kept file OUT lacks (first call of a sitting)."""
-        from prodrive.data.atomic import atomic_write_text
+        from prodrive.data.atomic import atomic_write_bytes, atomic_write_text
 
         sha = world_fingerprint(Path(self.args.world))
         stamp = self.keep / "world.json"
@@ -193,9 +194,15 @@ class Study:
         n = 0
         for src in (self.keep / "out").rglob("*") if (self.keep / "out").is_dir() else []:
             dst = self.out / src.relative_to(self.keep / "out")
+            packed = src.name.endswith(".jsonl.gz")  # the per-scene logs are kept gzipped
+            if packed:
+                dst = dst.with_suffix("")
             if src.is_file() and not dst.exists():
                 dst.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(src, dst)
+                if packed:
+                    atomic_write_bytes(dst, gzip.decompress(src.read_bytes()))
+                else:
+                    shutil.copyfile(src, dst)
                 n += 1
         if n:
             print(f"restored {n} files of finished units from {self.keep}")
@@ -205,7 +212,10 @@ class Study:
         return all(eval_done(self.eval_dir(sp, v, s), agent) for sp in self.test_splits)
 
     def archive(self) -> list[str]:
-        """Copy the finished units' small files (no checkpoints) into DIR/out; returns DIR's paths for git."""
+        """Copy the finished units' small files (no checkpoints; per-scene logs gzipped) into DIR/out; returns DIR's
+        paths for git."""
+        from prodrive.data.atomic import atomic_write_bytes
+
         units = [(b, None) for b in BASELINES] + [(v, s) for s in self.seeds for v in self.variants]
         for v, s in units:
             if not self.unit_done(v, s):
@@ -219,7 +229,12 @@ class Study:
                     if not src.is_file() or KEEP_SKIP[0] in rel.parts or src.stat().st_size > KEEP_MAX_BYTES:
                         continue
                     dst = self.keep / "out" / rel
-                    if not dst.is_file() or dst.stat().st_size != src.stat().st_size:
+                    if src.suffix == ".jsonl":  # a finished evaluation's per-scene log: written once, gzipped
+                        dst = dst.with_name(dst.name + ".gz")
+                        if not dst.is_file():
+                            dst.parent.mkdir(parents=True, exist_ok=True)
+                            atomic_write_bytes(dst, gzip.compress(src.read_bytes(), mtime=0))
+                    elif not dst.is_file() or dst.stat().st_size != src.stat().st_size:
                         dst.parent.mkdir(parents=True, exist_ok=True)
                         shutil.copyfile(src, dst)
         if (self.out / "times.json").is_file():

@@ -37,6 +37,7 @@ def _finish_unit(study: bench_learning.Study) -> None:
     ev.mkdir(parents=True)
     (ev / "transfuser.summary.json").write_text(json.dumps({"complete": True}))
     (ev / "transfuser.csv").write_text("token,score\n")
+    (ev / "transfuser.jsonl").write_text('{"token": "a", "score": 0.5}\n' * 50)
 
 
 def test_keep_restores_finished_units_without_checkpoints_into_a_fresh_out(tmp_path):
@@ -48,6 +49,7 @@ def test_keep_restores_finished_units_without_checkpoints_into_a_fresh_out(tmp_p
     _finish_unit(first)
     first.archive()
     assert not list((tmp_path / "keep").rglob("*.ckpt"))
+    assert not list((tmp_path / "keep").rglob("*.jsonl"))  # the per-scene logs are kept gzipped
 
     second = bench_learning.Study(_args(tmp_path, world, "out2"))
     second.out.mkdir()
@@ -55,6 +57,9 @@ def test_keep_restores_finished_units_without_checkpoints_into_a_fresh_out(tmp_p
     assert (second.run_dir("transfuser", 0) / "train_summary.json").is_file()
     assert second.unit_done("transfuser", 0)  # the harness skips its training and evaluation
     assert not (second.run_dir("transfuser", 0) / "checkpoints").exists()
+    log = "transfuser.jsonl"
+    ev1, ev2 = (st.eval_dir("synthetic_navtest", "transfuser", 0) for st in (first, second))
+    assert (ev2 / log).read_bytes() == (ev1 / log).read_bytes()
 
 
 def test_keep_refuses_a_different_world_with_exit_status_2(tmp_path, capsys):
