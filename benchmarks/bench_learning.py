@@ -378,7 +378,8 @@ class Study:
         units = [(v, s) for s in self.seeds for v in self.variants]  # seed-major: every variant gets seed 0 first
         for i in range(0, len(units), self.args.parallel):
             self.run_chunk(units[i : i + self.args.parallel])
-            self.report()
+            if not self.args.evaluate_only:  # an evaluation-only pass reports (and commits) once, at the end
+                self.report()
         print(self.report())
 
     # --- report ----------------------------------------------------------------------------------------------------
