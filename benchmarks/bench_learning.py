@@ -56,6 +56,9 @@ VARIANTS = {
     "wo_wm": ["model=prodrive", "model.world_model=false"],
     "wo_et": ["model=prodrive", "model.ego_token_injection=false"],
     "wo_pg": ["model=prodrive", "model.proactive_gradient=false"],
+    # the paper's learning-rate ratio (Ego 10x Env, §4) at the study's Ego rate: does a slower world model rank better?
+    "prodrive_lr_env": ["model=prodrive", "train.lr_env=1e-4"],
+    "wo_pg_lr_env": ["model=prodrive", "model.proactive_gradient=false", "train.lr_env=1e-4"],
     "transfuser": ["model=transfuser"],
     "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
     "transfuser_ema": ["model=transfuser", "train.ema_decay=0.999"],
@@ -298,11 +301,14 @@ class Study:
     def train_cmd(self, v: str, seed: int) -> list[str]:
         base, _, limit = v.partition("@")
         sizes = [f"data.limit_scenes={int(limit)}"] if limit else []
+        # a variant's own train.* settings come last, so they override the harness's defaults below
+        model = [o for o in VARIANTS[base] if not o.startswith("train.")]
+        train = [o for o in VARIANTS[base] if o.startswith("train.")]
         if base == "ego_status_mlp":
-            over = VARIANTS[base] + sizes + ["train.lr=1e-3", "train.progress=false", f"train.seed={seed}"]
+            over = model + sizes + ["train.lr=1e-3", "train.progress=false", f"train.seed={seed}"] + train
         else:
             over = (
-                VARIANTS[base]
+                model
                 + sizes
                 + [
                     "model.preset=small",
@@ -316,6 +322,7 @@ class Study:
                     "train.progress=false",
                     f"train.seed={seed}",
                 ]
+                + train
             )
         run = self.run_dir(v, seed)
         return [self.exe, "train", "--data", self.args.world, "--out", str(run), "--workers", "1", *over]

@@ -72,3 +72,20 @@ def test_keep_refuses_a_different_world_with_exit_status_2(tmp_path, capsys):
         bench_learning.Study(_args(tmp_path, world, "out2")).restore()
     assert exc.value.code == 2
     assert "world.json sha256" in capsys.readouterr().err
+
+
+def test_a_variants_train_settings_override_the_harness_defaults(tmp_path):
+    args = _args(tmp_path, tmp_path / "world", "out")
+    args.lr, args.minutes = "1e-3", 15.0
+    study = bench_learning.Study(args)
+    study.caches = {"synthetic_train": tmp_path / "mc", "synthetic_test": tmp_path / "mc"}
+
+    def last(cmd: list[str], key: str) -> str:  # the trainer's overrides apply in order: the last one wins
+        return [o.split("=", 1)[1] for o in cmd if o.startswith(key + "=")][-1]
+
+    assert last(study.train_cmd("prodrive_lr_env", 0), "train.lr_env") == "1e-4"
+    assert last(study.train_cmd("prodrive_lr_env", 0), "train.lr") == "1e-3"
+    assert last(study.train_cmd("prodrive", 0), "train.lr_env") == "1e-3"
+    wo_pg = study.train_cmd("wo_pg_lr_env", 1)
+    assert wo_pg[wo_pg.index("--workers") + 2] == "model=prodrive"  # the agent stays the first override
+    assert last(study.train_cmd("ego_status_mlp", 0), "train.batch_size") == "32"
