@@ -8,6 +8,7 @@ per scene in the manifest, never dropped.
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import json
 import time
@@ -52,7 +53,13 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
     )
     loader = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, sf, maps_root=job.paths.maps_root)
     rows = []
+    frozen = False
     for tok in tokens:
+        if not frozen and rows and rows[-1]["status"] != "cached":
+            # after one scene the log, the map and its road graph are loaded, and they live as long as the worker:
+            # keep them out of the cyclic GC's full passes (~15 % of the mean time per scene)
+            gc.freeze()
+            frozen = True
         path = cache_file(job.out, log_name, tok)
         if path.is_file():
             rows.append({"token": tok, "log_name": log_name, "status": "cached", "seconds": 0.0})
@@ -75,6 +82,8 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
                     "seconds": time.perf_counter() - t0,
                 }
             )
+    if frozen:
+        gc.unfreeze()
     return rows
 
 

@@ -48,9 +48,10 @@ class DiscretePath:
         return float(self.linestring.project(point))
 
     def interpolate(self, distances) -> np.ndarray:
-        d = np.clip(np.asarray(distances, dtype=np.float64), 1e-5, self.length)
+        # np.clip's bits (min of max), without its per-call dispatch (this runs every step of every proposal)
+        d = np.minimum(np.maximum(np.asarray(distances, dtype=np.float64), 1e-5), self.length)
         x = self.progress
-        idx = np.clip(np.searchsorted(x, d, side="left"), 1, len(x) - 1)
+        idx = np.minimum(np.maximum(np.searchsorted(x, d, side="left"), 1), len(x) - 1)
         lo, hi = idx - 1, idx
         with np.errstate(invalid="ignore", divide="ignore"):
             slope = (self.states[hi] - self.states[lo]) / (x[hi] - x[lo])[..., None]
@@ -147,7 +148,11 @@ def _leading_velocity(ego_heading: float, ob: ForecastObject | None) -> float:
 def unroll_proposals(
     rear: np.ndarray, vx: float, centerline: DiscretePath, speed_limit: float | None, world: ForecastWorld
 ) -> tuple[np.ndarray, list[DiscretePath], dict]:
-    """IDM unrolling of the 15 proposals to 4 s. Returns states (15, 51, 11) (x, y, heading filled up to t = 40)."""
+    """IDM unrolling of the 15 proposals to 4 s. Returns states (15, 51, 11) (x, y, heading filled up to t = 40).
+
+    The three paths' proposals are independent of each other, so every step advances all 15 at once (navsim's
+    ``BatchIDMPolicy`` does the same); each path keeps its own leading-agent search and pose interpolation.
+    """
     paths = [centerline] + [centerline.parallel(o) for o in LATERAL_OFFSETS]
     fr = np.asarray(SPEED_LIMIT_FRACTIONS)
     target = fr * (speed_limit if speed_limit is not None else FALLBACK_TARGET_VELOCITY)
@@ -157,14 +162,16 @@ def unroll_proposals(
     idm = np.zeros((n, TRAJECTORY_POSES + 1, 2))
     lead = np.zeros((n, TRAJECTORY_POSES + 1, 3))
     ctx = {"paths": paths, "target": target, "state": state, "idm": idm, "lead": lead, "corridor": {}, "n_lon": n_lon}
+    groups = []
     for lat, path in enumerate(paths):
-        idcs = list(range(lat * n_lon, (lat + 1) * n_lon))
+        idcs = np.arange(lat * n_lon, (lat + 1) * n_lon)
         prog = path.project(Point(rear[0], rear[1]))
         idm[idcs, 0, 0] = prog
         idm[idcs, 0, 1] = vx
         state[idcs, 0, :3] = path.interpolate([prog])[0]
-        for t in range(1, PROPOSAL_POSES + 1):
-            _step(ctx, world, idcs, lat, t)
+        groups.append((lat, idcs))
+    for t in range(1, PROPOSAL_POSES + 1):
+        _step(ctx, world, groups, t)
     return state, paths, ctx
 
 
@@ -177,53 +184,72 @@ def _corridor(ctx, lat: int, first_idx: int) -> Polygon:
     return ctx["corridor"][lat]
 
 
-def _step(ctx, world: ForecastWorld, idcs: list[int], lat: int, t: int) -> None:
+def _leading(ctx, world: ForecastWorld, lat: int, idcs: np.ndarray, t: int) -> None:
+    """Leading agents of one path's proposals at an even step t: ``lead[idcs, t]`` (progress, velocity, length / 2).
+
+    navsim's quirk kept: one vector is shared by the path's proposals, filled in turn, so a proposal inherits the
+    velocity (or the end-of-path half length) an earlier proposal of its path wrote and it did not overwrite.
+    """
     state, idm, lead, path = ctx["state"], ctx["idm"], ctx["lead"], ctx["paths"][lat]
-    # 1. leading agents (refreshed on even steps; one vector shared by the proposals of this path, as navsim)
+    hits = [tok for tok in world.intersecting(t, _corridor(ctx, lat, idcs[0])) if tok not in world.collided]
+    cur = idm[idcs, t - 1, 0]  # (P,) progress of each proposal
+    if hits:
+        polys = np.array([world.polygon(t, tok) for tok in hits], dtype=object)
+        # GEOS centroid + project and distance, one call each over all objects / (proposal, object) pairs
+        progress = shapely.line_locate_point(path.linestring, shapely.centroid(polys))  # (H,)
+        ahead = progress[None, :] > cur[:, None]  # (P, H)
+        rows, cols = np.nonzero(ahead)
+        feet = footprints(state[idcs, t - 1, :3])  # (P,) polygons
+        dists = np.full(ahead.shape, np.inf)
+        dists[rows, cols] = shapely.distance(feet[rows], polys[cols])
+        nearest = np.argmin(dists, axis=1)  # the first of equal distances, as argmin over the objects ahead
+        any_ahead = ahead.any(axis=1)
+    else:
+        any_ahead = np.zeros(len(idcs), dtype=bool)
+    vec = np.zeros(3)
+    for n, p in enumerate(idcs):
+        if any_ahead[n]:
+            j = int(nearest[n])
+            vec[0] = cur[n] + float(dists[n, j])
+            if RED_LIGHT not in hits[j]:
+                vec[1] = _leading_velocity(state[p, t - 1, 2], world.objects.get(hits[j]))
+        else:
+            vec[0] = path.linestring.length
+            vec[2] = PACIFICA.length / 2
+        lead[p, t] = vec
+
+
+def _step(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: int) -> None:
+    """One 0.1 s step of the proposals in ``groups`` ((path index, proposal indices) per path)."""
+    state, idm, lead = ctx["state"], ctx["idm"], ctx["lead"]
+    idcs = np.concatenate([g for _, g in groups])
+    # 1. leading agents (refreshed on even steps, per path)
     if t % 2 != 0:
         lead[idcs, t] = lead[idcs, t - 1]
     else:
-        vec = np.zeros(3)
-        hits = [tok for tok in world.intersecting(t, _corridor(ctx, lat, idcs[0])) if tok not in world.collided]
-        polys = np.array([world.polygon(t, tok) for tok in hits], dtype=object)
-        # GEOS centroid + project and distance, one call over all objects (the scalar calls' results)
-        progress = shapely.line_locate_point(path.linestring, shapely.centroid(polys)) if hits else np.zeros(0)
-        feet = footprints(state[idcs, t - 1, :3]) if hits else None
-        for n, p in enumerate(idcs):
-            cur = idm[p, t - 1, 0]
-            ahead = np.nonzero(progress > cur)[0]
-            if len(ahead):
-                dists = shapely.distance(feet[n], polys[ahead])
-                j = int(np.argmin(dists))
-                nearest = hits[int(ahead[j])]
-                vec[0] = cur + float(dists[j])
-                if RED_LIGHT not in nearest:
-                    vec[1] = _leading_velocity(state[p, t - 1, 2], world.objects.get(nearest))
-            else:
-                vec[0] = ctx["paths"][lat].linestring.length
-                vec[2] = PACIFICA.length / 2
-            lead[p, t] = vec
-    # 2. IDM (exponent 10), explicit Euler
-    lon = [p % ctx["n_lon"] for p in idcs]
+        for lat, g in groups:
+            _leading(ctx, world, lat, g, t)
+    # 2. IDM (exponent 10), explicit Euler; elementwise, so all paths at once give each proposal's bits
     x, v = idm[idcs, t - 1, 0], idm[idcs, t - 1, 1]
     x_lead, v_lead, l_r = lead[idcs, t, 0], lead[idcs, t, 1], lead[idcs, t, 2]
-    v0 = ctx["target"][lon]
+    v0 = ctx["target"][idcs % ctx["n_lon"]]
     s_star = MIN_GAP + v * HEADWAY + (v * (v - v_lead)) / (2 * np.sqrt(ACCEL_MAX * DECEL_MAX))
     s_alpha = np.maximum(x_lead - x - l_r, MIN_GAP)
     with np.errstate(invalid="ignore", divide="ignore"):
         v_dot = ACCEL_MAX * (1 - (v / v0) ** 10 - (s_star / s_alpha) ** 2)
-    v_dot = np.clip(v_dot, -DECEL_MAX, ACCEL_MAX)
+    v_dot = np.minimum(np.maximum(v_dot, -DECEL_MAX), ACCEL_MAX)  # np.clip's bits
     idm[idcs, t, 0] = x + INTERVAL * v
     idm[idcs, t, 1] = v + INTERVAL * v_dot
-    # 3. poses on the path
-    state[idcs, t, :3] = path.interpolate(idm[idcs, t, 0])
+    # 3. poses on each proposal's own path
+    for lat, g in groups:
+        state[g, t, :3] = ctx["paths"][lat].interpolate(idm[g, t, 0])
 
 
 def extend_best(ctx, world: ForecastWorld, best: int) -> np.ndarray:
     """Unroll the chosen proposal from 4 s to 5 s; returns its (51, 11) states."""
-    lat = best // ctx["n_lon"]
+    group = [(best // ctx["n_lon"], np.array([best]))]
     for t in range(PROPOSAL_POSES + 1, TRAJECTORY_POSES + 1):
-        _step(ctx, world, [best], lat, t)
+        _step(ctx, world, group, t)
     return ctx["state"][best]
 
 
