@@ -315,7 +315,7 @@ class Study:
                     f"data.metric_cache={self.caches['synthetic_train']}",
                     f"data.feature_cache={self.out / 'feature_cache'}",
                     f"train.lr={self.args.lr}",
-                    f"train.lr_env={self.args.lr}",
+                    f"train.lr_env={self.args.lr_env or self.args.lr}",
                     "train.batch_size=8",
                     "train.max_epochs=100",
                     f"train.max_time_minutes={self.args.minutes}",
@@ -648,6 +648,11 @@ def main() -> None:
     ap.add_argument("--reference", default="", help="the row every other row is compared with (paired bootstrap)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--lr", default="1e-3")
+    ap.add_argument(
+        "--lr-env",
+        default="",
+        help="Environment Module learning rate (default: --lr, as the seeded study ran; the paper's ratio: --lr / 10)",
+    )
     ap.add_argument("--parallel", type=int, default=2, help="trainings run side by side (1 torch thread each)")
     ap.add_argument(
         "--test-splits", default="synthetic_navtest,synthetic_test", help="evaluation splits, headline first"

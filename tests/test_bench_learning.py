@@ -76,7 +76,7 @@ def test_keep_refuses_a_different_world_with_exit_status_2(tmp_path, capsys):
 
 def test_a_variants_train_settings_override_the_harness_defaults(tmp_path):
     args = _args(tmp_path, tmp_path / "world", "out")
-    args.lr, args.minutes = "1e-3", 15.0
+    args.lr, args.lr_env, args.minutes = "1e-3", "", 15.0
     study = bench_learning.Study(args)
     study.caches = {"synthetic_train": tmp_path / "mc", "synthetic_test": tmp_path / "mc"}
 
@@ -89,3 +89,5 @@ def test_a_variants_train_settings_override_the_harness_defaults(tmp_path):
     wo_pg = study.train_cmd("wo_pg_lr_env", 1)
     assert wo_pg[wo_pg.index("--workers") + 2] == "model=prodrive"  # the agent stays the first override
     assert last(study.train_cmd("ego_status_mlp", 0), "train.batch_size") == "32"
+    args.lr_env = "1e-4"  # --lr-env: every ProDrive variant at the paper's Ego:Env ratio
+    assert last(study.train_cmd("wo_wm", 0), "train.lr_env") == "1e-4"
