@@ -59,6 +59,8 @@ VARIANTS = {
     # the paper's learning-rate ratio (Ego 10x Env, §4) at the study's Ego rate: does a slower world model rank better?
     "prodrive_lr_env": ["model=prodrive", "train.lr_env=1e-4"],
     "wo_pg_lr_env": ["model=prodrive", "model.proactive_gradient=false", "train.lr_env=1e-4"],
+    "wo_et_lr_env": ["model=prodrive", "model.ego_token_injection=false", "train.lr_env=1e-4"],
+    "wo_wm_lr_env": ["model=prodrive", "model.world_model=false", "train.lr_env=1e-4"],
     "transfuser": ["model=transfuser"],
     "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
     "transfuser_ema": ["model=transfuser", "train.ema_decay=0.999"],
