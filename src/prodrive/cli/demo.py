@@ -89,7 +89,7 @@ def run_demo(
         + [
             f"data.metric_cache={train_cache}",
             "train.lr=1e-3",
-            "train.lr_env=1e-3",
+            "train.lr_env=1e-4",  # the paper's Ego:Env ratio of 10:1, chosen on validation (docs/benchmarks.md)
             f"train.progress={str(progress).lower()}",
         ],
     )
