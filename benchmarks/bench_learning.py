@@ -481,6 +481,7 @@ class Study:
         gap_lines = self.generalisation(rows, curves, results)
         md += gap_lines
         bev_iou = self.bev_table(rows, md)
+        world_model = self.world_model_table(rows, md)
         table = "\n".join(md)
         atomic_write_text(self.out / "learning.md", table + "\n")
         payload = {
@@ -489,6 +490,7 @@ class Study:
             "results": results,
             "val_curves": curves,
             "bev_iou": bev_iou,
+            "world_model": world_model,
         }
         atomic_write_text(self.out / "learning.json", json.dumps(payload, indent=1) + "\n")
         self.plot(curves)
@@ -516,7 +518,8 @@ class Study:
         split = self.test_splits[0]
         out = []
         for title, names in (("Table 1 (methods)", TABLE1), ("Table 2 (ablations)", TABLE2)):
-            have = [v for v in names if v in res]
+            # a variant at the paper's Ego:Env learning-rate ratio (NAME_lr_env) follows its study-rate row
+            have = [x for v in names for x in (v, f"{v}_lr_env") if x in res]
             if not have:
                 continue
             out += [
@@ -526,7 +529,8 @@ class Study:
                 "|---|---|" + "---|" * len(METRICS),
             ]
             for v in have:
-                label, paper = PAPER[v]
+                label, paper = PAPER[v.removesuffix("_lr_env")]
+                label += ", Env lr / 10" if v.endswith("_lr_env") else ""
                 ours = [res[v]["metrics"][m][0] for m, _ in METRICS]
                 n = "-" if v in BASELINES else str(len(res[v]["seeds"]))
                 cells = " | ".join(f"{o:.1f} ({q:.1f})" for o, q in zip(ours, paper))
@@ -613,6 +617,40 @@ class Study:
                     + " | ".join(f"{100 * r['per_class'][c]:.1f}" for c in BEV_CLASSES[1:])
                     + f" | {100 * r['mean_iou']:.1f} |"
                 )
+            md.append("")
+        return out
+
+    def world_model_table(self, rows, md: list[str]) -> dict:
+        """The reranking diagnostics of ``prodrive eval`` (its summary's ``world_model``) on the headline split, mean
+        over seeds, for the variants whose agent reports them."""
+        keys = (
+            ("R rank corr", "wm_rank_corr", 1.0),
+            ("WM choice", "pdms_world_model_choice", 100.0),
+            ("ego-scorer choice", "pdms_ego_scorer_choice", 100.0),
+            ("best of K", "pdms_best_of_k", 100.0),
+            ("random", "pdms_random_proposal", 100.0),
+        )
+        split, out = self.test_splits[0], {}
+        for v, seeds in rows:
+            if v in BASELINES:
+                continue
+            agent = self.agent_of(v)
+            sums = [self.eval_dir(split, v, s) / f"{agent}.summary.json" for s in seeds]
+            wms = [json.loads(p.read_text()).get("world_model") for p in sums if p.is_file()]
+            wms = [w for w in wms if w]
+            if wms:
+                out[v] = {k: sum(w[k] for w in wms) / len(wms) for _, k, _ in keys} | {"seeds": len(wms)}
+        if out:
+            md += [
+                f"Reranking on {split} (mean over seeds; PDMS of the proposal each rule picks, R = the world model's"
+                " reward):",
+                "",
+                "| agent | seeds | " + " | ".join(n for n, _, _ in keys) + " |",
+                "|---|---|" + "---|" * len(keys),
+            ]
+            for v, r in out.items():
+                cells = " | ".join(f"{f * r[k]:.2f}" if f == 1.0 else f"{f * r[k]:.1f}" for _, k, f in keys)
+                md.append(f"| {v} | {r['seeds']} | {cells} |")
             md.append("")
         return out
 

@@ -91,3 +91,35 @@ def test_a_variants_train_settings_override_the_harness_defaults(tmp_path):
     assert last(study.train_cmd("ego_status_mlp", 0), "train.batch_size") == "32"
     args.lr_env = "1e-4"  # --lr-env: every ProDrive variant at the paper's Ego:Env ratio
     assert last(study.train_cmd("wo_wm", 0), "train.lr_env") == "1e-4"
+
+
+def test_the_reranking_table_averages_the_eval_summaries_world_model_over_seeds(tmp_path):
+    study = bench_learning.Study(_args(tmp_path, tmp_path / "world", "out"))
+    for seed, corr in ((0, 0.1), (1, 0.3)):
+        ev = study.eval_dir("synthetic_navtest", "prodrive_lr_env", seed)
+        ev.mkdir(parents=True)
+        wm = {
+            "wm_rank_corr": corr,
+            "pdms_world_model_choice": 0.6,
+            "pdms_ego_scorer_choice": 0.5 + corr,
+            "pdms_best_of_k": 0.9,
+            "pdms_random_proposal": 0.4,
+        }
+        (ev / "prodrive.summary.json").write_text(json.dumps({"complete": True, "world_model": wm}))
+    ev = study.eval_dir("synthetic_navtest", "transfuser", 0)  # no world model: no row
+    ev.mkdir(parents=True)
+    (ev / "transfuser.summary.json").write_text(json.dumps({"complete": True}))
+    md: list[str] = []
+    out = study.world_model_table([("prodrive_lr_env", [0, 1]), ("transfuser", [0]), ("human", [None])], md)
+    assert set(out) == {"prodrive_lr_env"} and out["prodrive_lr_env"]["seeds"] == 2
+    assert out["prodrive_lr_env"]["wm_rank_corr"] == pytest.approx(0.2)
+    assert "| prodrive_lr_env | 2 | 0.20 | 60.0 | 70.0 | 90.0 | 40.0 |" in md
+
+
+def test_the_paper_tables_put_a_paper_ratio_variant_after_its_study_rate_row(tmp_path):
+    study = bench_learning.Study(_args(tmp_path, tmp_path / "world", "out"))
+    metrics = {m: [50.0, 1.0] for m, _ in bench_learning.METRICS}
+    res = {v: {"metrics": metrics, "seeds": [0, 1, 2]} for v in ("wo_pg", "wo_pg_lr_env", "prodrive_lr_env")}
+    rows = [line for line in study.paper_tables(res) if line.startswith("| ")]
+    labels = [r.split(" | ")[0][2:] for r in rows if not r.startswith("| method")]
+    assert labels == ["ProDrive, Env lr / 10", "w/o PG", "w/o PG, Env lr / 10", "ProDrive, Env lr / 10"]
