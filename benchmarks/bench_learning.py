@@ -61,6 +61,9 @@ VARIANTS = {
     "wo_pg_lr_env": ["model=prodrive", "model.proactive_gradient=false", "train.lr_env=1e-4"],
     "wo_et_lr_env": ["model=prodrive", "model.ego_token_injection=false", "train.lr_env=1e-4"],
     "wo_wm_lr_env": ["model=prodrive", "model.world_model=false", "train.lr_env=1e-4"],
+    # the paper's L_sim targets: the precomputed metrics of each proposal's nearest anchor (256 k-means anchors of the
+    # training futures and their table, built by the harness in OUT), not the online exact scores
+    "prodrive_anchor_lr_env": ["model=prodrive", "loss.sim_target=anchor", "train.lr_env=1e-4"],
     "transfuser": ["model=transfuser"],
     "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
     "transfuser_ema": ["model=transfuser", "train.ema_decay=0.999"],
@@ -280,6 +283,31 @@ class Study:
         )
         self._time("feature_cache", time.perf_counter() - t0)
         self.write_navval(loader)
+        if any(self.uses_anchors(v) for v in self.variants):
+            self.build_anchor_table()
+
+    @staticmethod
+    def uses_anchors(v: str) -> bool:
+        return "loss.sim_target=anchor" in VARIANTS[v.partition("@")[0]]
+
+    def build_anchor_table(self) -> None:
+        """``OUT/anchors_256.npy`` (k-means of the training futures) and ``OUT/anchor_table`` (their PDM sub-scores
+        in every training scene) for the anchor-target variants; both steps resume."""
+        if not self.anchors.is_file():
+            cmd = [self.exe, "anchors", "--data", self.args.world, "--split", "synthetic_train"]
+            cmd += ["--num-anchors", "256", "--out", str(self.anchors)]
+            self._time("anchors", parallel([cmd], [self.out / "anchors.log"]))
+        cmd = [self.exe, "anchor-scores", "--metric-cache", str(self.caches["synthetic_train"])]
+        cmd += ["--anchors", str(self.anchors), "--out", str(self.anchor_table)]
+        self._time("anchor_table", parallel([cmd], [self.out / "anchor_table.log"]))
+
+    @property
+    def anchors(self) -> Path:
+        return self.out / "anchors_256.npy"
+
+    @property
+    def anchor_table(self) -> Path:
+        return self.out / "anchor_table"
 
     def write_navval(self, loader) -> None:
         """``OUT/scene_filters/synthetic_navval.yaml``: the synthetic_navtrain tokens of the validation logs."""
@@ -306,6 +334,8 @@ class Study:
         # a variant's own train.* settings come last, so they override the harness's defaults below
         model = [o for o in VARIANTS[base] if not o.startswith("train.")]
         train = [o for o in VARIANTS[base] if o.startswith("train.")]
+        if self.uses_anchors(v):
+            model += [f"data.anchors={self.anchors}", f"data.anchor_table={self.anchor_table}"]
         if base == "ego_status_mlp":
             over = model + sizes + ["train.lr=1e-3", "train.progress=false", f"train.seed={seed}"] + train
         else:

@@ -123,3 +123,15 @@ def test_the_paper_tables_put_a_paper_ratio_variant_after_its_study_rate_row(tmp
     rows = [line for line in study.paper_tables(res) if line.startswith("| ")]
     labels = [r.split(" | ")[0][2:] for r in rows if not r.startswith("| method")]
     assert labels == ["ProDrive, Env lr / 10", "w/o PG", "w/o PG, Env lr / 10", "ProDrive, Env lr / 10"]
+
+
+def test_an_anchor_target_variant_trains_on_the_studys_anchor_table(tmp_path):
+    args = _args(tmp_path, tmp_path / "world", "out")
+    args.lr, args.lr_env, args.minutes = "1e-3", "", 15.0
+    study = bench_learning.Study(args)
+    study.caches = {"synthetic_train": tmp_path / "mc", "synthetic_test": tmp_path / "mc"}
+    cmd = study.train_cmd("prodrive_anchor_lr_env", 0)
+    assert "loss.sim_target=anchor" in cmd
+    assert f"data.anchors={study.out / 'anchors_256.npy'}" in cmd
+    assert f"data.anchor_table={study.out / 'anchor_table'}" in cmd
+    assert not any(o.startswith("data.anchor") for o in study.train_cmd("prodrive_lr_env", 0))
