@@ -8,12 +8,17 @@ from prodrive.maps.api import MapAPI
 from prodrive.world.calibration import LidarConfig
 from prodrive.world.lidar_sim import StaticStructure, simulate_lidar
 from prodrive.world.scenario import build_log_world
-from prodrive.world.tiles import FAMILIES, build_tile, drivable_union
+from prodrive.world.tiles import FAMILIES, JUNCTION_SKEW, build_tile, drivable_union
 
 
-@pytest.mark.parametrize("family", FAMILIES)
-def test_roadside_never_stands_on_the_drivable_area(family):
-    tile = build_tile(np.random.default_rng(3), family, np.array([1000.0, 2000.0]), 10_000, 300.0, "EPSG:32611")
+@pytest.mark.parametrize(
+    "family, road_shapes",
+    [(f, "arcs") for f in FAMILIES] + [(f, "varied") for f in ("curve", "t_junction", "cross_junction")],
+)
+def test_roadside_never_stands_on_the_drivable_area(family, road_shapes):
+    tile = build_tile(
+        np.random.default_rng(3), family, np.array([1000.0, 2000.0]), 10_000, 300.0, "EPSG:32611", road_shapes
+    )
     rs = tile.roadside
     counts = rs.counts()
     assert counts.get("kerb", 0) > 50 and counts.get("trunk", 0) + counts.get("pole", 0) > 5
@@ -96,3 +101,43 @@ def test_lane_width_varies_between_tiles_and_every_lane_has_its_tiles_width(fami
             assert row["geometry"].area / center.length == pytest.approx(tile.lane_width, rel=0.03)
         widths.append(tile.lane_width)
     assert max(widths) - min(widths) > 0.1
+
+
+def _bends(seed: int, road_shapes: str) -> np.ndarray:
+    """The constant curvatures [1/m] held over 10 m or more along a curve tile's reference line, in driving order."""
+    from prodrive.world.tiles import _curve_segments
+
+    segments = _curve_segments(np.random.default_rng(seed), 500.0, road_shapes)
+    held = {}
+    for length, kappa in segments:
+        if abs(kappa) > 1e-4 and length > 10.0:
+            held[round(kappa, 9)] = True
+    return np.asarray(list(held))
+
+
+def test_varied_road_shapes_add_s_bends_compound_curves_and_skewed_junction_arms():
+    from prodrive.world.tiles import _junction_angles
+
+    kinds = []
+    for seed in range(16):
+        assert len(_bends(seed, "arcs")) == 1  # one arc
+        bends = _bends(seed, "varied")
+        assert 1 <= len(bends) <= 2 and np.abs(bends).max() <= 1 / 45.0 + 1e-9
+        kinds.append("arc" if len(bends) == 1 else "s_bend" if bends[0] * bends[1] < 0 else "compound")
+    assert {"arc", "s_bend", "compound"} <= set(kinds)
+
+    skews = []
+    for seed in range(16):
+        for family in ("t_junction", "cross_junction"):
+            for shapes in ("arcs", "varied"):
+                angles = np.asarray(_junction_angles(np.random.default_rng(seed), family, 0.3, shapes))
+                side_arms = angles[[2]] if family == "t_junction" else angles[[1, 3]]
+                dev = np.abs(np.abs(np.angle(np.exp(1j * (side_arms - angles[0])))) - np.pi / 2)
+                through = angles[1] if family == "t_junction" else angles[2]
+                assert np.cos(through - angles[0]) == pytest.approx(-1.0)  # the through road stays straight
+                if shapes == "arcs":
+                    assert dev.max() < 1e-9
+                else:
+                    assert dev.max() <= JUNCTION_SKEW + 1e-9
+                    skews.extend(dev)
+    assert max(skews) > np.deg2rad(10.0)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from prodrive.geometry.polyline import PolylinePath
+from prodrive.world.network import arc_reference
 from prodrive.world.simulation import (
     DT,
     EGO_LENGTH,
@@ -11,7 +12,10 @@ from prodrive.world.simulation import (
     EGO_WIDTH,
     EgoExpert,
     Obstacles,
+    curve_inside_cap,
+    curve_inside_profile,
     find_leader,
+    project_window,
 )
 
 
@@ -132,3 +136,52 @@ def test_a_scripted_braking_leader_stops_and_drives_on_with_limited_jerk():
     assert rec.valid.all() and v.min() == 0.0 and v[-1] > 3.0  # stopped, then drove on
     assert np.abs(np.diff(rec.accel) / DT).max() <= 5.0 + 1e-9
     assert (np.diff(rec.xyhv[:, 0]) >= -1e-12).all()  # never reverses
+
+
+def _bend(radius: float) -> PolylinePath:
+    """80 m straight, a 30 m curvature ramp, a 90 degree arc of ``radius`` (left +), the ramp back, 80 m straight."""
+    ramp = [(3.0, (k + 0.5) / 10 / radius) for k in range(10)]
+    segments = [(80.0, 0.0), *ramp, (np.pi / 2 * abs(radius), 1.0 / radius), *ramp[::-1], (80.0, 0.0)]
+    return PolylinePath.from_points(arc_reference(np.zeros(2), 0.0, segments, step=1.0))
+
+
+def test_the_inward_shift_fits_the_lane_and_is_capped():
+    assert curve_inside_cap(3.0) == pytest.approx((3.0 - EGO_WIDTH) / 2 - 0.1)
+    assert curve_inside_cap(3.9) == pytest.approx(0.5)
+    assert curve_inside_cap(2.3) == 0.0
+
+
+@pytest.mark.parametrize("radius", [50.0, -50.0, 120.0])
+def test_the_line_through_a_bend_keeps_to_its_inside_and_eases_in_and_out(radius):
+    path, cap = _bend(radius), curve_inside_cap(3.5)
+    profile = curve_inside_profile(path, cap)
+    mid = 80.0 + 30.0 + np.pi / 4 * abs(radius)  # the middle of the arc
+    offset_mid = float(profile.at(mid)[0])
+    assert np.sign(offset_mid) == np.sign(radius)  # towards the inside
+    assert abs(offset_mid) == pytest.approx(cap * min(1.0, 45.0 / abs(radius)), rel=0.02)
+    assert abs(float(profile.at(20.0)[0])) < 1e-9 and abs(float(profile.at(path.length - 10.0)[0])) < 1e-9
+    assert np.abs(profile.offset).max() <= cap + 1e-12
+    assert np.abs(profile.slope).max() < 0.03  # eased in: the heading change it adds stays below 2 degrees
+
+
+def test_the_expert_drives_the_inside_line_without_jumps_and_returns_to_the_centre():
+    path = _bend(50.0)
+    ego = EgoExpert(path=path, s=5.0, v=10.0, v0=10.0, curve_inside=curve_inside_cap(3.5))
+    states = _drive(ego, _obstacles([], []), 320)
+    s, lateral, _ = project_window(path, 0.0, path.length, states[:, :2])
+    expected = ego.inside_profile().at(s)[0]
+    assert np.abs(lateral - expected).max() < 0.02
+    assert lateral.max() > 0.3  # it did cut in
+    assert np.abs(np.diff(lateral)).max() < 0.05  # no step
+    assert abs(lateral[-1]) < 0.01 and s[-1] > 80.0 + 60.0 + np.pi / 2 * 50.0  # on the centre line after the bend
+
+
+def test_a_lane_change_without_room_at_speed_waits_in_its_lane_instead_of_jumping():
+    # a stopped car 50 m ahead: 38 m of room, less than the 54 m a lane change at 12 m/s needs
+    left = PolylinePath.from_points(STRAIGHT.xy + np.array([0.0, 3.5]))
+    ego = EgoExpert(path=STRAIGHT, s=10.0, v=12.0, v0=12.0, adjacent_paths={0: left, 1: STRAIGHT}, lane_index=1)
+    obs = _obstacles([10.0 + EGO_REAR_TO_CENTER + 50.0], [0.0], owner=[5])
+    states = _drive(ego, obs, 300)
+    assert np.abs(states[:, 1]).max() < 1e-9  # never teleports sideways into the free lane
+    front = states[-1, 0] + EGO_REAR_TO_CENTER + EGO_LENGTH / 2
+    assert states[-1, 3] < 0.05 and 1.0 < obs.x[0] - 2.25 - front < 8.0  # it stops behind the car instead

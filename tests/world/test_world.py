@@ -104,3 +104,11 @@ def test_every_ground_surface_is_one_polygon_even_where_a_dash_splits():
     spec = plan_logs(cfg, 0)[6]  # a straight whose dashed lane line has a kink: a buffered dash comes out in two parts
     surfaces = Scenery(build_spec_tile(spec, cfg)).surfaces
     assert surfaces and all(s.polygon.geom_type == "Polygon" and not s.polygon.is_empty for s in surfaces)
+
+
+def test_an_unknown_road_shape_is_refused_in_the_config():
+    from prodrive.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="road_shapes 'spiral'"):
+        world_config("ci", road_shapes="spiral")
+    assert world_config("small", road_shapes="varied", expert_curve_inside=True).road_shapes == "varied"

@@ -24,6 +24,10 @@ def _cmd_world(args: argparse.Namespace) -> int:
         overrides["num_test_logs"] = args.test_logs
     if args.width is not None:
         overrides["camera_width"], overrides["camera_height"] = args.width, round(args.width * 9 / 16)
+    if args.road_shapes is not None:
+        overrides["road_shapes"] = args.road_shapes
+    if args.expert_curve_inside:
+        overrides["expert_curve_inside"] = True
     cfg = world_config(args.preset, **overrides)
     t0 = time.perf_counter()
     if args.no_curate:
@@ -393,6 +397,16 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--train-logs", type=int, default=None)
     w.add_argument("--test-logs", type=int, default=None)
     w.add_argument("--width", type=int, default=None, help="camera width [px] (height = width * 9 / 16)")
+    w.add_argument(
+        "--road-shapes",
+        choices=["arcs", "varied"],
+        default=None,
+        help="arcs: one arc per curve, right-angled junctions (the preset's default); varied: S-bends, compound "
+        "curves, skewed junction arms",
+    )
+    w.add_argument(
+        "--expert-curve-inside", action="store_true", help="the expert keeps to the inside of its lane in bends"
+    )
     w.add_argument(
         "--threshold",
         type=float,

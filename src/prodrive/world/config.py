@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from prodrive.errors import ConfigError
 from prodrive.world.calibration import LidarConfig
+from prodrive.world.tiles import ROAD_SHAPES
 
 
 @dataclass(frozen=True)
@@ -18,6 +20,10 @@ class WorldConfig:
         lidar: the LiDAR rig. family_weights: relative frequency of each road family.
         secondary_event_prob: chance of a second, independent event (jaywalker, roadwork) on road families.
         max_attempts: re-simulations allowed for a log whose expert collides (then the log is reported).
+        road_shapes: "arcs" (one arc per curve tile, junction arms at right angles) or "varied" (S-bends, compound
+            curves, side arms 75-105 degrees off the through road); ``world/tiles.py: ROAD_SHAPES``.
+        expert_curve_inside: the expert keeps to the inside of its lane in bends of road tiles
+            (``world/simulation.py: curve_inside_profile``).
     """
 
     preset: str = "ci"
@@ -36,6 +42,12 @@ class WorldConfig:
     )
     secondary_event_prob: float = 0.3
     max_attempts: int = 8
+    road_shapes: str = "arcs"
+    expert_curve_inside: bool = False
+
+    def __post_init__(self) -> None:
+        if self.road_shapes not in ROAD_SHAPES:
+            raise ConfigError(f"road_shapes {self.road_shapes!r}: choose from {ROAD_SHAPES}")
 
 
 PRESETS: dict[str, WorldConfig] = {

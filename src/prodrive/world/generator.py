@@ -118,7 +118,7 @@ def build_spec_tile(spec: LogSpec, cfg: WorldConfig, variant: int = 0) -> Tile:
     origin = np.array([ox + (k % 10) * TILE_SPACING, oy + (k // 10) * TILE_SPACING])
     rng = np.random.default_rng([spec.seed, 1] if variant == 0 else [spec.seed, 1, variant])
     length = cfg.frames_per_log * 0.5 * 16.0 + 40.0
-    return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs)
+    return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs, road_shapes=cfg.road_shapes)
 
 
 def generate_log(args: tuple) -> dict:
@@ -163,7 +163,9 @@ def generate_log(args: tuple) -> dict:
             api = MapAPI.from_layers(spec.location, tile.layers)
             repairs.append({"attempt": attempt, "reason": "map regenerated (variant 1)"})
         rng = np.random.default_rng([spec.seed, 2, attempt])
-        world = build_log_world(rng, tile, api, cfg.frames_per_log, list(spec.events))
+        world = build_log_world(
+            rng, tile, api, cfg.frames_per_log, list(spec.events), curve_inside=cfg.expert_curve_inside
+        )
         collisions = expert_collisions(world)
         if collisions:
             repairs.append({"attempt": attempt, "reason": f"expert collision on {len(collisions)} steps"})

@@ -12,7 +12,15 @@ from prodrive.geometry.polyline import PolylinePath
 from prodrive.maps.api import MapAPI
 from prodrive.world.agents import IND_HAZARD, IND_LEFT, IND_RIGHT, LaneChange, PathFollower, TrackRecord
 from prodrive.world.network import Direction
-from prodrive.world.simulation import DT, EGO_LATERAL_ACCEL, EgoExpert, advance, path_speed_caps, simulate
+from prodrive.world.simulation import (
+    DT,
+    EGO_LATERAL_ACCEL,
+    EgoExpert,
+    advance,
+    curve_inside_cap,
+    path_speed_caps,
+    simulate,
+)
 from prodrive.world.tiles import Tile
 
 #: Which events each family can host.
@@ -462,8 +470,19 @@ EVENT_REGISTRY: dict[str, Event] = {
 EVENTS: tuple[str, ...] = tuple(EVENT_REGISTRY)
 
 
-def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frames: int, events: list[str]) -> LogWorld:
-    """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events (:data:`EVENT_REGISTRY`)."""
+def build_log_world(
+    rng: np.random.Generator,
+    tile: Tile,
+    api: MapAPI,
+    num_frames: int,
+    events: list[str],
+    curve_inside: bool = False,
+) -> LogWorld:
+    """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events (:data:`EVENT_REGISTRY`).
+
+    ``curve_inside``: the expert keeps to the inside of its lane in bends (road tiles only; in junctions it follows
+    the connectors' centre lines).
+    """
     unknown = [e for e in events if e not in EVENT_REGISTRY]
     if unknown:
         raise ValueError(f"unknown event(s) {unknown}; known: {sorted(EVENT_REGISTRY)}")
@@ -498,6 +517,7 @@ def build_log_world(rng: np.random.Generator, tile: Tile, api: MapAPI, num_frame
         lane_index=ego_k,
         stop_lines=ego_stop_lines,
         speed_caps=path_speed_caps(route_path, lane_caps, a_lat=EGO_LATERAL_ACCEL),
+        curve_inside=curve_inside_cap(tile.lane_width) if curve_inside and not junction else 0.0,
     )
     ctx = EventContext(
         rng,

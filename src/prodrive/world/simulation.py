@@ -34,6 +34,12 @@ PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
 NUDGE_MAX = 1.4  # [m] largest lateral shift
 NUDGE_CLEARANCE = 0.55  # [m] lateral clearance kept to the object (the expert's leader margin 0.5 plus 5 cm)
 NUDGE_CLUSTER = 40.0  # [m] objects this close behind the first one are passed in the same nudge
+# The line through bends (``EgoExpert.curve_inside``): a driver keeps to the inside of its lane in a bend. The tracked
+# replay of a lane-centred human path runs wide there, and where the outer edge is a kerb that costs DAC.
+CURVE_INSIDE_MAX = 0.5  # [m] largest inward shift
+CURVE_INSIDE_FULL_RADIUS = 45.0  # [m] bends this tight get the full shift, gentler ones a shift in proportion to 1/R
+CURVE_INSIDE_SMOOTH = 25.0  # [m] box filter (applied twice) on the curvature, so the shift eases in and out
+CURVE_INSIDE_LANE_MARGIN = 0.1  # [m] the shifted box stays this far inside its lane
 
 
 def advance(s: float, v: float, a: float, release_at_rest: bool = True) -> tuple[float, float, float]:
@@ -126,6 +132,53 @@ class Nudge:
 
     def done(self, s: float) -> bool:
         return s > self.s_out + self.ramp
+
+
+@dataclass(frozen=True)
+class LateralProfile:
+    """A lateral offset (left +) off one path, tabulated along its arc length ``s`` [m]: ``offset`` [m] and its slope
+    d offset / ds."""
+
+    s: np.ndarray
+    offset: np.ndarray
+    slope: np.ndarray
+
+    def at(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """(offset [m], d offset / ds) at arc lengths ``s`` [m] (held constant past the ends)."""
+        return np.interp(s, self.s, self.offset), np.interp(s, self.s, self.slope)
+
+
+@dataclass(frozen=True)
+class OffsetSum:
+    """The sum of lateral offsets (a :class:`Nudge` on top of the line through bends), with the same ``at``."""
+
+    parts: tuple
+
+    def at(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        values = [p.at(s) for p in self.parts]
+        return sum(v[0] for v in values), sum(v[1] for v in values)
+
+
+def curve_inside_cap(lane_width: float) -> float:
+    """The largest inward shift [m] in a lane ``lane_width`` [m] wide: the ego's box keeps
+    :data:`CURVE_INSIDE_LANE_MARGIN` to its lane's edge, up to :data:`CURVE_INSIDE_MAX`."""
+    return float(np.clip((lane_width - EGO_WIDTH) / 2 - CURVE_INSIDE_LANE_MARGIN, 0.0, CURVE_INSIDE_MAX))
+
+
+def curve_inside_profile(path: PolylinePath, cap: float) -> LateralProfile:
+    """The expert's inward shift along ``path``: ``cap`` * clip(kappa * :data:`CURVE_INSIDE_FULL_RADIUS`, -1, 1),
+    towards the bend's inside (left in a left bend), with the curvature kappa [1/m] of the path smoothed by
+    :data:`CURVE_INSIDE_SMOOTH` so the shift eases in before the bend and out after it."""
+    grid = np.arange(0.0, path.length + 1.0, 1.0)  # [m] 1 m steps
+    heading = np.unwrap(path.interpolate(grid)[:, 2])
+    kappa = np.gradient(heading, grid) if len(grid) > 2 else np.zeros_like(grid)
+    width = int(CURVE_INSIDE_SMOOTH)
+    box = np.ones(width) / width
+    for _ in range(2):
+        kappa = np.convolve(np.pad(kappa, (width // 2, width - 1 - width // 2), mode="edge"), box, mode="valid")
+    offset = cap * np.clip(kappa * CURVE_INSIDE_FULL_RADIUS, -1.0, 1.0)
+    slope = np.gradient(offset, grid) if len(grid) > 2 else np.zeros_like(grid)
+    return LateralProfile(grid, offset, slope)
 
 
 def _extent_across_along(dh: np.ndarray, length: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -237,12 +290,30 @@ class EgoExpert:
     jerk_up: float = 2.0
     jerk_down: float = 3.0
     states: list[tuple[float, float, float, float, float]] = field(default_factory=list)  # x, y, h, v, a (rear axle)
+    curve_inside: float = 0.0  # [m] the inward shift in bends (:func:`curve_inside_cap`); 0 drives lane centres
+    _inside: dict[int, LateralProfile] = field(default_factory=dict, repr=False)  # id(path) -> its profile
+
+    def inside_profile(self, path: PolylinePath | None = None) -> LateralProfile | None:
+        """The line through bends along ``path`` (default: the current one), or None when ``curve_inside`` is 0."""
+        if self.curve_inside <= 0.0:
+            return None
+        path = self.path if path is None else path
+        if id(path) not in self._inside:
+            self._inside[id(path)] = curve_inside_profile(path, self.curve_inside)
+        return self._inside[id(path)]
+
+    def corridor(self) -> Nudge | LateralProfile | OffsetSum | None:
+        """Every lateral offset off the path the ego keeps besides a lane change: the nudge and the line through
+        bends (what :func:`find_leader` shifts its corridor by)."""
+        parts = tuple(p for p in (self.nudge, self.inside_profile()) if p is not None)
+        return None if not parts else parts[0] if len(parts) == 1 else OffsetSum(parts)
 
     def rear_pose(self, t: float) -> np.ndarray:
         p = self.path.interpolate(self.s)
         off, doff_ds = self._offset()
-        if self.nudge is not None:
-            n_off, n_slope = self.nudge.at(self.s)
+        corridor = self.corridor()
+        if corridor is not None:
+            n_off, n_slope = corridor.at(self.s)
             off, doff_ds = off + float(n_off), doff_ds + float(n_slope)
         h = p[2]
         xy = p[:2] + off * np.array([-np.sin(h), np.cos(h)])
@@ -278,7 +349,7 @@ class EgoExpert:
         if self.nudge is None and (lc is None or self.s >= lc.t0 + lc.duration):
             self.nudge = self._plan_nudge(obs)
         gap, v_lead = find_leader(
-            self.path, s_c, half_l, half_w, obs, -1, 0.5, nudge=self.nudge, rear_to_center=EGO_REAR_TO_CENTER
+            self.path, s_c, half_l, half_w, obs, -1, 0.5, nudge=self.corridor(), rear_to_center=EGO_REAR_TO_CENTER
         )
         if (
             self.lane_change is not None
@@ -320,6 +391,9 @@ class EgoExpert:
         s_o, lat, hp = project_window(self.path, s_c, s_c + LOOKAHEAD + NUDGE_CLUSTER, pts)
         dh = obs.h[static] - hp
         eff_w, eff_l = _extent_across_along(dh, obs.length[static], obs.width[static])
+        inside = self.inside_profile()
+        if inside is not None:  # the nudge comes on top of the line through bends
+            lat = lat - inside.at(s_o - EGO_REAR_TO_CENTER)[0]
         half_w = EGO_WIDTH / 2
         need = half_w + NUDGE_CLEARANCE - (np.abs(lat) - eff_w / 2)  # shift that clears each object [m]
         ahead = (s_o > s_c + EGO_LENGTH / 2 + 2.0) & (s_o < s_c + LOOKAHEAD + NUDGE_CLUSTER) & (need > 0)
@@ -367,14 +441,17 @@ class EgoExpert:
                 continue
             pose = self.rear_pose(t)
             _, lat0, _ = project_window(cand, s_new - 1, s_new + 1, pose[None, :2])
-            self.old_path, self.old_s = self.path, self.s
-            self.path, self.s, self.lane_index = cand, s_new, idx
-            room = s_block - (self.s + EGO_REAR_TO_CENTER) - 10.0
+            inside = self.inside_profile(cand)
+            if inside is not None:  # the new lane's line through bends is part of where the ego ends up
+                lat0 = lat0 - inside.at(s_new)[0]
+            room = s_block - (s_new + EGO_REAR_TO_CENTER) - 10.0
             length = max(40.0, 4.5 * self.v)  # [m] keeps the heading change below ~0.16 rad
             if room < length:
                 if self.v > 2.0 or room < 12.0:
-                    continue  # not enough room at speed: slow down behind the blocker first
+                    continue  # not enough room at speed: slow down behind the blocker first (still in its lane)
                 length = room  # crawling: a short manoeuvre at walking pace
+            self.old_path, self.old_s = self.path, self.s
+            self.path, self.s, self.lane_index = cand, s_new, idx
             self.lane_change = LaneChange(t0=s_new, duration=length, offset0=float(lat0[0]))
             self.nudge = None  # the lane change starts from where the nudge had put the ego
             self.stop_lines = []

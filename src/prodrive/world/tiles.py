@@ -24,6 +24,11 @@ from prodrive.world.network import (
 from prodrive.world.roadside import RoadsideStructure, build_roadside
 
 FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction", "carpark")
+# ``road_shapes``: "arcs" draws one circular arc per curve tile and junction arms at right angles; "varied" adds the
+# shapes nuPlan's cities have beside them: S-bends (two opposite arcs), compound curves (two radii one way) and
+# junctions whose side arms meet the through road at 75-105 degrees (docs/world.md, "Road shapes")
+ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied")
+JUNCTION_SKEW = np.deg2rad(15.0)  # [rad] largest deviation of a "varied" junction's side arm from a right angle
 TILE_SPACING = 3000.0  # [m] between tile origins; tiles never overlap
 
 
@@ -78,10 +83,81 @@ def _lane_connector(layers: MapLayers, from_lane: int, rbc: int) -> int:
     raise ValueError(f"no connector from lane {from_lane} in roadblock connector {rbc}")
 
 
+def _curvature_ramp(k0: float, k1: float) -> list[tuple[float, float]]:
+    """Clothoid-like transition from curvature ``k0`` to ``k1`` [1/m] over 30 m, as (length, curvature) segments: a
+    step in curvature would make any tracked path swing wide where it occurs."""
+    if k1 == 0.0 and k0 != 0.0:
+        return _curvature_ramp(0.0, k0)[::-1]
+    return [(3.0, k0 + (k1 - k0) * (k + 0.5) / 10) for k in range(10)]
+
+
+def _curve_segments(rng: np.random.Generator, total: float, road_shapes: str) -> list[tuple[float, float]]:
+    """(length [m], curvature [1/m]) segments of a curve tile's reference line, ``total`` metres or more.
+
+    "arcs": straight, one arc of radius 45-120 m turning 45-90 degrees, straight. "varied" draws that arc in 40 % of
+    the tiles, else an S-bend (two arcs of 60-120 m turning 30-60 degrees each, opposite ways, 0-30 m apart) or a
+    compound curve (a 70-120 m arc then a 45-90 m one the same way, 30-55 degrees each).
+    """
+    kind = "arc" if road_shapes == "arcs" else str(rng.choice(["arc", "s_bend", "compound"], p=[0.4, 0.3, 0.3]))
+    if kind == "arc":  # (the draws keep their historical order, so "arcs" worlds stay what they were)
+        radius = float(rng.uniform(45.0, 120.0)) * rng.choice([-1, 1])
+        arcs = [(float(rng.uniform(np.pi / 4, np.pi / 2)) * abs(radius), 1.0 / radius)]
+        gaps = []
+        pre = float(rng.uniform(40.0, 90.0))
+    elif kind == "s_bend":
+        sign = float(rng.choice([-1, 1]))
+        radii = [sign * float(rng.uniform(60.0, 120.0)), -sign * float(rng.uniform(60.0, 120.0))]
+        arcs = [(float(rng.uniform(np.pi / 6, np.pi / 3)) * abs(r), 1.0 / r) for r in radii]
+        gaps = [float(rng.uniform(0.0, 30.0))]
+        pre = float(rng.uniform(40.0, 90.0))
+    else:
+        sign = float(rng.choice([-1, 1]))
+        radii = [sign * float(rng.uniform(70.0, 120.0)), sign * float(rng.uniform(45.0, 90.0))]
+        arcs = [(float(rng.uniform(np.pi / 6, 0.3 * np.pi)) * abs(r), 1.0 / r) for r in radii]
+        gaps = []
+        pre = float(rng.uniform(40.0, 90.0))
+    segments: list[tuple[float, float]] = [(pre, 0.0)]
+    kappa = 0.0
+    for i, (arc_len, k_arc) in enumerate(arcs):
+        if i == 1 and gaps and gaps[0] > 0.0:  # an S-bend's straight between its two arcs
+            segments += [*_curvature_ramp(kappa, 0.0), (gaps[0], 0.0)]
+            kappa = 0.0
+        segments += [*_curvature_ramp(kappa, k_arc), (arc_len, k_arc)]
+        kappa = k_arc
+    segments += _curvature_ramp(kappa, 0.0)
+    used = sum(length for length, _ in segments)
+    # the tail: at least 60 m of straight road past the curve ("arcs" keeps its historical length rule)
+    curve_len = used - pre - 60.0 if kind == "arc" else used - pre
+    return [*segments, (max(total - pre - curve_len - 60.0, 60.0), 0.0)]
+
+
+def _junction_angles(rng: np.random.Generator, family: str, heading: float, road_shapes: str) -> list[float]:
+    """Arm directions [rad]: the through road at ``heading`` and its opposite, side arms at right angles ("arcs") or
+    up to :data:`JUNCTION_SKEW` off them ("varied")."""
+    if family == "t_junction":
+        angles = [heading + np.pi, heading, heading + rng.choice([np.pi / 2, -np.pi / 2])]
+    else:
+        angles = [heading + k * np.pi / 2 for k in range(4)]
+    if road_shapes == "varied":
+        side = [2] if family == "t_junction" else [1, 3]
+        for k in side:
+            angles[k] = angles[k] + float(rng.uniform(-JUNCTION_SKEW, JUNCTION_SKEW))
+    return angles
+
+
 def build_tile(
-    rng: np.random.Generator, family: str, origin: np.ndarray, fid_base: int, length: float, crs: str
+    rng: np.random.Generator,
+    family: str,
+    origin: np.ndarray,
+    fid_base: int,
+    length: float,
+    crs: str,
+    road_shapes: str = "arcs",
 ) -> Tile:
-    """Build the tile of ``family`` around ``origin``; ``length`` [m] is how far the ego must be able to drive."""
+    """Build the tile of ``family`` around ``origin``; ``length`` [m] is how far the ego must be able to drive;
+    ``road_shapes`` one of :data:`ROAD_SHAPES`."""
+    if road_shapes not in ROAD_SHAPES:
+        raise ValueError(f"road_shapes {road_shapes!r}: choose from {ROAD_SHAPES}")
     b = NetworkBuilder(MapLayers(crs=crs), next_fid=fid_base)
     heading = float(rng.uniform(-np.pi, np.pi))
     speed = float(rng.choice([11.1, 13.4, 15.6]))  # 40, 48, 56 km/h
@@ -96,17 +172,7 @@ def build_tile(
         total = length + 120.0
         start = origin - 60.0 * np.array([np.cos(heading), np.sin(heading)])
         if family == "curve":
-            radius = float(rng.uniform(45.0, 120.0)) * rng.choice([-1, 1])
-            arc = float(rng.uniform(np.pi / 4, np.pi / 2)) * abs(radius)
-            pre = float(rng.uniform(40.0, 90.0))
-            # clothoid-like transitions (curvature ramps over 30 m), as real roads have: a step in curvature would
-            # make any tracked path swing wide at the curve entry
-            ramp = [(3.0, 1.0 / radius * (k + 0.5) / 10) for k in range(10)]
-            ref = arc_reference(
-                start,
-                heading,
-                [(pre, 0.0), *ramp, (arc, 1.0 / radius), *ramp[::-1], (max(total - pre - arc - 60.0, 60.0), 0.0)],
-            )
+            ref = arc_reference(start, heading, _curve_segments(rng, total, road_shapes))
         else:
             ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
         road = b.add_road(ref, n_fwd, n_bwd, speed)
@@ -133,14 +199,16 @@ def build_tile(
                 p = a + (k + 1) * 3.0 * np.array([np.cos(h), np.sin(h)]) + 4.0 * np.array([np.sin(h), -np.cos(h)])
                 spots.append((float(p[0]), float(p[1]), h - np.pi / 2))
     else:
-        if family == "t_junction":
-            angles = [heading + np.pi, heading, heading + rng.choice([np.pi / 2, -np.pi / 2])]
-        else:
-            angles = [heading + k * np.pi / 2 for k in range(4)]
+        angles = _junction_angles(rng, family, heading, road_shapes)
         lanes = [(int(rng.choice([1, 2, 2, 3])),) * 2 for _ in angles]
         lanes = [(n, n) for (n, _) in lanes]
         max_lanes = max(n for n, _ in lanes)
         radius = max_lanes * b.lane_width + 10.0 + SIDEWALK_WIDTH  # room for turns a tracked 2 Hz path can follow
+        if road_shapes == "varied":
+            # arms closer than a right angle get the mouth spacing a right angle would give them
+            rel = sorted(float(np.mod(a - angles[0], 2 * np.pi)) for a in angles)
+            gap = float(np.min(np.diff([*rel, rel[0] + 2 * np.pi])))
+            radius *= max(1.0, float(np.sin(np.pi / 4) / np.sin(min(gap, np.pi / 2) / 2)))
         arm_len = length * 0.6 + 80.0
         junction = build_junction(
             b,
@@ -224,4 +292,13 @@ def walkway_union(tile: Tile) -> Polygon:
     return shapely.unary_union([r["geometry"] for r in tile.layers.layers["walkways"]])
 
 
-__all__ = ["FAMILIES", "TILE_SPACING", "Tile", "build_tile", "offset_polyline", "walkway_union"]
+__all__ = [
+    "FAMILIES",
+    "JUNCTION_SKEW",
+    "ROAD_SHAPES",
+    "TILE_SPACING",
+    "Tile",
+    "build_tile",
+    "offset_polyline",
+    "walkway_union",
+]
