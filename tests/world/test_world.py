@@ -112,3 +112,19 @@ def test_an_unknown_road_shape_is_refused_in_the_config():
     with pytest.raises(ConfigError, match="road_shapes 'spiral'"):
         world_config("ci", road_shapes="spiral")
     assert world_config("small", road_shapes="varied", expert_curve_inside=True).road_shapes == "varied"
+
+
+def test_a_regenerated_map_of_a_varied_world_falls_back_to_one_arc():
+    from prodrive.world.generator import build_spec_tile
+
+    cfg = world_config("ci", num_train_logs=12, road_shapes="varied")
+    curves = [s for s in plan_logs(cfg, 0) if s.family == "curve"][:3]
+    assert curves
+    for spec in curves:
+        ref = build_spec_tile(spec, cfg, variant=1).roads[0].reference
+        d = np.diff(ref, axis=0)
+        kappa = np.diff(np.unwrap(np.arctan2(d[:, 1], d[:, 0]))) / np.hypot(*d.T)[1:]
+        bent = kappa[np.abs(kappa) > 1e-4]
+        assert (bent > 0).all() or (bent < 0).all()  # one bend, one way
+        plateau = np.round(np.abs(bent), 6)
+        assert len({k for k in plateau if (plateau == k).sum() > 5}) == 1  # one radius

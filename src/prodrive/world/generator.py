@@ -112,13 +112,16 @@ def plan_logs(cfg: WorldConfig, seed: int) -> list[LogSpec]:
 
 def build_spec_tile(spec: LogSpec, cfg: WorldConfig, variant: int = 0) -> Tile:
     """The log's map tile; ``variant`` > 0 is a regenerated map (another geometry and lane width at the same place),
-    used when the expert cannot be made clean on the first one (:func:`generate_log`)."""
+    used when the expert cannot be made clean on the first one (:func:`generate_log`). A regenerated map of a
+    ``varied`` world takes the ``arcs`` shapes (one arc per curve, right-angled junctions): navsim's straight-line TTC
+    projection faults a careful driver in some S-bends whatever the traffic (docs/world.md, "Road shapes")."""
     crs, (ox, oy) = _LOCATION_GRID[spec.location]
     k = spec.tile_index
     origin = np.array([ox + (k % 10) * TILE_SPACING, oy + (k // 10) * TILE_SPACING])
     rng = np.random.default_rng([spec.seed, 1] if variant == 0 else [spec.seed, 1, variant])
     length = cfg.frames_per_log * 0.5 * 16.0 + 40.0
-    return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs, road_shapes=cfg.road_shapes)
+    shapes = cfg.road_shapes if variant == 0 else "arcs"
+    return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs, road_shapes=shapes)
 
 
 def generate_log(args: tuple) -> dict:
