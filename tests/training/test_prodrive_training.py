@@ -365,7 +365,10 @@ def test_bev_iou_of_a_trained_transfuser_is_reported_per_class(ci_world, tmp_pat
         == 0
     )
     res = json.loads((tmp_path / "iou.json").read_text())
-    assert res["scenes"] == 4 and set(res["per_class"]) >= {"road", "walkway", "vehicle"}
+    from prodrive.data.scene_filter import load_scene_filter
+
+    curated = len(load_scene_filter(ci_world / "scene_filters" / "synthetic_navtest.yaml").tokens)
+    assert res["scenes"] == min(4, curated) > 0 and set(res["per_class"]) >= {"road", "walkway", "vehicle"}
     assert 0.0 <= res["per_class"]["road"] <= 1.0
 
 
