@@ -195,13 +195,14 @@ def find_leader(
     obs: Obstacles,
     self_id: int,
     margin: float = 0.35,
-    nudge: Nudge | None = None,
+    nudge: Nudge | LateralProfile | OffsetSum | None = None,
     rear_to_center: float = 0.0,
 ) -> tuple[float, float]:
     """Nearest blocking obstacle ahead along ``path``: (gap [m] bumper to bumper, its speed along the path [m/s]).
 
-    With a ``nudge``, the corridor is shifted by the offset the vehicle will have when its centre reaches each
-    obstacle (the nudge is in rear-axle arc length, ``rear_to_center`` behind the centre).
+    With a ``nudge`` (any lateral offset with ``at(s)``: a :class:`Nudge`, the line through bends or their sum), the
+    corridor is shifted by the offset the vehicle will have when its centre reaches each obstacle (the offset is in
+    rear-axle arc length, ``rear_to_center`` behind the centre).
     """
     if len(obs.x) == 0:
         return np.inf, 0.0
