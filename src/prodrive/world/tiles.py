@@ -102,25 +102,25 @@ def _curve_segments(rng: np.random.Generator, total: float, road_shapes: str) ->
     if kind == "arc":  # (the draws keep their historical order, so "arcs" worlds stay what they were)
         radius = float(rng.uniform(45.0, 120.0)) * rng.choice([-1, 1])
         arcs = [(float(rng.uniform(np.pi / 4, np.pi / 2)) * abs(radius), 1.0 / radius)]
-        gaps = []
+        gap = 0.0
         pre = float(rng.uniform(40.0, 90.0))
     elif kind == "s_bend":
         sign = float(rng.choice([-1, 1]))
         radii = [sign * float(rng.uniform(60.0, 120.0)), -sign * float(rng.uniform(60.0, 120.0))]
         arcs = [(float(rng.uniform(np.pi / 6, np.pi / 3)) * abs(r), 1.0 / r) for r in radii]
-        gaps = [float(rng.uniform(0.0, 30.0))]
+        gap = float(rng.uniform(0.0, 30.0))  # [m] straight between the two arcs
         pre = float(rng.uniform(40.0, 90.0))
     else:
         sign = float(rng.choice([-1, 1]))
         radii = [sign * float(rng.uniform(70.0, 120.0)), sign * float(rng.uniform(45.0, 90.0))]
         arcs = [(float(rng.uniform(np.pi / 6, 0.3 * np.pi)) * abs(r), 1.0 / r) for r in radii]
-        gaps = []
+        gap = 0.0
         pre = float(rng.uniform(40.0, 90.0))
     segments: list[tuple[float, float]] = [(pre, 0.0)]
     kappa = 0.0
     for i, (arc_len, k_arc) in enumerate(arcs):
-        if i == 1 and gaps and gaps[0] > 0.0:  # an S-bend's straight between its two arcs
-            segments += [*_curvature_ramp(kappa, 0.0), (gaps[0], 0.0)]
+        if i == 1 and gap > 0.0:  # an S-bend's straight between its two arcs
+            segments += [*_curvature_ramp(kappa, 0.0), (gap, 0.0)]
             kappa = 0.0
         segments += [*_curvature_ramp(kappa, k_arc), (arc_len, k_arc)]
         kappa = k_arc
