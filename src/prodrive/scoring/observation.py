@@ -53,19 +53,19 @@ def box_corners(x: float, y: float, heading: float, length: float, width: float)
     return out
 
 
-def box_corners_array(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length: float, width: float) -> np.ndarray:
-    """:func:`box_corners` of (N,) poses at once: (N, 4, 2), the same arithmetic element by element."""
-    out = np.empty(np.shape(x) + (4, 2))
-    for i, (lon, lat) in enumerate(
-        (
-            (length / 2.0, width / 2.0),
-            (-length / 2.0, width / 2.0),
-            (-length / 2.0, -width / 2.0),
-            (length / 2.0, -width / 2.0),
-        )
-    ):
-        out[..., i, 0] = x + ((lat * np.cos(heading + HALF_PI)) + (lon * np.cos(heading)))
-        out[..., i, 1] = y + ((lat * np.sin(heading + HALF_PI)) + (lon * np.sin(heading)))
+def box_corners_array(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length, width) -> np.ndarray:
+    """:func:`box_corners` of (N,) poses at once: (N, 4, 2), the same arithmetic element by element.
+
+    ``length`` / ``width`` are scalars or arrays broadcasting against ``x``; each trigonometric term is evaluated
+    once (the scalar code computes the same value four times).
+    """
+    c90, s90 = np.cos(heading + HALF_PI), np.sin(heading + HALF_PI)
+    c, s = np.cos(heading), np.sin(heading)
+    half_l, half_w = np.divide(length, 2.0), np.divide(width, 2.0)
+    out = np.empty(np.broadcast_shapes(np.shape(x), np.shape(half_l)) + (4, 2))
+    for i, (lon, lat) in enumerate(((half_l, half_w), (-half_l, half_w), (-half_l, -half_w), (half_l, -half_w))):
+        out[..., i, 0] = x + ((lat * c90) + (lon * c))
+        out[..., i, 1] = y + ((lat * s90) + (lon * s))
     return out
 
 
@@ -81,57 +81,63 @@ def interpolate_gt(frames: list[list[TrackedBox]]) -> list[list[dict]]:
     rel_t = np.arange(0, 5.0 * 1 / 0.5 + 1, 1, dtype=float) * 0.5
     states: dict[str, list] = {}
     first: dict[str, TrackedBox] = {}
-    for t, frame in zip(rel_t, frames):
+    for t, frame in zip(rel_t.tolist(), frames):
         for ob in frame:
-            st = np.zeros(6)
-            st[:4] = (t, ob.x, ob.y, ob.heading)
-            if ob.is_agent:
-                st[4:] = (ob.vx, ob.vy)
+            st = (t, ob.x, ob.y, ob.heading) + ((ob.vx, ob.vy) if ob.is_agent else (0.0, 0.0))
             if ob.token not in states:
                 states[ob.token] = [st]
                 first[ob.token] = ob
             else:
                 states[ob.token].append(st)
     out_t = np.arange(0, int(5.0 / 0.1) + 1, 1, dtype=float) * 0.1
-    # per track: the output frames it is present in and its (x, y, heading, vx, vy) there, evaluated in one call
-    # (interp1d is elementwise, so a vector of times gives the bits of one call per time)
-    tracks = []
-    for tok, sl in states.items():
-        ob = first[tok]
-        arr = np.array(sl, dtype=np.float64)
-        time, vals = arr[:, 0], arr[:, 1:].copy()
+    # tracks sighted at the same times are interpolated together, one column block per track (interp1d, unwrap and
+    # the trigonometry are elementwise per column, so a group gives the bits of one call per track and time)
+    toks = list(states)
+    n = len(toks)
+    sv = np.zeros((n, len(out_t), 5))  # (tracks, 51, 5) x, y, heading, vx, vy; global
+    present = np.zeros((n, len(out_t)), dtype=bool)
+    groups: dict[tuple, list[int]] = {}
+    for i, tok in enumerate(toks):
+        groups.setdefault(tuple(st[0] for st in states[tok]), []).append(i)
+    for times, idx in groups.items():
+        time = np.asarray(times, dtype=np.float64)
         if time[0] == time[-1]:  # seen once: unchanged in every frame
-            present = np.ones(len(out_t), dtype=bool)
-            vx, vy = (ob.vx, ob.vy) if ob.is_agent else (0.0, 0.0)
-            row = np.array([ob.x, ob.y, ob.heading, vx, vy], dtype=np.float64)
-            sv = np.repeat(row[None], len(out_t), 0)
-        else:
-            vals[:, 2] = np.unwrap(vals[:, 2], axis=0)
-            present = (time[0] <= out_t) & (out_t <= time[-1])
-            sv = np.zeros((len(out_t), 5))
-            sv[present] = interp1d(time, vals, axis=0)(out_t[present])
-            sv[present, 2] = np.arctan2(np.sin(sv[present, 2]), np.cos(sv[present, 2]))
-        corners = box_corners_array(sv[:, 0], sv[:, 1], sv[:, 2], ob.length, ob.width)  # (51, 4, 2)
-        k0 = int(np.argmax(present))  # the first frame it appears in gives its unique attributes
-        unique_v = [float(sv[k0, 3]), float(sv[k0, 4])] if ob.is_agent else None
-        tracks.append((tok, ob, present, corners.tolist(), unique_v, float(sv[k0, 2])))
-    frames_out = []
-    for k in range(len(out_t)):
-        frames_out.append(
-            [
-                {
-                    "token": tok,
-                    "type": ob.category,
-                    "polygon": corners[k],
-                    "is_agent_instance": ob.is_agent,
-                    "unique_velocity": unique_v,
-                    "unique_heading": unique_h,
-                }
-                for tok, ob, present, corners, unique_v, unique_h in tracks
-                if present[k]
-            ]
-        )
-    return frames_out
+            for i in idx:
+                ob = first[toks[i]]
+                vx, vy = (ob.vx, ob.vy) if ob.is_agent else (0.0, 0.0)
+                sv[i] = np.array([ob.x, ob.y, ob.heading, vx, vy], dtype=np.float64)[None]
+                present[i] = True
+            continue
+        vals = np.stack([np.array(states[toks[i]], dtype=np.float64)[:, 1:] for i in idx], axis=1)  # (T, G, 5)
+        vals[:, :, 2] = np.unwrap(vals[:, :, 2], axis=0)
+        here = (time[0] <= out_t) & (out_t <= time[-1])
+        v = interp1d(time, vals.reshape(len(time), -1), axis=0)(out_t[here]).reshape(-1, len(idx), 5)
+        v[:, :, 2] = np.arctan2(np.sin(v[:, :, 2]), np.cos(v[:, :, 2]))
+        sv[np.ix_(idx, np.nonzero(here)[0])] = v.transpose(1, 0, 2)
+        present[idx] = here
+    size = np.array([[first[t].length, first[t].width] for t in toks]).reshape(n, 2)
+    corners = box_corners_array(sv[..., 0], sv[..., 1], sv[..., 2], size[:, 0:1], size[:, 1:2]).tolist()
+    k0 = np.argmax(present, axis=1) if n else np.zeros(0, dtype=int)  # first frame: the unique attributes
+    unique = sv[np.arange(n), k0].tolist()
+    tracks = []
+    for i, tok in enumerate(toks):
+        ob, u = first[tok], unique[i]
+        tracks.append((tok, ob.category, ob.is_agent, [u[3], u[4]] if ob.is_agent else None, u[2], corners[i]))
+    rows = [np.nonzero(present[:, k])[0].tolist() for k in range(len(out_t))]
+    return [
+        [
+            {
+                "token": tracks[i][0],
+                "type": tracks[i][1],
+                "polygon": tracks[i][5][k],
+                "is_agent_instance": tracks[i][2],
+                "unique_velocity": tracks[i][3],
+                "unique_heading": tracks[i][4],
+            }
+            for i in rows[k]
+        ]
+        for k in range(len(out_t))
+    ]
 
 
 @dataclass

@@ -52,13 +52,7 @@ class DiscretePath:
         d = np.minimum(np.maximum(np.asarray(distances, dtype=np.float64), 1e-5), self.length)
         x = self.progress
         idx = np.minimum(np.maximum(np.searchsorted(x, d, side="left"), 1), len(x) - 1)
-        lo, hi = idx - 1, idx
-        with np.errstate(invalid="ignore", divide="ignore"):
-            slope = (self.states[hi] - self.states[lo]) / (x[hi] - x[lo])[..., None]
-            out = slope * (d - x[lo])[..., None] + self.states[lo]
-        out[..., 2] = np.arctan2(np.sin(out[..., 2]), np.cos(out[..., 2]))
-        out[np.isnan(out)] = 0.0
-        return out
+        return _lerp_poses(self.states[idx - 1], self.states[idx], x[idx - 1], x[idx], d)
 
     def substring(self, start: float, end: float) -> LineString:
         start, end = np.clip(start, 0.0, self.length), np.clip(end, 0.0, self.length)
@@ -74,6 +68,38 @@ class DiscretePath:
             np.stack(
                 [self.raw[:, 0] + np.cos(theta) * offset, self.raw[:, 1] + np.sin(theta) * offset, self.raw[:, 2]], 1
             )
+        )
+
+
+def _lerp_poses(s_lo: np.ndarray, s_hi: np.ndarray, x_lo: np.ndarray, x_hi: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """navsim ``PDMPath.interpolate``'s linear interpolation between bracketing states (..., 3) at progress d (...),
+    heading wrapped, NaN (a zero-length segment) set to 0."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = (s_hi - s_lo) / (x_hi - x_lo)[..., None]
+        out = slope * (d - x_lo)[..., None] + s_lo
+    out[..., 2] = np.arctan2(np.sin(out[..., 2]), np.cos(out[..., 2]))
+    out[np.isnan(out)] = 0.0
+    return out
+
+
+class PathStack:
+    """Paths of equal vertex count (the centreline and its parallels) stacked, so one call interpolates a distance
+    along each proposal's own path; every element gets the bits of :meth:`DiscretePath.interpolate`."""
+
+    def __init__(self, paths: list[DiscretePath]):
+        self.states = np.stack([p.states for p in paths])  # (R, N, 3) unwrapped headings
+        self.progress = np.stack([p.progress for p in paths])  # (R, N) [m]
+        self.length = self.progress[:, -1]
+
+    def interpolate(self, rows: np.ndarray, distances: np.ndarray) -> np.ndarray:
+        """(P,) path index and distance [m] per proposal -> (P, 3) poses."""
+        d = np.minimum(np.maximum(np.asarray(distances, dtype=np.float64), 1e-5), self.length[rows])
+        x = self.progress[rows]  # (P, N), non-decreasing
+        # searchsorted(side="left") per row: the count of progress values below d
+        idx = np.minimum(np.maximum((x < d[:, None]).sum(1), 1), x.shape[1] - 1)
+        lo = idx - 1
+        return _lerp_poses(
+            self.states[rows, lo], self.states[rows, idx], x[np.arange(len(d)), lo], x[np.arange(len(d)), idx], d
         )
 
 
@@ -161,7 +187,16 @@ def unroll_proposals(
     state = np.zeros((n, TRAJECTORY_POSES + 1, 11))
     idm = np.zeros((n, TRAJECTORY_POSES + 1, 2))
     lead = np.zeros((n, TRAJECTORY_POSES + 1, 3))
-    ctx = {"paths": paths, "target": target, "state": state, "idm": idm, "lead": lead, "corridor": {}, "n_lon": n_lon}
+    ctx = {
+        "paths": paths,
+        "stack": PathStack(paths),
+        "target": target,
+        "state": state,
+        "idm": idm,
+        "lead": lead,
+        "corridor": {},
+        "n_lon": n_lon,
+    }
     groups = []
     for lat, path in enumerate(paths):
         idcs = np.arange(lat * n_lon, (lat + 1) * n_lon)
@@ -184,39 +219,63 @@ def _corridor(ctx, lat: int, first_idx: int) -> Polygon:
     return ctx["corridor"][lat]
 
 
-def _leading(ctx, world: ForecastWorld, lat: int, idcs: np.ndarray, t: int) -> None:
-    """Leading agents of one path's proposals at an even step t: ``lead[idcs, t]`` (progress, velocity, length / 2).
+def _leading(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: int) -> None:
+    """Leading agents of every path's proposals at an even step t: ``lead[idcs, t]`` (progress, velocity, length / 2).
 
-    navsim's quirk kept: one vector is shared by the path's proposals, filled in turn, so a proposal inherits the
-    velocity (or the end-of-path half length) an earlier proposal of its path wrote and it did not overwrite.
+    Each path has its own search (its corridor, its objects ahead); the GEOS calls of all paths run together
+    (one tree query, one centroid per object, one projection and one distance call over all pairs; each is
+    elementwise, so every pair gets the bits of a per-path call). navsim's quirk kept: one vector is shared by a
+    path's proposals, filled in turn, so a proposal inherits the velocity (or the end-of-path half length) an earlier
+    proposal of its path wrote and it did not overwrite.
     """
-    state, idm, lead, path = ctx["state"], ctx["idm"], ctx["lead"], ctx["paths"][lat]
-    hits = [tok for tok in world.intersecting(t, _corridor(ctx, lat, idcs[0])) if tok not in world.collided]
-    cur = idm[idcs, t - 1, 0]  # (P,) progress of each proposal
-    if hits:
-        polys = np.array([world.polygon(t, tok) for tok in hits], dtype=object)
-        # GEOS centroid + project and distance, one call each over all objects / (proposal, object) pairs
-        progress = shapely.line_locate_point(path.linestring, shapely.centroid(polys))  # (H,)
-        ahead = progress[None, :] > cur[:, None]  # (P, H)
+    state, idm, lead, paths = ctx["state"], ctx["idm"], ctx["lead"], ctx["paths"]
+    corridors = np.array([_corridor(ctx, lat, g[0]) for lat, g in groups], dtype=object)
+    q_in, q_obj = world.trees[t // 2].query(corridors, predicate="intersects")  # grouped by corridor, tree order
+    tokens, collided, polys_t = world.tokens, set(world.collided), world.polygons[t // 2]
+    hits: list[list[int]] = [[] for _ in groups]  # per path: the objects its corridor touches, tree order
+    for gi, oi in zip(q_in.tolist(), q_obj.tolist()):
+        if tokens[oi] not in collided:
+            hits[gi].append(oi)
+    feet = footprints(state[np.concatenate([g for _, g in groups]), t - 1, :3])  # (P,) every path's proposals
+    objs = sorted({o for h in hits for o in h})
+    progress = np.zeros(0)
+    if objs:
+        cent = dict(zip(objs, shapely.centroid(np.array([polys_t[o] for o in objs], dtype=object))))
+        lines = [paths[lat].linestring for (lat, _), h in zip(groups, hits) for _ in h]
+        progress = shapely.line_locate_point(
+            np.array(lines, dtype=object), np.array([cent[o] for h in hits for o in h], dtype=object)
+        )  # (sum H,) each object's progress along its path
+    # the (proposal, object ahead) pairs of every path, measured in one distance call
+    pairs, pair_feet, pair_objs, start, first = [], [], [], 0, 0
+    for (_, g), h in zip(groups, hits):
+        ahead = progress[start : start + len(h)][None, :] > idm[g, t - 1, 0][:, None]  # (P, H)
         rows, cols = np.nonzero(ahead)
-        feet = footprints(state[idcs, t - 1, :3])  # (P,) polygons
+        pairs.append((ahead, rows, cols))
+        pair_feet.append(first + rows)
+        pair_objs += [polys_t[h[c]] for c in cols.tolist()]
+        start, first = start + len(h), first + len(g)
+    dist = shapely.distance(feet[np.concatenate(pair_feet)], np.array(pair_objs, dtype=object)) if pair_objs else []
+    used = 0
+    for (lat, g), h, (ahead, rows, cols) in zip(groups, hits, pairs):
         dists = np.full(ahead.shape, np.inf)
-        dists[rows, cols] = shapely.distance(feet[rows], polys[cols])
-        nearest = np.argmin(dists, axis=1)  # the first of equal distances, as argmin over the objects ahead
-        any_ahead = ahead.any(axis=1)
-    else:
-        any_ahead = np.zeros(len(idcs), dtype=bool)
-    vec = np.zeros(3)
-    for n, p in enumerate(idcs):
-        if any_ahead[n]:
-            j = int(nearest[n])
-            vec[0] = cur[n] + float(dists[n, j])
-            if RED_LIGHT not in hits[j]:
-                vec[1] = _leading_velocity(state[p, t - 1, 2], world.objects.get(hits[j]))
-        else:
-            vec[0] = path.linestring.length
-            vec[2] = PACIFICA.length / 2
-        lead[p, t] = vec
+        dists[rows, cols] = dist[used : used + len(rows)]
+        used += len(rows)
+        # the first of equal distances, as argmin over the objects ahead
+        nearest = np.argmin(dists, axis=1).tolist() if h else [0] * len(g)
+        any_ahead = ahead.any(axis=1).tolist()
+        cur = idm[g, t - 1, 0]
+        vec = np.zeros(3)
+        for n, p in enumerate(g.tolist()):
+            if any_ahead[n]:
+                j = nearest[n]
+                vec[0] = cur[n] + dists[n, j]
+                tok = tokens[h[j]]
+                if RED_LIGHT not in tok:
+                    vec[1] = _leading_velocity(state[p, t - 1, 2], world.objects.get(tok))
+            else:
+                vec[0] = paths[lat].linestring.length
+                vec[2] = PACIFICA.length / 2
+            lead[p, t] = vec
 
 
 def _step(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: int) -> None:
@@ -227,8 +286,7 @@ def _step(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: in
     if t % 2 != 0:
         lead[idcs, t] = lead[idcs, t - 1]
     else:
-        for lat, g in groups:
-            _leading(ctx, world, lat, g, t)
+        _leading(ctx, world, groups, t)
     # 2. IDM (exponent 10), explicit Euler; elementwise, so all paths at once give each proposal's bits
     x, v = idm[idcs, t - 1, 0], idm[idcs, t - 1, 1]
     x_lead, v_lead, l_r = lead[idcs, t, 0], lead[idcs, t, 1], lead[idcs, t, 2]
@@ -241,8 +299,7 @@ def _step(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: in
     idm[idcs, t, 0] = x + INTERVAL * v
     idm[idcs, t, 1] = v + INTERVAL * v_dot
     # 3. poses on each proposal's own path
-    for lat, g in groups:
-        state[g, t, :3] = ctx["paths"][lat].interpolate(idm[g, t, 0])
+    state[idcs, t, :3] = ctx["stack"].interpolate(idcs // ctx["n_lon"], idm[idcs, t, 0])
 
 
 def extend_best(ctx, world: ForecastWorld, best: int) -> np.ndarray:
