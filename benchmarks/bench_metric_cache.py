@@ -1,4 +1,5 @@
-"""Benchmark: metric-cache building (prodrive's PDM-Closed + GT interpolation) per scene, one process.
+"""Benchmark: metric-cache building (prodrive's PDM-Closed + GT interpolation: the block ``prodrive cache-metrics``
+writes) per scene, one process.
 
 Usage: python benchmarks/bench_metric_cache.py --data DIR [--split synthetic_test] [--scenes 100] [--json FILE]
 navsim v1.1's MetricCacheProcessor takes 0.22-0.30 s per scene on this machine kind (0.7-0.9 s with 80 objects),
@@ -19,7 +20,7 @@ import torch
 from prodrive.data.loader import SceneLoader
 from prodrive.data.paths import data_paths
 from prodrive.data.scene_filter import load_scene_filter
-from prodrive.scoring.metric_cache import build_metric_cache
+from prodrive.scoring.metric_cache import metric_cache_block
 from prodrive.scoring.navsim_inputs import metric_cache_inputs
 
 
@@ -41,7 +42,7 @@ def main() -> None:
         scene = loader.get_scene_from_token(tok)
         inputs = metric_cache_inputs(scene)
         t1 = time.perf_counter()
-        build_metric_cache(*inputs)
+        metric_cache_block(*inputs)
         t_cache.append(time.perf_counter() - t1)
         t_load.append(t1 - t0)
         n_obj.append(len(inputs[1][0]))

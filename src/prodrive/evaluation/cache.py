@@ -39,7 +39,7 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
     import torch
 
     torch.set_num_threads(1)
-    from prodrive.scoring.metric_cache import build_metric_cache
+    from prodrive.scoring.metric_cache import metric_cache_block
     from prodrive.scoring.navsim_inputs import metric_cache_inputs
 
     job, log_name, tokens = args
@@ -67,7 +67,7 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
         t0 = time.perf_counter()
         try:
             scene = loader.get_scene_from_token(tok)
-            _, block = build_metric_cache(*metric_cache_inputs(scene))
+            block = metric_cache_block(*metric_cache_inputs(scene))
             block["token"], block["log_name"] = tok, log_name
             write_cache(path, block)
             rows.append({"token": tok, "log_name": log_name, "status": "ok", "seconds": time.perf_counter() - t0})

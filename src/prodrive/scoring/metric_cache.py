@@ -7,6 +7,8 @@ interchange block (which is what ``prodrive cache-metrics`` stores).
 
 from __future__ import annotations
 
+import gc
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,6 +87,32 @@ def _forecast_scene(world: ForecastWorld, polygons, route_ids, centerline_xy, eg
     )
 
 
+@contextmanager
+def _cyclic_gc_paused():
+    """A scene's block is ~10^5 acyclic lists and floats (the 51 observation frames); the cyclic collector would
+    traverse them again and again while they are built (~20 % of the mean time per scene), so it waits until the
+    block is done (the previous state is restored; nothing a scene allocates needs it)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def metric_cache_block(
+    ego: EgoInput,
+    frames: list[list[TrackedBox]],
+    graph: RoadGraph,
+    route_roadblock_ids: list[str],
+    traffic_lights: list[tuple[str, bool]],
+    config: PDMScorerConfig = PDMScorerConfig(),
+) -> dict:
+    """The interchange block of one scene (what ``prodrive cache-metrics`` writes); see :func:`build_metric_cache`."""
+    return _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config)[0]
+
+
 def build_metric_cache(
     ego: EgoInput,
     frames: list[list[TrackedBox]],
@@ -102,61 +130,68 @@ def build_metric_cache(
     Returns:
         (scene for the scorer, interchange block (docs/scoring.md)).
     """
-    if len(frames) != 11:
-        raise ValueError(f"metric caching needs the current and 10 future frames, got {len(frames)}")
-    rear = np.array([ego.x, ego.y, ego.heading])
-    route_ids = correct_route(rear, graph, [str(r) for r in route_roadblock_ids])
-    lanes = route_lane_dict(graph, route_ids)
-    if not lanes:
-        raise ValueError("the route has no lanes (route roadblock ids not on the map?)")
-    drivable = drivable_area(graph, ego.center, 100.0)
-    polygons = [
-        (tok, typ, [np.asarray(p.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in p.interiors])
-        for tok, typ, p in drivable
-    ]
-    ego_poly = footprint(rear)
-    lane = starting_lane(rear, ego.center, ego_poly, lanes, tokens_intersecting(drivable, rear))
-    cl_states = centerline_points(lane, graph, route_ids, lanes)
-    centerline = DiscretePath(cl_states)
-    objects_t0 = forecast_objects(frames[0], ego.center)
-    world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
-    states, _, ctx = unroll_proposals(rear, ego.vx, centerline, lane.speed_limit, world)
-    fscene = _forecast_scene(world, polygons, list(lanes), centerline.states[:, :2], ego)
-    from prodrive.scoring.scene import SceneBatch
+    block, scene_args = _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config)
+    return ScoringScene.build(**scene_args), block
 
-    ref = torch.as_tensor(states[:, :41, :3], dtype=torch.float64)
-    sim = simulate(
-        ref, torch.as_tensor(ego.state_array, dtype=torch.float64)[None], config.mode, PACIFICA, config.lstsq_solver
-    )
-    best, _ = select_proposal(sim, SceneBatch.collate([fscene]), config)
-    traj = extend_best(ctx, world, best)  # (51, 11) path poses, velocities 0
-    knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
-    pdm_ref = resample_states(torch.as_tensor(traj[:, :3], dtype=torch.float64), knots, ego.time_us).numpy()
-    pdm_states = np.zeros((41, 11))
-    pdm_states[:, :3] = pdm_ref
-    observation = interpolate_gt(frames)
-    block = {
-        "time_us": int(ego.time_us),
-        "ego_state_array": ego.state_array.tolist(),
-        "pdm_closed_states_10hz": pdm_states.tolist(),
-        "centerline": centerline.states.tolist(),
-        "route_lane_ids": list(lanes),
-        "drivable_area_map": [
-            {"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in polygons
-        ],
-        "observation_10hz": observation,
-        "pdm_closed": {"proposal": int(best), "route_roadblock_ids": route_ids, "starting_lane": lane.id},
-    }
-    scene = ScoringScene.build(
-        ego_state=ego.state_array,
-        time_us=ego.time_us,
-        pdm_closed_reference=pdm_ref,
-        centerline=centerline.states[:, :2],
-        polygons=polygons,
-        route_lane_ids=list(lanes),
-        observation=observation,
-    )
-    return scene, block
+
+def _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config) -> tuple[dict, dict]:
+    """(interchange block, :meth:`ScoringScene.build` arguments) of one scene."""
+    with _cyclic_gc_paused():
+        if len(frames) != 11:
+            raise ValueError(f"metric caching needs the current and 10 future frames, got {len(frames)}")
+        rear = np.array([ego.x, ego.y, ego.heading])
+        route_ids = correct_route(rear, graph, [str(r) for r in route_roadblock_ids])
+        lanes = route_lane_dict(graph, route_ids)
+        if not lanes:
+            raise ValueError("the route has no lanes (route roadblock ids not on the map?)")
+        drivable = drivable_area(graph, ego.center, 100.0)
+        polygons = [
+            (tok, typ, [np.asarray(p.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in p.interiors])
+            for tok, typ, p in drivable
+        ]
+        ego_poly = footprint(rear)
+        lane = starting_lane(rear, ego.center, ego_poly, lanes, tokens_intersecting(drivable, rear))
+        cl_states = centerline_points(lane, graph, route_ids, lanes)
+        centerline = DiscretePath(cl_states)
+        objects_t0 = forecast_objects(frames[0], ego.center)
+        world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
+        states, _, ctx = unroll_proposals(rear, ego.vx, centerline, lane.speed_limit, world)
+        fscene = _forecast_scene(world, polygons, list(lanes), centerline.states[:, :2], ego)
+        from prodrive.scoring.scene import SceneBatch
+
+        ref = torch.as_tensor(states[:, :41, :3], dtype=torch.float64)
+        sim = simulate(
+            ref, torch.as_tensor(ego.state_array, dtype=torch.float64)[None], config.mode, PACIFICA, config.lstsq_solver
+        )
+        best, _ = select_proposal(sim, SceneBatch.collate([fscene]), config)
+        traj = extend_best(ctx, world, best)  # (51, 11) path poses, velocities 0
+        knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
+        pdm_ref = resample_states(torch.as_tensor(traj[:, :3], dtype=torch.float64), knots, ego.time_us).numpy()
+        pdm_states = np.zeros((41, 11))
+        pdm_states[:, :3] = pdm_ref
+        observation = interpolate_gt(frames)
+        block = {
+            "time_us": int(ego.time_us),
+            "ego_state_array": ego.state_array.tolist(),
+            "pdm_closed_states_10hz": pdm_states.tolist(),
+            "centerline": centerline.states.tolist(),
+            "route_lane_ids": list(lanes),
+            "drivable_area_map": [
+                {"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in polygons
+            ],
+            "observation_10hz": observation,
+            "pdm_closed": {"proposal": int(best), "route_roadblock_ids": route_ids, "starting_lane": lane.id},
+        }
+        scene_args = dict(
+            ego_state=ego.state_array,
+            time_us=ego.time_us,
+            pdm_closed_reference=pdm_ref,
+            centerline=centerline.states[:, :2],
+            polygons=polygons,
+            route_lane_ids=list(lanes),
+            observation=observation,
+        )
+        return block, scene_args
 
 
 def golden_scene_inputs(

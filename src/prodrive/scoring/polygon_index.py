@@ -141,9 +141,16 @@ class PolygonIndex:
             hi = np.maximum(e[:, 0, 1], e[:, 1, 1])
             ys = np.unique(pts[:, 1])
             slabs.append(ys)
-            # edge j straddles slab i iff lo_j <= ys[i] and hi_j >= ys[i+1] (the order inside a slab does not matter:
-            # the test counts crossings and looks for any incident edge)
-            rows, cols = np.nonzero((lo[None, :] <= ys[:-1, None]) & (hi[None, :] >= ys[1:, None]))
+            # edge j straddles slab i iff lo_j <= ys[i] and hi_j >= ys[i+1], i.e. i in [first, last]: found by two
+            # searchsorted per edge, not an (L, E) comparison; listed by slab, then edge (np.nonzero's order of that
+            # comparison; the order inside a slab does not matter to the test, which counts crossings and looks for
+            # any incident edge)
+            first = np.searchsorted(ys, lo, side="left")
+            n_in = np.maximum(np.searchsorted(ys, hi, side="right") - 1 - first, 0)  # slabs i with ys[i+1] <= hi
+            cols = np.repeat(np.arange(len(e)), n_in)
+            rows = np.repeat(first, n_in) + (np.arange(len(cols)) - np.repeat(np.cumsum(n_in) - n_in, n_in))
+            order = np.argsort(rows, kind="stable")
+            rows, cols = rows[order], cols[order]
             counts = np.bincount(rows, minlength=len(ys))
             pos = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
             slab_sets.append((rows, pos, ids[cols], counts))
