@@ -54,6 +54,24 @@ def test_polygon_index_matches_shapely_contains_including_boundaries_and_holes()
     assert (got == ref).all()
 
 
+def test_each_slab_lists_exactly_the_edges_that_straddle_it_in_edge_order():
+    """The definition the index is built from: edge j belongs to slab i iff min y_j <= ys[i] and max y_j >= ys[i+1]."""
+    rng = np.random.default_rng(4)
+    polys = [shapely.Point(rng.uniform(-20, 20, 2)).buffer(rng.uniform(3, 12), 8) for _ in range(5)]
+    polys += [shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5)), shapely.box(0, 0, 4, 4)]
+    edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
+    idx = PolygonIndex.build(edges)
+    offset = 0
+    for m, e in enumerate(edges):
+        lo, hi = np.minimum(e[:, 0, 1], e[:, 1, 1]), np.maximum(e[:, 0, 1], e[:, 1, 1])
+        ys = np.unique(e[:, :, 1])
+        for i in range(len(ys)):
+            want = [offset + j for j in range(len(e)) if i + 1 < len(ys) and lo[j] <= ys[i] and hi[j] >= ys[i + 1]]
+            got = [int(v) for v in idx.slab_edges[m, i] if v >= 0]
+            assert got == want, (m, i)
+        offset += len(e)
+
+
 def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_quadrants_edges_and_vertices():
     rng = np.random.default_rng(1)
     polys = [

@@ -57,3 +57,49 @@ def test_single_frame_tracks_persist_and_tracks_exist_between_sightings():
     assert present == [10 <= t <= 30 for t in range(51)]
     car_t25 = next(o for o in obs[25] if o["token"] == "car")
     assert np.mean(np.array(car_t25["polygon"])[:, 0]) == pytest.approx(25.0)  # between 15 m (1.5 s) and 30 m (3 s)
+
+
+def test_the_written_block_is_the_block_of_the_full_build_and_the_gc_state_is_restored(golden_dir):
+    import gc
+
+    from prodrive.scoring.metric_cache import metric_cache_block
+
+    sj = json.loads((golden_dir / "scenes" / f"{golden_scenes()[0]}.json").read_text())
+    _, full = build_metric_cache(*golden_scene_inputs(sj))
+    assert gc.isenabled()
+    assert json.dumps(metric_cache_block(*golden_scene_inputs(sj))) == json.dumps(full)
+    assert gc.isenabled()  # paused only while the block is built
+    gc.disable()
+    try:
+        metric_cache_block(*golden_scene_inputs(sj))
+        assert not gc.isenabled()  # a caller's disabled collector stays disabled
+    finally:
+        gc.enable()
+
+
+def test_tracks_sighted_at_the_same_times_interpolate_as_each_alone():
+    """Grouping tracks by their sighting times (one interpolation per group) gives every track its own bits."""
+    rng = np.random.default_rng(0)
+    frames = [[] for _ in range(11)]
+    for i in range(12):
+        seen = range(11) if i < 6 else range(2 + i % 3, 9)
+        x0, y0, h0 = rng.uniform(-50, 50, 3)
+        for f in seen:
+            frames[f].append(
+                TrackedBox(
+                    f"t{i}",
+                    "vehicle" if i % 2 else "barrier",
+                    x0 + 3.0 * f,
+                    y0,
+                    h0 + 0.4 * f,
+                    4.0,
+                    2.0,
+                    1.5,
+                    *rng.normal(0, 3, 2),
+                )
+            )
+    together = interpolate_gt(frames)
+    for i in range(12):
+        alone = interpolate_gt([[ob for ob in fr if ob.token == f"t{i}"] for fr in frames])
+        mine = [[o for o in fr if o["token"] == f"t{i}"] for fr in together]
+        assert json.dumps(mine) == json.dumps(alone)

@@ -193,3 +193,19 @@ def test_a_failed_cholesky_fit_is_reported_and_solved_with_the_pseudo_inverse():
         out = _solve_spd(torch.cat([good, bad]), rhs, "cholesky")
     assert torch.allclose(out[0], rhs[0] / 2.0)
     assert torch.allclose(out[1], torch.linalg.pinv(bad[0], hermitian=True) @ rhs[1])
+
+
+def test_a_path_stack_interpolates_each_proposal_as_its_own_path():
+    from prodrive.scoring.pdm_closed import DiscretePath, PathStack
+
+    rng = np.random.default_rng(1)
+    s = np.linspace(0, 60, 40)
+    centre = DiscretePath(np.stack([s, 0.02 * s**2, np.arctan(0.04 * s)], 1))
+    paths = [centre, centre.parallel(-1.0), centre.parallel(1.0)]
+    stack = PathStack(paths)
+    rows = np.repeat(np.arange(3), 6)
+    d = np.concatenate([[-1.0, 0.0, 1e-6, 30.0, paths[r].length, paths[r].length + 5] for r in range(3)])
+    d = d + np.where(rng.random(len(d)) < 0.5, 0.0, rng.uniform(0, 1e-3, len(d)))
+    got = stack.interpolate(rows, d)
+    for k in range(len(d)):
+        assert np.array_equal(got[k], paths[rows[k]].interpolate(d[k : k + 1])[0])
