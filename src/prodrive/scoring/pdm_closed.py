@@ -24,6 +24,7 @@ from prodrive.scoring.road_graph import GraphLane
 SPEED_LIMIT_FRACTIONS = (0.2, 0.4, 0.6, 0.8, 1.0)
 FALLBACK_TARGET_VELOCITY = 15.0  # [m/s]
 MIN_GAP, HEADWAY, ACCEL_MAX, DECEL_MAX = 1.0, 1.5, 1.5, 3.0
+_IDM_BRAKE = 2 * np.sqrt(ACCEL_MAX * DECEL_MAX)  # the IDM's 2 sqrt(a b)
 LATERAL_OFFSETS = (-1.0, 1.0)  # [m]
 TRAJECTORY_POSES, PROPOSAL_POSES, INTERVAL = 50, 40, 0.1
 RED_LIGHT = "red_light"
@@ -282,24 +283,26 @@ def _step(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: in
     """One 0.1 s step of the proposals in ``groups`` ((path index, proposal indices) per path)."""
     state, idm, lead = ctx["state"], ctx["idm"], ctx["lead"]
     idcs = np.concatenate([g for _, g in groups])
+    # the proposals as a slice where they are contiguous (all 15, or the one extended): views instead of gathers
+    sel = slice(int(idcs[0]), int(idcs[-1]) + 1) if np.array_equal(idcs, np.arange(idcs[0], idcs[-1] + 1)) else idcs
     # 1. leading agents (refreshed on even steps, per path)
     if t % 2 != 0:
-        lead[idcs, t] = lead[idcs, t - 1]
+        lead[sel, t] = lead[sel, t - 1]
     else:
         _leading(ctx, world, groups, t)
     # 2. IDM (exponent 10), explicit Euler; elementwise, so all paths at once give each proposal's bits
-    x, v = idm[idcs, t - 1, 0], idm[idcs, t - 1, 1]
-    x_lead, v_lead, l_r = lead[idcs, t, 0], lead[idcs, t, 1], lead[idcs, t, 2]
+    x, v = idm[sel, t - 1, 0], idm[sel, t - 1, 1]
+    x_lead, v_lead, l_r = lead[sel, t, 0], lead[sel, t, 1], lead[sel, t, 2]
     v0 = ctx["target"][idcs % ctx["n_lon"]]
-    s_star = MIN_GAP + v * HEADWAY + (v * (v - v_lead)) / (2 * np.sqrt(ACCEL_MAX * DECEL_MAX))
+    s_star = MIN_GAP + v * HEADWAY + (v * (v - v_lead)) / _IDM_BRAKE
     s_alpha = np.maximum(x_lead - x - l_r, MIN_GAP)
     with np.errstate(invalid="ignore", divide="ignore"):
         v_dot = ACCEL_MAX * (1 - (v / v0) ** 10 - (s_star / s_alpha) ** 2)
     v_dot = np.minimum(np.maximum(v_dot, -DECEL_MAX), ACCEL_MAX)  # np.clip's bits
-    idm[idcs, t, 0] = x + INTERVAL * v
-    idm[idcs, t, 1] = v + INTERVAL * v_dot
+    idm[sel, t, 0] = x + INTERVAL * v
+    idm[sel, t, 1] = v + INTERVAL * v_dot
     # 3. poses on each proposal's own path
-    state[idcs, t, :3] = ctx["stack"].interpolate(idcs // ctx["n_lon"], idm[idcs, t, 0])
+    state[sel, t, :3] = ctx["stack"].interpolate(idcs // ctx["n_lon"], idm[sel, t, 0])
 
 
 def extend_best(ctx, world: ForecastWorld, best: int) -> np.ndarray:
