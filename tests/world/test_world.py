@@ -100,7 +100,7 @@ def test_every_ground_surface_is_one_polygon_even_where_a_dash_splits():
     from prodrive.world.generator import build_spec_tile, plan_logs
     from prodrive.world.scenery import Scenery
 
-    cfg = world_config("small", num_train_logs=40, num_test_logs=18)
+    cfg = world_config("small", num_train_logs=40, num_test_logs=18, road_shapes="arcs")
     spec = plan_logs(cfg, 0)[6]  # a straight whose dashed lane line has a kink: a buffered dash comes out in two parts
     surfaces = Scenery(build_spec_tile(spec, cfg)).surfaces
     assert surfaces and all(s.polygon.geom_type == "Polygon" and not s.polygon.is_empty for s in surfaces)
@@ -111,7 +111,14 @@ def test_an_unknown_road_shape_is_refused_in_the_config():
 
     with pytest.raises(ConfigError, match="road_shapes 'spiral'"):
         world_config("ci", road_shapes="spiral")
-    assert world_config("small", road_shapes="varied", expert_curve_inside=True).road_shapes == "varied"
+    assert world_config("ci", road_shapes="varied", expert_curve_inside=True).road_shapes == "varied"
+    # the benchmark presets vary their roads; ci (the tests' worlds) keeps single arcs
+    assert {p: world_config(p).road_shapes for p in ("ci", "small", "medium", "full")} == {
+        "ci": "arcs",
+        "small": "varied",
+        "medium": "varied",
+        "full": "varied",
+    }
 
 
 def test_a_regenerated_map_of_a_varied_world_falls_back_to_one_arc():

@@ -35,7 +35,13 @@ def run_demo(
         world_config("ci")
         if quick
         else world_config(
-            "ci", num_train_logs=20, num_test_logs=8, frames_per_log=40, camera_width=480, camera_height=270
+            "ci",
+            num_train_logs=20,
+            num_test_logs=8,
+            frames_per_log=40,
+            camera_width=480,
+            camera_height=270,
+            road_shapes="varied",
         )
     )
     world = out / "world"

@@ -21,7 +21,9 @@ class WorldConfig:
         secondary_event_prob: chance of a second, independent event (jaywalker, roadwork) on road families.
         max_attempts: re-simulations allowed for a log whose expert collides (then the log is reported).
         road_shapes: "arcs" (one arc per curve tile, junction arms at right angles) or "varied" (S-bends, compound
-            curves, side arms 75-105 degrees off the through road); ``world/tiles.py: ROAD_SHAPES``.
+            curves, side arms 75-105 degrees off the through road); ``world/tiles.py: ROAD_SHAPES``. The benchmark
+            presets (small, medium, full) and the demo use "varied": the road must be seen, not extrapolated
+            (docs/world.md "Road shapes"); ``ci`` keeps "arcs", and the studies recorded on arcs worlds name it.
         expert_curve_inside: the expert keeps to the inside of its lane in bends of road tiles
             (``world/simulation.py: curve_inside_profile``).
     """
@@ -60,6 +62,7 @@ PRESETS: dict[str, WorldConfig] = {
         camera_width=480,
         camera_height=270,
         lidar=LidarConfig(num_azimuths=450),
+        road_shapes="varied",
     ),
     "full": WorldConfig(
         preset="full",
@@ -69,6 +72,7 @@ PRESETS: dict[str, WorldConfig] = {
         camera_width=640,
         camera_height=360,
         lidar=LidarConfig(num_azimuths=720),
+        road_shapes="varied",
     ),
 }
 
