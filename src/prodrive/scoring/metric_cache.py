@@ -109,28 +109,19 @@ def metric_cache_block(
     traffic_lights: list[tuple[str, bool]],
     config: PDMScorerConfig = PDMScorerConfig(),
 ) -> dict:
-    """The interchange block of one scene (what ``prodrive cache-metrics`` writes); see :func:`build_metric_cache`."""
-    return _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config)[0]
-
-
-def build_metric_cache(
-    ego: EgoInput,
-    frames: list[list[TrackedBox]],
-    graph: RoadGraph,
-    route_roadblock_ids: list[str],
-    traffic_lights: list[tuple[str, bool]],
-    config: PDMScorerConfig = PDMScorerConfig(),
-) -> tuple[ScoringScene, dict]:
-    """Run route correction, PDM-Closed and the GT interpolation for one scene.
+    """Run route correction, PDM-Closed and the GT interpolation for one scene: its interchange block
+    (docs/scoring.md), what ``prodrive cache-metrics`` writes.
 
     Args:
         frames: objects of the current frame and the 10 future frames (11 lists), global.
         traffic_lights: (lane connector id, is_red) of the current frame.
-
-    Returns:
-        (scene for the scorer, interchange block (docs/scoring.md)).
     """
-    block, scene_args = _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config)
+    return _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config)[0]
+
+
+def build_metric_cache(*inputs, config: PDMScorerConfig = PDMScorerConfig()) -> tuple[ScoringScene, dict]:
+    """(scene for the scorer, interchange block) of one scene; ``inputs`` as :func:`metric_cache_block`'s."""
+    block, scene_args = _metric_cache(*inputs, config)
     return ScoringScene.build(**scene_args), block
 
 
