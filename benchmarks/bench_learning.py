@@ -141,6 +141,17 @@ def world_fingerprint(world: Path) -> str:
     return hashlib.sha256(manifest.read_bytes()).hexdigest()
 
 
+def cpu_model() -> str:
+    """The host's CPU model (/proc/cpuinfo), '' where it is not readable."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return ""
+
+
 def eval_done(eval_dir: Path, agent: str) -> bool:
     summary = eval_dir / f"{agent}.summary.json"
     return summary.is_file() and json.loads(summary.read_text()).get("complete", False)
@@ -193,9 +204,23 @@ class Study:
         sha = world_fingerprint(Path(self.args.world))
         stamp = self.keep / "world.json"
         if stamp.is_file():
-            kept = json.loads(stamp.read_text())["world_sha256"]
-            if kept != sha:
-                fail(f"{stamp}: the kept study ran on world.json sha256 {kept[:12]}, --world is {sha[:12]}")
+            record = json.loads(stamp.read_text())
+            kept = record["world_sha256"]
+            if kept != sha and not self.args.world_regenerated:
+                fail(
+                    f"{stamp}: the kept study ran on world.json sha256 {kept[:12]}, --world is {sha[:12]} (if it is "
+                    "the same world regenerated, say why with --world-regenerated REASON)"
+                )
+            if kept != sha:  # recorded, and named in every table from now on
+                units = sorted(
+                    str(p.parent.relative_to(self.keep / "out" / "runs"))
+                    for p in (self.keep / "out" / "runs").glob("*/seed*/train_summary.json")
+                )
+                record.setdefault("history", []).append(
+                    {"world_sha256": kept, "units": units, "reason": self.args.world_regenerated, "cpu": cpu_model()}
+                )
+                record |= {"world": str(self.args.world), "world_sha256": sha}
+                atomic_write_text(stamp, json.dumps(record, indent=1) + "\n")
         else:
             self.keep.mkdir(parents=True, exist_ok=True)
             atomic_write_text(stamp, json.dumps({"world": str(self.args.world), "world_sha256": sha}, indent=1) + "\n")
@@ -452,6 +477,14 @@ class Study:
             " PDMS.",
             "",
         ]
+        stamp = self.keep / "world.json" if self.keep else None
+        for h in json.loads(stamp.read_text()).get("history", []) if stamp and stamp.is_file() else []:
+            md += [
+                f"World regenerated: the units {', '.join(h['units'])} (and the baselines) ran on world.json sha256 "
+                f"{h['world_sha256'][:12]}, the later ones on the regenerated world ({h['reason']}; regenerated on "
+                f"{h['cpu'] or 'an unnamed CPU'}).",
+                "",
+            ]
         for split in self.test_splits:
             summaries = {
                 v: [json.loads((self.eval_dir(split, v, s) / f"{agent(v)}.summary.json").read_text()) for s in seeds]
@@ -730,6 +763,13 @@ def main() -> None:
     ap.add_argument("--results", default="", help="also copy the tables to PREFIX.{json,md,png} after every chunk")
     ap.add_argument("--commit", action="store_true", help="git-commit the --results files after every chunk")
     ap.add_argument("--keep", default="", help="a repository folder that holds the finished units across sittings")
+    ap.add_argument(
+        "--world-regenerated",
+        default="",
+        metavar="REASON",
+        help="accept a --world whose world.json differs from the kept study's (the same world regenerated): the kept "
+        "units stay, the change and REASON are recorded in DIR/world.json and named in the tables",
+    )
     ap.add_argument(
         "--evaluate-only", action="store_true", help="train nothing: evaluate the trained units, rebuild the tables"
     )

@@ -24,6 +24,7 @@ def _args(tmp_path: Path, world: Path, out: str) -> argparse.Namespace:
         results=str(tmp_path / "res" / "study"),
         commit=False,
         evaluate_only=False,
+        world_regenerated="",
     )
 
 
@@ -72,6 +73,35 @@ def test_keep_refuses_a_different_world_with_exit_status_2(tmp_path, capsys):
         bench_learning.Study(_args(tmp_path, world, "out2")).restore()
     assert exc.value.code == 2
     assert "world.json sha256" in capsys.readouterr().err
+
+
+def test_a_regenerated_world_is_accepted_only_with_a_reason_and_recorded_with_the_kept_units(tmp_path):
+    world = tmp_path / "world"
+    world.mkdir()
+    (world / "world.json").write_text('{"seed": 0}')
+    first = bench_learning.Study(_args(tmp_path, world, "out1"))
+    first.restore()
+    _finish_unit(first)
+    first.archive()
+    old_sha = bench_learning.world_fingerprint(world)
+    (world / "world.json").write_text('{"seed": 0, "regenerated": true}')
+    args = _args(tmp_path, world, "out2")
+    args.world_regenerated = "another CPU"
+    second = bench_learning.Study(args)
+    second.out.mkdir()
+    second.restore()
+    assert second.unit_done("transfuser", 0)  # the kept unit stays
+    stamp = json.loads((tmp_path / "keep" / "world.json").read_text())
+    assert stamp["world_sha256"] == bench_learning.world_fingerprint(world)
+    assert stamp["history"] == [
+        {
+            "world_sha256": old_sha,
+            "units": ["transfuser/seed0"],
+            "reason": "another CPU",
+            "cpu": bench_learning.cpu_model(),
+        }
+    ]
+    bench_learning.Study(_args(tmp_path, world, "out3")).restore()  # the new world is now the kept one
 
 
 def test_a_variants_train_settings_override_the_harness_defaults(tmp_path):
