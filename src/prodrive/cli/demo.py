@@ -158,7 +158,8 @@ def run_demo(
     lines = [
         "# prodrive demo report",
         "",
-        f"World: preset-derived config `{cfg.preset}` (seed {seed}), generated in {t_gen:.1f} s.",
+        f"World: the `{cfg.preset}` preset with {cfg.num_train_logs} train / {cfg.num_test_logs} test logs of "
+        f"{cfg.frames_per_log} frames, {cfg.road_shapes} road shapes (seed {seed}), generated in {t_gen:.1f} s.",
         "",
         "| split | logs | scenes | sensor files checked |",
         "|---|---|---|---|",
@@ -207,9 +208,10 @@ def run_demo(
         f"{100 * pd_summary['metrics'].get('val/pdms_best_proposal', float('nan')):.1f}. "
         f"TransFuser `{tf_cfg.model.preset}`: {tf_summary['parameters'] / 1e6:.2f} M parameters, "
         f"{tf_summary['global_step']} steps "
-        f"in {tf_summary['seconds']:.0f} s. EgoStatusMLP: {mlp_cfg.train.max_epochs} epochs. Learning rates 1e-3 "
-        f"for every "
-        "group (the paper's 1e-4 / 1e-5 are the defaults of `prodrive train`; a CPU budget needs faster steps).",
+        f"in {tf_summary['seconds']:.0f} s. EgoStatusMLP: {mlp_cfg.train.max_epochs} epochs. Learning rates: "
+        f"ProDrive Ego {pd_cfg.train.lr:g} / Env {pd_cfg.train.lr_env:g} (the paper's 10:1 ratio), TransFuser "
+        f"{tf_cfg.train.lr:g}, EgoStatusMLP {mlp_cfg.train.lr:g} (the paper's 1e-4 / 1e-5 are the defaults of "
+        "`prodrive train`; a CPU budget needs faster steps).",
         "",
     ]
     c = cm["counts"]
