@@ -48,6 +48,10 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_host import cpu_model  # noqa: E402
+
 VARIANTS = {
     "prodrive": ["model=prodrive"],
     "prodrive_waypoints": ["model=prodrive", "model.trajectory_decoding=waypoints"],  # the paper's decoding
@@ -139,17 +143,6 @@ def world_fingerprint(world: Path) -> str:
     if not manifest.is_file():
         fail(f"{manifest}: missing (not a generated world?)")
     return hashlib.sha256(manifest.read_bytes()).hexdigest()
-
-
-def cpu_model() -> str:
-    """The host's CPU model (/proc/cpuinfo), '' where it is not readable."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return ""
 
 
 def eval_done(eval_dir: Path, agent: str) -> bool:

@@ -8,12 +8,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
-import subprocess
 import time
 from pathlib import Path
 
+from bench_host import cpu_model, machine
 from prodrive.data.loader import SceneLoader
 from prodrive.data.paths import data_paths
 from prodrive.data.pickle_io import load_pickle
@@ -87,10 +86,8 @@ def main() -> None:
     frames = sum(r["num_frames"] for r in manifest["logs"].values())
     size = _du(out)
     res = {
-        "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.python_version()}",
-        "cpu": subprocess.run(
-            ["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True, text=True
-        ).stdout.strip(),
+        "machine": machine(),
+        "cpu": cpu_model(),
         "preset": args.preset,
         "workers": args.workers,
         "generation": {

@@ -9,6 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
+import bench_host  # noqa: E402
 import bench_learning  # noqa: E402
 
 
@@ -98,7 +99,7 @@ def test_a_regenerated_world_is_accepted_only_with_a_reason_and_recorded_with_th
             "world_sha256": old_sha,
             "units": ["transfuser/seed0"],
             "reason": "another CPU",
-            "cpu": bench_learning.cpu_model(),
+            "cpu": bench_host.cpu_model(),
         }
     ]
     bench_learning.Study(_args(tmp_path, world, "out3")).restore()  # the new world is now the kept one
