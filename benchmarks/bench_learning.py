@@ -199,12 +199,12 @@ class Study:
         if stamp.is_file():
             record = json.loads(stamp.read_text())
             kept = record["world_sha256"]
-            if kept != sha and not self.args.world_regenerated:
-                fail(
-                    f"{stamp}: the kept study ran on world.json sha256 {kept[:12]}, --world is {sha[:12]} (if it is "
-                    "the same world regenerated, say why with --world-regenerated REASON)"
-                )
-            if kept != sha:  # recorded, and named in every table from now on
+            if kept != sha:  # refused, or recorded and named in every table from now on
+                if not self.args.world_regenerated:
+                    fail(
+                        f"{stamp}: the kept study ran on world.json sha256 {kept[:12]}, --world is {sha[:12]} (if it "
+                        "is the same world regenerated, say why with --world-regenerated REASON)"
+                    )
                 units = sorted(
                     str(p.parent.relative_to(self.keep / "out" / "runs"))
                     for p in (self.keep / "out" / "runs").glob("*/seed*/train_summary.json")

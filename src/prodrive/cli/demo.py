@@ -209,7 +209,8 @@ def run_demo(
         f"TransFuser `{tf_cfg.model.preset}`: {tf_summary['parameters'] / 1e6:.2f} M parameters, "
         f"{tf_summary['global_step']} steps "
         f"in {tf_summary['seconds']:.0f} s. EgoStatusMLP: {mlp_cfg.train.max_epochs} epochs. Learning rates: "
-        f"ProDrive Ego {pd_cfg.train.lr:g} / Env {pd_cfg.train.lr_env:g} (the paper's 10:1 ratio), TransFuser "
+        f"ProDrive Ego {pd_cfg.train.lr:g} / Env {pd_cfg.train.lr_env:g} (ratio "
+        f"{pd_cfg.train.lr / pd_cfg.train.lr_env:g}:1, the paper's is 10:1), TransFuser "
         f"{tf_cfg.train.lr:g}, EgoStatusMLP {mlp_cfg.train.lr:g} (the paper's 1e-4 / 1e-5 are the defaults of "
         "`prodrive train`; a CPU budget needs faster steps).",
         "",
