@@ -209,3 +209,19 @@ def test_a_path_stack_interpolates_each_proposal_as_its_own_path():
     got = stack.interpolate(rows, d)
     for k in range(len(d)):
         assert np.array_equal(got[k], paths[rows[k]].interpolate(d[k : k + 1])[0])
+
+
+def test_multiple_lanes_from_sparse_hits_matches_the_dense_lane_count():
+    """The ego-in-multiple-lanes flag (corners in more than one lane, no lane holding all four) from the sparse
+    (state, corner, lane) hits, in any order, equals the dense count over a (state, corner, lane) table."""
+    from prodrive.scoring.metrics import _multiple_lanes
+
+    g = torch.Generator().manual_seed(0)
+    for _ in range(100):
+        states, lanes = int(torch.randint(1, 40, (1,), generator=g)), int(torch.randint(1, 9, (1,), generator=g))
+        table = torch.rand(states, 4, lanes, generator=g) < torch.rand(1, generator=g)  # corner c of state s in lane l
+        s, c, lane = torch.nonzero(table, as_tuple=True)
+        order = torch.randperm(len(s), generator=g)
+        expected = (table.any(1).sum(-1) > 1) & ~table.all(1).any(-1)
+        got = _multiple_lanes(s[order], c[order], lane[order], states, lanes)
+        assert torch.equal(got, expected)

@@ -59,7 +59,6 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     # areas, the centre against on-route lanes, the rear axle against intersections
     groups = torch.stack([lanes | drivable] * 4 + [on_route, is_inter], dim=1)  # (B, 6, M)
     s_all = n * t  # ego states of a scene
-    corner_lanes = torch.zeros((b, s_all, m), dtype=torch.uint8, device=coords.device)  # bit c: corner c in the lane
     corner_drivable = torch.zeros((b, s_all, 4), dtype=torch.bool, device=coords.device)
     center_route = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
     rear_inter = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
@@ -76,20 +75,31 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6  # si: scene * S + state
     corner = slot < 4
     lane_hit = corner & lanes.view(-1)[pi]
-    # each (state, corner, lane) hit is listed once, so summing distinct bits is an OR
-    corner_lanes.view(-1).index_put_(
-        (si[lane_hit] * m + pi[lane_hit] % m,), (1 << slot[lane_hit]).to(torch.uint8), accumulate=True
-    )
+    multiple = _multiple_lanes(si[lane_hit], slot[lane_hit], pi[lane_hit] % m, b * s_all, m).view(b, s_all)
     drv = corner & drivable.view(-1)[pi]
     corner_drivable.view(-1, 4)[si[drv], slot[drv]] = True
     center_route.view(-1)[si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
     rear_inter.view(-1)[si[slot == 5]] = True
-    some_corner = (corner_lanes > 0).sum(-1)  # (B, S) lanes holding at least one corner
-    all_corners = (corner_lanes == 15).any(-1)  # a lane holds the whole footprint
-    multiple = (some_corner > 1) & ~all_corners
     non_drivable = ~corner_drivable.all(-1)
     areas = torch.stack([multiple, non_drivable, ~center_route], dim=-1).reshape(b, n, t, 3)
     return areas, rear_inter.reshape(b, n, t)
+
+
+def _multiple_lanes(state: torch.Tensor, corner: torch.Tensor, lane: torch.Tensor, num_states: int, m: int):
+    """navsim's "ego in multiple lanes" flag from the sparse (state, corner, lane) containment hits, (H,) each (a
+    hit is listed once): corners in more than one lane and no lane holding all four. -> (num_states,) bool.
+
+    The lanes' corner sets are bit masks (bit c: corner c), summed per (state, lane) key (distinct bits: an OR);
+    each key is counted once, at its hit of the lowest set bit, so no dense (states, lanes) reduction is needed.
+    """
+    key = state * m + lane  # (H,)
+    bit = (1 << corner).to(torch.uint8)
+    bits = torch.zeros(num_states * m, dtype=torch.uint8, device=key.device).scatter_add_(0, key, bit)[key]  # (H,)
+    once = (bits & -bits) == bit  # uint8 two's complement: bits & -bits is the lowest set bit
+    some_corner = torch.bincount(state[once], minlength=num_states)  # lanes holding at least one corner
+    all_corners = torch.zeros(num_states, dtype=torch.bool, device=key.device)
+    all_corners[state[once & (bits == 15)]] = True  # a lane holds the whole footprint
+    return (some_corner > 1) & ~all_corners
 
 
 def _object_validity(batch: SceneBatch) -> torch.Tensor:
