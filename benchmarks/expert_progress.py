@@ -15,11 +15,13 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from prodrive.cli.main import INPUT_ERRORS, _one_line
 from prodrive.data.atomic import atomic_write_text
 from prodrive.scoring.cache_io import cache_file, read_cache
 
@@ -40,7 +42,7 @@ def expert_progress(world: Path, split: str, threshold: float) -> dict:
     cv = {r["token"]: r for r in _jsonl(world / "curation" / split / "constant_velocity.jsonl")}
     kept = [h for h in human if h["score"] >= threshold and cv[h["token"]]["score"] <= threshold]
     if not kept:
-        raise SystemExit(f"{world}: no curated scenes in {split} at threshold {threshold}")
+        raise ValueError(f"{world / 'curation' / split}: no curated scenes at threshold {threshold}")
     by_family, by_event = defaultdict(list), defaultdict(list)
     rows = []  # (EP, initial speed [m/s], PDM-Closed 4-s distance [m], human 4-s distance [m])
     for h in kept:
@@ -95,7 +97,11 @@ def main() -> None:
     ap.add_argument("--threshold", type=float, default=0.8)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    res = expert_progress(args.world, args.split, args.threshold)
+    try:
+        res = expert_progress(args.world, args.split, args.threshold)
+    except INPUT_ERRORS as e:  # a missing or altered world: one line, exit status 2
+        print(f"expert_progress: {_one_line(e)}", file=sys.stderr)
+        raise SystemExit(2) from None
     if args.json:
         atomic_write_text(Path(args.json), json.dumps(res, indent=1))
     print(
