@@ -23,7 +23,7 @@ import numpy as np
 
 from prodrive.cli.main import INPUT_ERRORS, _one_line
 from prodrive.data.atomic import atomic_write_text
-from prodrive.scoring.cache_io import cache_file, read_cache
+from prodrive.scoring.cache_io import load_manifest, read_verified
 
 SPEED_BANDS = ((0.0, 1.0), (1.0, 4.0), (4.0, 8.0), (8.0, 40.0))  # [m/s] initial ego speed
 
@@ -43,6 +43,8 @@ def expert_progress(world: Path, split: str, threshold: float) -> dict:
     kept = [h for h in human if h["score"] >= threshold and cv[h["token"]]["score"] <= threshold]
     if not kept:
         raise ValueError(f"{world / 'curation' / split}: no curated scenes at threshold {threshold}")
+    cache_dir = world / "metric_cache" / split
+    manifest = load_manifest(cache_dir)  # every block read below is checked against its SHA-256
     by_family, by_event = defaultdict(list), defaultdict(list)
     rows = []  # (EP, initial speed [m/s], PDM-Closed 4-s distance [m], human 4-s distance [m])
     for h in kept:
@@ -50,7 +52,7 @@ def expert_progress(world: Path, split: str, threshold: float) -> dict:
         by_family[info["family"]].append(h)
         for e in info["events"]:
             by_event[e].append(h)
-        block = read_cache(cache_file(world / "metric_cache" / split, h["log_name"], h["token"]))
+        block = read_verified(cache_dir, manifest, h["log_name"], h["token"])
         pdm = np.asarray(block["pdm_closed_states_10hz"])  # (41, 11) x, y, heading first; global
         traj = np.asarray(h["trajectory"])  # (8, 3) the human's poses at 0.5 s .. 4 s; ego frame
         v0 = float(np.hypot(*block["ego_state_array"][3:5]))
