@@ -23,6 +23,7 @@ import numpy as np
 
 from prodrive.cli.main import INPUT_ERRORS, _one_line
 from prodrive.data.atomic import atomic_write_text
+from prodrive.evaluation.curation import curated_tokens
 from prodrive.scoring.cache_io import load_manifest, read_verified
 
 SPEED_BANDS = ((0.0, 1.0), (1.0, 4.0), (4.0, 8.0), (8.0, 40.0))  # [m/s] initial ego speed
@@ -38,9 +39,11 @@ def _mean(values) -> float:
 
 def expert_progress(world: Path, split: str, threshold: float) -> dict:
     logs = json.loads((world / "world.json").read_text())["logs"]
-    human = _jsonl(world / "curation" / split / "human.jsonl")
-    cv = {r["token"]: r for r in _jsonl(world / "curation" / split / "constant_velocity.jsonl")}
-    kept = [h for h in human if h["score"] >= threshold and cv[h["token"]]["score"] <= threshold]
+    human, cv = (
+        {r["token"]: r for r in _jsonl(world / "curation" / split / f"{agent}.jsonl") if r["status"] == "ok"}
+        for agent in ("human", "constant_velocity")
+    )
+    kept = [human[t] for t in curated_tokens(human, cv, threshold)]
     if not kept:
         raise ValueError(f"{world / 'curation' / split}: no curated scenes at threshold {threshold}")
     cache_dir = world / "metric_cache" / split

@@ -62,6 +62,13 @@ class ExpertVerdict:
         }
 
 
+def curated_tokens(human: dict[str, dict], cv: dict[str, dict], threshold: float) -> list[str]:
+    """The curation rule (NAVSIM's navtrain / navtest curation, docs/world.md) over token -> evaluation row dicts
+    (every scene the human scored must be in ``cv``): keep the scenes constant velocity does not solve (PDMS <=
+    threshold) and the human passes (PDMS >= threshold)."""
+    return [t for t in human if human[t]["score"] >= threshold and cv[t]["score"] <= threshold]
+
+
 def judge_expert(
     frames: list[dict], map_api, scene_filter: SceneFilter = SceneFilter(frame_interval=1)
 ) -> ExpertVerdict:
@@ -134,7 +141,7 @@ def curate_world(world: Path, threshold: float = 0.8, workers: int | None = None
             ]
             scores[agent.name()] = {r["token"]: r for r in rows if r["status"] == "ok"}
         human, cv = scores["human"], scores["constant_velocity"]
-        keep = [t for t in human if human[t]["score"] >= threshold and cv[t]["score"] <= threshold]
+        keep = curated_tokens(human, cv, threshold)
         logs = sorted({human[t]["log_name"] for t in keep})
         save_scene_filter(
             world / "scene_filters" / f"{curated}.yaml",
