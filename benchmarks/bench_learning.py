@@ -71,6 +71,8 @@ VARIANTS = {
     "transfuser": ["model=transfuser"],
     "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
     "transfuser_ema": ["model=transfuser", "train.ema_decay=0.999"],
+    # the rate decays to 0 over the wall-clock budget (training/lr_schedule.py): the last checkpoint without SGD noise
+    "transfuser_cosine": ["model=transfuser", "train.lr_schedule=cosine"],
     "prodrive_ema": ["model=prodrive", "train.ema_decay=0.999"],
     "transfuser_s16": ["model=transfuser", "model.transfuser_bev_stride=16"],
     "transfuser_privileged_s16": [

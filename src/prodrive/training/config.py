@@ -38,7 +38,8 @@ class TrainConfig:
     batch_size: int = 64
     lr: float = 1e-4  # Ego Module (and the baselines)
     lr_env: float = 1e-5  # Environment Module (paper: 1e-5)
-    warmup_steps: int = 0
+    warmup_steps: int = 0  # linear warm-up of the rate over the first N steps (training/lr_schedule.py)
+    lr_schedule: str = "constant"  # or cosine: decays to 0 at the end of the budget (training/lr_schedule.py)
     seed: int = 0
     num_workers: int = 0
     accelerator: str = "auto"
@@ -142,6 +143,7 @@ CHOICES = {
     ("loss", "future_proposal"): ("random", "selected", "nearest_gt"),
     ("loss", "align_norm"): ("minmax", "pdms"),
     ("train", "logger"): ("csv", "tensorboard"),
+    ("train", "lr_schedule"): ("constant", "cosine"),
 }
 
 

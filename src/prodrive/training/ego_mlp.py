@@ -16,6 +16,7 @@ from prodrive.data.loader import SceneLoader
 from prodrive.models.ego_mlp import EgoMLPConfig, EgoStatusMLP
 from prodrive.training.config import ExperimentConfig, to_dict
 from prodrive.training.lightning_base import write_train_summary
+from prodrive.training.lr_schedule import schedule_callbacks
 from prodrive.training.targets import trajectory_target
 
 
@@ -106,7 +107,7 @@ def train_ego_mlp(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path, pro
         gradient_clip_val=cfg.train.gradient_clip_val or None,
         default_root_dir=out_dir,
         logger=L.pytorch.loggers.CSVLogger(out_dir, name="logs"),
-        callbacks=[ckpt],
+        callbacks=[ckpt, *schedule_callbacks(cfg.train)],
         enable_progress_bar=progress,
         enable_model_summary=False,
         num_sanity_val_steps=0,

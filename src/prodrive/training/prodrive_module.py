@@ -164,14 +164,10 @@ class ProDriveModule(TermLoggingModule):
         return total
 
     def configure_optimizers(self):
-        opt = torch.optim.Adam(
+        """Adam with the Ego and Environment Modules' rates; warm-up and decay are ``training.lr_schedule``'s."""
+        return torch.optim.Adam(
             [
                 {"params": list(self.model.ego.parameters()), "lr": self.cfg.train.lr, "name": "ego"},
                 {"params": self.model.env_parameters(), "lr": self.cfg.train.lr_env, "name": "env"},
             ]
         )
-        if self.cfg.train.warmup_steps <= 0:
-            return opt
-        w = self.cfg.train.warmup_steps
-        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / w))
-        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}

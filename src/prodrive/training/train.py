@@ -23,6 +23,7 @@ from prodrive.training.config import ExperimentConfig, to_dict
 from prodrive.training.ego_mlp import split_logs, train_ego_mlp
 from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDataset, build_feature_cache
 from prodrive.training.lightning_base import write_train_summary
+from prodrive.training.lr_schedule import schedule_callbacks
 
 
 def _trainer(cfg: ExperimentConfig, out_dir: Path, callbacks: list) -> L.Trainer:
@@ -148,7 +149,7 @@ def train(loader: SceneLoader, cfg: ExperimentConfig, out_dir: str | Path, worke
         filename="epoch{epoch:03d}",
         auto_insert_metric_name=False,
     )
-    callbacks = [ckpt]
+    callbacks = [ckpt, *schedule_callbacks(t)]
     if t.checkpoint_every_n_steps > 0:  # survive a kill in the middle of a long epoch
         callbacks.append(
             L.pytorch.callbacks.ModelCheckpoint(
