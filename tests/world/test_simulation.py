@@ -185,3 +185,52 @@ def test_a_lane_change_without_room_at_speed_waits_in_its_lane_instead_of_jumpin
     assert np.abs(states[:, 1]).max() < 1e-9  # never teleports sideways into the free lane
     front = states[-1, 0] + EGO_REAR_TO_CENTER + EGO_LENGTH / 2
     assert states[-1, 3] < 0.05 and 1.0 < obs.x[0] - 2.25 - front < 8.0  # it stops behind the car instead
+
+
+def _junction_log(seed: int, family: str = "t_junction", frames: int = 60):
+    from prodrive.maps.api import MapAPI
+    from prodrive.world.scenario import build_log_world, lane_sequence_path
+    from prodrive.world.tiles import build_tile
+
+    tile = build_tile(np.random.default_rng([seed, 1]), family, np.zeros(2), 10_000, 520.0, "EPSG:32611", "varied")
+    api = MapAPI.from_layers("us-ma-boston", tile.layers)
+    world = build_log_world(np.random.default_rng([seed, 2]), tile, api, frames, ["crossing_traffic"])
+    return tile, api, world, lane_sequence_path(api, tile.ego_lane_ids)[1]  # spans of the ego's route
+
+
+def test_the_egos_signal_turns_green_around_its_arrival_at_the_stop_line():
+    from prodrive.maps.api import MapAPI
+    from prodrive.world.scenario import (
+        EGO_GREEN_WINDOW,
+        lane_sequence_path,
+        phase_ego_green,
+        speed_limits_and_stop_lines,
+    )
+    from prodrive.world.tiles import build_tile
+
+    for seed in range(6):
+        tile = build_tile(np.random.default_rng(seed), "cross_junction", np.zeros(2), 10_000, 400.0, "EPSG:32611")
+        api = MapAPI.from_layers("us-ma-boston", tile.layers)
+        _, spans = lane_sequence_path(api, tile.ego_lane_ids)
+        _, stops = speed_limits_and_stop_lines(api, tile, spans)
+        s_stop, conn = stops[0]
+        s_ego, v_ego = s_stop - 60.0, 12.0
+        phased = phase_ego_green(np.random.default_rng(seed), tile, stops, s_ego, v_ego)
+        t_arrive = 60.0 / v_ego
+        ts = np.arange(t_arrive + EGO_GREEN_WINDOW[0] - 0.05, t_arrive + EGO_GREEN_WINDOW[1] + 0.05, 0.01)
+        red = np.array([phased.is_red(conn, t) for t in ts])
+        onsets = ts[1:][red[:-1] & ~red[1:]]
+        assert len(onsets) == 1, seed  # one green onset inside the window (the cycle is longer than the window)
+        assert phased.green_time == tile.green_time and phased.lights == tile.lights  # only the offset moves
+
+
+def test_a_junction_log_is_driven_through_within_the_log():
+    # cross junctions whose route turns: with a random signal offset, 7-10 s greens and a queue ahead, the ego of
+    # these three logs stood at the red light or in the queue until the 30 s log ended (72-92 m, no turn)
+    for seed in (2, 4, 6):
+        tile, _, world, _ = _junction_log(seed, "cross_junction")
+        assert tile.connector_turn[tile.ego_lane_ids[1]] != "straight"
+        e = world.ego_states
+        travelled = float(np.linalg.norm(np.diff(e[:, :2], axis=0), axis=1).sum())
+        turned = abs(float(np.unwrap(e[:, 2])[-1] - e[0, 2]))
+        assert travelled > 150.0 and turned > np.radians(60.0), seed

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -91,6 +91,29 @@ def speed_limits_and_stop_lines(api: MapAPI, tile: Tile, spans: list[tuple[float
         if obj.is_connector and int(lid) in tile.lights:
             stops.append((s0 - 0.5, int(lid)))
     return caps, stops
+
+
+# [s] when the ego's signal group turns green, relative to the ego's arrival at its stop line at the start speed
+EGO_GREEN_WINDOW = (-4.0, 6.0)
+
+
+def phase_ego_green(rng: np.random.Generator, tile: Tile, stops: list[tuple[float, int]], s_ego: float, v_ego: float):
+    """The tile with its fixed-time plan shifted so that the ego's group turns green within
+    :data:`EGO_GREEN_WINDOW` of the ego reaching its stop line at ``v_ego`` (docs/world.md, "Signals").
+
+    Real junction logs are mostly driven through: the ego arrives at a green or waits a few seconds, then crosses or
+    turns. Before 2026-12-21 the offset was random and each arm's green 7-10 s of a 24-44 s cycle, so the ego of
+    most junction logs queued out the 30 s log at a red light and its turn came after the log ended: the curated
+    test split of the ``small`` world held no junction turn at all.
+    """
+    if not stops:
+        return tile
+    s_stop, conn = stops[0]
+    t_green = max(0.0, s_stop - s_ego) / max(v_ego, 1.0) + float(rng.uniform(*EGO_GREEN_WINDOW))
+    slot = tile.green_time + tile.all_red_time
+    cycle = slot * tile.num_signal_groups
+    # is_red: green while ((t + offset) mod cycle) / slot lies in [g, g + green / slot) for the ego's group g
+    return replace(tile, signal_offset=float((tile.lights[conn] * slot - t_green) % cycle))
 
 
 def _new_record(
@@ -497,6 +520,8 @@ def build_log_world(
     else:
         s_ego = 30.0
     v_ego = v_limit * float(rng.uniform(0.85, 1.0))
+    if junction:
+        tile = phase_ego_green(rng, tile, ego_stop_lines, s_ego + PACIFICA.front_length, v_ego)
     # Lanes of the ego's direction (straight families), for lane changes and neighbouring traffic.
     adjacent: dict[int, PolylinePath] = {}
     ego_dir = None
@@ -637,10 +662,14 @@ def _background_traffic(
         s = float(rng.uniform(5.0, 30.0))
         first_lane_len = spans[0][1]
         limit = first_lane_len if tile.junction is not None else path.length - 20.0
+        leaders = 0  # background cars placed ahead of the ego in its lane
         while s < limit:
             xy = path.interpolate(s)[:2]
             s_rel = float(ego.path.project(xy[None])[0][0]) - ego.s if on_ego_lane else 0.0
             skip = on_ego_lane and ((clear_ahead and s_rel > -8.0) or (-14.0 < s_rel < 18.0))
+            # at a junction at most one car queues ahead of the ego, so that the ego's green (phase_ego_green) lets it
+            # through within the log instead of behind a queue that one 7-10 s green does not clear
+            skip = skip or (tile.junction is not None and on_ego_lane and s_rel > 0.0 and leaders >= 1)
             if not skip and min(np.hypot(*(xy - p)) for p in placed) > 9.0 and rng.random() < density:
                 rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), False)
                 f = PathFollower(
@@ -655,6 +684,7 @@ def _background_traffic(
                 )
                 followers.append(f)
                 placed.append(xy)
+                leaders += int(on_ego_lane and s_rel > 0.0)
             s += float(rng.uniform(18.0, 45.0))
         # later arrivals at the start of the route
         t = float(rng.uniform(2.0, 8.0))

@@ -43,7 +43,8 @@ class Tile:
         kerbs: kerb polylines (P, 2) next to walkways (walkway on the right), for pedestrians and the roadside.
         parking_spots: (x, y, heading) poses of car-park / kerb parking spots.
         ego_lane_ids: ego's lane / connector sequence. route_roadblock_ids: the route.
-        signal_groups, green_time, all_red_time, signal_offset: the fixed-time signal plan (one group per arm).
+        signal_groups, green_time, all_red_time, signal_offset: the fixed-time signal plan (one group per arm; the
+            scenario shifts the offset so that the ego's green comes as it arrives, ``scenario.phase_ego_green``).
         bays: centre lines (P, 2) of kerbside parking bays. roadside: kerbs, frontages and street furniture.
         lane_width: [m] of every lane and connector (drawn per tile from ``LANE_WIDTH_RANGE``).
     """
@@ -250,7 +251,7 @@ def build_tile(
         lights=dict(b.lights),
         connector_turn=dict(b.connector_turn),
         num_signal_groups=len(junction.arms) if junction is not None and junction.signalised else 0,
-        green_time=float(rng.uniform(7.0, 10.0)),
+        green_time=float(rng.uniform(10.0, 16.0)),  # [s] long enough for a queue, a walker and the ego to clear
         signal_offset=float(rng.uniform(0.0, 40.0)),
         bays=list(b.bays),
         lane_width=b.lane_width,
