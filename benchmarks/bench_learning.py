@@ -294,14 +294,15 @@ class Study:
         loader = SceneLoader(
             paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root
         )
-        t0 = time.perf_counter()  # resumes: finished scenes are skipped
-        build_feature_cache(
-            loader,
-            self.out / "feature_cache",
-            FeatureBuilderConfig.from_model(prodrive_config("small")),
-            workers=self.args.workers,
-        )
-        self._time("feature_cache", time.perf_counter() - t0)
+        if not self.args.evaluate_only:  # only training reads it; evaluation and eval-bev read the world
+            t0 = time.perf_counter()  # resumes: finished scenes are skipped
+            build_feature_cache(
+                loader,
+                self.out / "feature_cache",
+                FeatureBuilderConfig.from_model(prodrive_config("small")),
+                workers=self.args.workers,
+            )
+            self._time("feature_cache", time.perf_counter() - t0)
         self.write_navval(loader)
         if any(self.uses_anchors(v) for v in self.variants):
             self.build_anchor_table()

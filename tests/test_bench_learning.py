@@ -166,3 +166,20 @@ def test_an_anchor_target_variant_trains_on_the_studys_anchor_table(tmp_path):
     assert f"data.anchors={study.out / 'anchors_256.npy'}" in cmd
     assert f"data.anchor_table={study.out / 'anchor_table'}" in cmd
     assert not any(o.startswith("data.anchor") for o in study.train_cmd("prodrive_lr_env", 0))
+
+
+def test_an_evaluation_only_pass_builds_no_feature_cache(ci_world, tmp_path, monkeypatch):
+    import prodrive.training.feature_cache as fc
+
+    def refuse(*a, **k):
+        raise AssertionError("an --evaluate-only pass built the training feature cache")
+
+    monkeypatch.setattr(fc, "build_feature_cache", refuse)
+    args = _args(tmp_path, ci_world, "out")
+    args.evaluate_only, args.keep, args.workers = True, "", 1
+    study = bench_learning.Study(args)
+    study.prepare()  # the world's metric caches are used; the navval filter is still written
+    assert study.navval.is_file() and not (study.out / "feature_cache").exists()
+    args.evaluate_only = False
+    with pytest.raises(AssertionError, match="feature cache"):
+        bench_learning.Study(args).prepare()
