@@ -97,9 +97,12 @@ def speed_limits_and_stop_lines(api: MapAPI, tile: Tile, spans: list[tuple[float
 EGO_GREEN_WINDOW = (-4.0, 6.0)
 
 
-def phase_ego_green(rng: np.random.Generator, tile: Tile, stops: list[tuple[float, int]], s_ego: float, v_ego: float):
+def phase_ego_green(
+    rng: np.random.Generator, tile: Tile, stops: list[tuple[float, int]], s_ego: float, v_ego: float
+) -> Tile:
     """The tile with its fixed-time plan shifted so that the ego's group turns green within
-    :data:`EGO_GREEN_WINDOW` of the ego reaching its stop line at ``v_ego`` (docs/world.md, "Signals").
+    :data:`EGO_GREEN_WINDOW` of the ego's front bumper (at ``s_ego`` on its route) reaching its stop line at ``v_ego``
+    (docs/world.md, "Signals and junction turns").
 
     Real junction logs are mostly driven through: the ego arrives at a green or waits a few seconds, then crosses or
     turns. Before 2026-12-21 the offset was random and each arm's green 7-10 s of a 24-44 s cycle, so the ego of
@@ -668,7 +671,7 @@ def _background_traffic(
             s_rel = float(ego.path.project(xy[None])[0][0]) - ego.s if on_ego_lane else 0.0
             skip = on_ego_lane and ((clear_ahead and s_rel > -8.0) or (-14.0 < s_rel < 18.0))
             # at a junction at most one car queues ahead of the ego, so that the ego's green (phase_ego_green) lets it
-            # through within the log instead of behind a queue that one 7-10 s green does not clear
+            # through within the log instead of behind a queue that one green does not clear
             skip = skip or (tile.junction is not None and on_ego_lane and s_rel > 0.0 and leaders >= 1)
             if not skip and min(np.hypot(*(xy - p)) for p in placed) > 9.0 and rng.random() < density:
                 rec = _new_record(rng, "vehicle", steps, _vehicle_size(rng), False)
