@@ -187,15 +187,15 @@ def test_a_lane_change_without_room_at_speed_waits_in_its_lane_instead_of_jumpin
     assert states[-1, 3] < 0.05 and 1.0 < obs.x[0] - 2.25 - front < 8.0  # it stops behind the car instead
 
 
-def _junction_log(seed: int, family: str = "t_junction", frames: int = 60):
+def _junction_log(seed: int, family: str):
+    """(tile, simulated log world) of a 60-frame junction log with crossing traffic."""
     from prodrive.maps.api import MapAPI
-    from prodrive.world.scenario import build_log_world, lane_sequence_path
+    from prodrive.world.scenario import build_log_world
     from prodrive.world.tiles import build_tile
 
     tile = build_tile(np.random.default_rng([seed, 1]), family, np.zeros(2), 10_000, 520.0, "EPSG:32611", "varied")
     api = MapAPI.from_layers("us-ma-boston", tile.layers)
-    world = build_log_world(np.random.default_rng([seed, 2]), tile, api, frames, ["crossing_traffic"])
-    return tile, api, world, lane_sequence_path(api, tile.ego_lane_ids)[1]  # spans of the ego's route
+    return tile, build_log_world(np.random.default_rng([seed, 2]), tile, api, 60, ["crossing_traffic"])
 
 
 def test_the_egos_signal_turns_green_around_its_arrival_at_the_stop_line():
@@ -228,7 +228,7 @@ def test_a_junction_log_is_driven_through_within_the_log():
     # cross junctions whose route turns: with a random signal offset, 7-10 s greens and a queue ahead, the ego of
     # these three logs stood at the red light or in the queue until the 30 s log ended (72-92 m, no turn)
     for seed in (2, 4, 6):
-        tile, _, world, _ = _junction_log(seed, "cross_junction")
+        tile, world = _junction_log(seed, "cross_junction")
         assert tile.connector_turn[tile.ego_lane_ids[1]] != "straight"
         e = world.ego_states
         travelled = float(np.linalg.norm(np.diff(e[:, :2], axis=0), axis=1).sum())
