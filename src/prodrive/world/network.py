@@ -20,6 +20,11 @@ SIDEWALK_WIDTH = 3.0  # [m]
 BAY_WIDTH = 2.5  # [m] kerbside parking bay
 
 
+#: [m/s] speed limit of turning lane connectors (18 km/h): the speed the expert turns at (``world.simulation``
+#: ``turn_speed_caps``), so PDM-Closed, which drives at the limit, makes the same progress through a turn.
+TURN_SPEED_LIMIT = 5.0
+
+
 def offset_polyline(xy: np.ndarray, offset: float) -> np.ndarray:
     """Shift a polyline ``offset`` metres to its left (negative: right), per-vertex normals.
 
@@ -192,7 +197,7 @@ class NetworkBuilder:
                 exit_lane_fid=src.lane_ids[i],
                 entry_lane_fid=dst.lane_ids[j],
                 lane_group_connector_fid=rbc,
-                speed_limit_mps=min(src.speed_limit, 7.0 if turn != "straight" else src.speed_limit),
+                speed_limit_mps=min(src.speed_limit, TURN_SPEED_LIMIT if turn != "straight" else src.speed_limit),
                 traffic_light_stop_line_fids="" if stop is None else str(stop),
             )
             self.layers.add(

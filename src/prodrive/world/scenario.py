@@ -20,6 +20,7 @@ from prodrive.world.simulation import (
     curve_inside_cap,
     path_speed_caps,
     simulate,
+    turn_speed_caps,
 )
 from prodrive.world.tiles import Tile
 
@@ -544,7 +545,8 @@ def build_log_world(
         adjacent_paths=adjacent if not junction else {},
         lane_index=ego_k,
         stop_lines=ego_stop_lines,
-        speed_caps=path_speed_caps(route_path, lane_caps, a_lat=EGO_LATERAL_ACCEL),
+        speed_caps=path_speed_caps(route_path, lane_caps, a_lat=EGO_LATERAL_ACCEL)
+        + (turn_speed_caps(route_path, spans[1][:2]) if junction else []),
         curve_inside=curve_inside_cap(tile.lane_width) if curve_inside and not junction else 0.0,
     )
     ctx = EventContext(

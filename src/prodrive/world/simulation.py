@@ -247,6 +247,12 @@ def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: floa
 
 
 EGO_LATERAL_ACCEL = 3.0  # [m/s^2] the expert's curve speed cap (traffic keeps 2.5); navsim's comfort bound is 4.89
+#: [m/s^2] the expert's speed cap through junction turns, and [m] how far past the turn it holds that speed. navsim's
+#: tracked replay starts every scene with zero steering; in a turn the tracker first runs wide, then overshoots
+#: towards the inside kerb at the exit, by more the faster the turn (docs/world.md, "Junction turns and the tracked
+#: replay"; ``benchmarks/tracker_turns.py``).
+TURN_LATERAL_ACCEL = 1.2
+TURN_EXIT_HOLD = 15.0
 
 
 def path_speed_caps(
@@ -261,6 +267,15 @@ def path_speed_caps(
     for i in np.nonzero(kappa > 1e-3)[0]:
         caps.append((2.0 * i - 2.0, 2.0 * i + 2.0, float(np.sqrt(a_lat / kappa[i]))))
     return caps
+
+
+def turn_speed_caps(
+    path: PolylinePath, span: tuple[float, float], a_lat: float = TURN_LATERAL_ACCEL, hold: float = TURN_EXIT_HOLD
+) -> list[tuple[float, float, float]]:
+    """Curvature caps v <= sqrt(a_lat / |kappa|) over the junction connector ``span`` (s0, s1) [m] of ``path``, each
+    held ``hold`` [m] further, so the expert leaves a turn at its turning speed and accelerates once straight."""
+    caps = path_speed_caps(path, [], a_lat=a_lat)
+    return [(a, b + hold, v) for a, b, v in caps if b > span[0] and a < span[1]]
 
 
 @dataclass
