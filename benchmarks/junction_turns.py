@@ -7,7 +7,7 @@ movement, expert collisions, the scenes faulted on NC / DAC / TTC, the distance 
 ``--old-turns`` replays the expert of 0c5d6be in the same run (no turn speed caps, 7 m/s turning connectors):
 docs/world.md, "Junction turns and the tracked replay".
 
-Usage: python benchmarks/junction_turns.py [--seeds 0 18] [--old-turns] [--json FILE]
+Usage: python benchmarks/junction_turns.py [--seeds 0 12] [--old-turns] [--json FILE]
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def judge_log(family: str, seed: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs=2, default=(0, 18), metavar=("FIRST", "END"))
+    ap.add_argument("--seeds", type=int, nargs=2, default=(0, 12), metavar=("FIRST", "END"))
     ap.add_argument("--old-turns", action="store_true")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()

@@ -187,15 +187,15 @@ def test_a_lane_change_without_room_at_speed_waits_in_its_lane_instead_of_jumpin
     assert states[-1, 3] < 0.05 and 1.0 < obs.x[0] - 2.25 - front < 8.0  # it stops behind the car instead
 
 
-def _junction_log(seed: int, family: str):
-    """(tile, simulated log world) of a 60-frame junction log with crossing traffic."""
+def _junction_log(seed: int, family: str, event: str = "crossing_traffic"):
+    """(tile, map API, simulated log world) of a 60-frame junction log with one event."""
     from prodrive.maps.api import MapAPI
     from prodrive.world.scenario import build_log_world
     from prodrive.world.tiles import build_tile
 
     tile = build_tile(np.random.default_rng([seed, 1]), family, np.zeros(2), 10_000, 520.0, "EPSG:32611", "varied")
     api = MapAPI.from_layers("us-ma-boston", tile.layers)
-    return tile, build_log_world(np.random.default_rng([seed, 2]), tile, api, 60, ["crossing_traffic"])
+    return tile, api, build_log_world(np.random.default_rng([seed, 2]), tile, api, 60, [event])
 
 
 def test_the_egos_signal_turns_green_around_its_arrival_at_the_stop_line():
@@ -228,9 +228,61 @@ def test_a_junction_log_is_driven_through_within_the_log():
     # cross junctions whose route turns: with a random signal offset, 7-10 s greens and a queue ahead, the ego of
     # these three logs stood at the red light or in the queue until the 30 s log ended (72-92 m, no turn)
     for seed in (2, 4, 6):
-        tile, world = _junction_log(seed, "cross_junction")
+        tile, _, world = _junction_log(seed, "cross_junction")
         assert tile.connector_turn[tile.ego_lane_ids[1]] != "straight"
         e = world.ego_states
         travelled = float(np.linalg.norm(np.diff(e[:, :2], axis=0), axis=1).sum())
         turned = abs(float(np.unwrap(e[:, 2])[-1] - e[0, 2]))
         assert travelled > 150.0 and turned > np.radians(60.0), seed
+
+
+def test_turn_speed_caps_cover_the_connector_and_hold_past_its_end():
+    from prodrive.world.simulation import TURN_EXIT_HOLD, turn_speed_caps
+
+    # straight 30 m, a quarter circle of radius 15 m, straight 30 m
+    a = np.linspace(0.0, np.pi / 2, 60)
+    arc = np.stack([30.0 + 15.0 * np.sin(a), -15.0 * (1 - np.cos(a))], -1)
+    pts = np.concatenate(
+        [
+            np.stack([np.arange(0.0, 30.0, 1.0), np.zeros(30)], -1),
+            arc,
+            arc[-1] + np.stack([np.zeros(30), -np.arange(1.0, 31.0)], -1),
+        ]
+    )
+    path = PolylinePath.from_points(pts)
+    span = (30.0, 30.0 + 15.0 * np.pi / 2)
+    caps = turn_speed_caps(path, span, a_lat=1.2)
+    assert caps and min(v for _, _, v in caps) == pytest.approx(np.sqrt(1.2 * 15.0), rel=0.1)
+    assert min(a for a, _, _ in caps) >= span[0] - 4.0 and min(a for a, _, _ in caps) < span[0] + 4.0
+    assert max(b for _, b, _ in caps) == pytest.approx(span[1] + TURN_EXIT_HOLD, abs=4.0)
+    assert turn_speed_caps(path, (0.0, 25.0)) == []  # a straight connector gets no cap
+
+
+@pytest.mark.parametrize("family,seed", [("t_junction", 7), ("cross_junction", 4)])
+def test_the_scorer_keeps_the_tracked_replay_of_a_right_turn_on_the_road(family, seed):
+    # navsim's replay of a turn starts with zero steering, runs wide, then overshoots to the inside kerb at the exit;
+    # when the expert turned at 3 m/s^2 and up to 7 m/s the scorer faulted the logged human on DAC in 6 scenes of
+    # each of these right turns (benchmarks/junction_turns.py --old-turns; docs/world.md)
+    from prodrive.evaluation.curation import judge_expert
+    from prodrive.world.calibration import build_camera_rig
+    from prodrive.world.frames import build_frames
+
+    tile, api, world = _junction_log(seed, family, "crossing_traffic" if seed % 2 == 0 else "ped_crosswalk")
+    assert tile.connector_turn[tile.ego_lane_ids[1]] == "right"
+    assert abs(float(np.unwrap(world.ego_states[:, 2])[-1] - world.ego_states[0, 2])) > np.radians(60.0)
+    frames = build_frames(
+        np.random.default_rng([seed, 3]),
+        world,
+        "2021.05.03.00.47.06_veh-11_00000_00099",
+        "us-ma-boston",
+        1_620_000_000_000_000,
+        build_camera_rig(64, 32),
+        vehicle_name="veh-11",
+    )
+    # the scenes around the turn: frames from 8 s before to 8 s after the middle of the heading change
+    h = np.unwrap(world.ego_states[:, 2])
+    mid = int(np.argmin(np.abs(h - (h[0] + h[-1]) / 2))) // 5  # 10 Hz step -> 2 Hz frame
+    window = frames[max(0, mid - 16) : mid + 16]
+    verdict = judge_expert(window, api)
+    assert len(verdict.human_pdms) == len(window) - 13  # every scene of the window was scored
+    assert not [t for t, f in verdict.faults.items() if "drivable_area_compliance" in f]
