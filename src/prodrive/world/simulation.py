@@ -248,9 +248,9 @@ def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: floa
 
 EGO_LATERAL_ACCEL = 3.0  # [m/s^2] the expert's curve speed cap (traffic keeps 2.5); navsim's comfort bound is 4.89
 #: [m/s^2] the expert's speed cap through junction turns, and [m] how far past the turn it holds that speed. navsim's
-#: tracked replay starts every scene with zero steering; in a turn the tracker first runs wide, then overshoots
-#: towards the inside kerb at the exit, by more the faster the turn (docs/world.md, "Junction turns and the tracked
-#: replay"; ``benchmarks/tracker_turns.py``).
+#: tracked replay (LQR on the 2 Hz poses, from zero steering) first runs wide in a turn, then overshoots towards the
+#: inside kerb at the exit, by more the faster the turn (docs/world.md, "Junction turns and the tracked replay";
+#: ``benchmarks/tracker_turns.py``).
 TURN_LATERAL_ACCEL = 1.2
 TURN_EXIT_HOLD = 15.0
 
