@@ -81,13 +81,22 @@ def tracker_bicycle_step(
     v: torch.Tensor,
     ax: torch.Tensor,
     steer: torch.Tensor,
+    tan_steer: torch.Tensor,
     omega: torch.Tensor,
-    ref: torch.Tensor,
+    ref_x: torch.Tensor,
+    ref_y: torch.Tensor,
+    ref_h: torch.Tensor,
+    sin_ref_h: torch.Tensor,
+    cos_ref_h: torch.Tensor,
     v_ref: torch.Tensor,
+    v_ref_stopped: torch.Tensor,
     kappa: torch.Tensor,
+    shift: torch.Tensor,
     b2_before: torch.Tensor,
+    zeros3: torch.Tensor,
     c: StepConstants,
 ) -> tuple[
+    torch.Tensor,
     torch.Tensor,
     torch.Tensor,
     torch.Tensor,
@@ -101,43 +110,45 @@ def tracker_bicycle_step(
     """One tracker command and one bicycle step for N proposals.
 
     Args:
-        x, y, h: (N,) rear-axle pose [m, m, rad]; v, ax: (N,) speed [m/s] and acceleration [m/s^2]; steer, omega:
-            (N,) steering angle [rad] and yaw rate [rad/s]. ref: (N, 3) reference pose of this step. v_ref: (N,)
-            reference speed at the end of the horizon. kappa: (N, horizon) reference curvatures. b2_before: (horizon,)
-            k * dt (the steering-input column of the horizon's composed dynamics before step k).
+        x, y, h: (N,) rear-axle pose [m, m, rad]; v, ax: (N,) speed [m/s] and acceleration [m/s^2]; steer,
+            tan_steer, omega: (N,) steering angle [rad], its tangent and the yaw rate [rad/s]. ref_x, ref_y, ref_h,
+            sin_ref_h, cos_ref_h: (N,) reference pose of this step and its heading's sine / cosine. v_ref: (N,)
+            reference speed at the end of the horizon, v_ref_stopped: (N,) bool v_ref <= the stopping speed.
+            kappa: (N, horizon) reference curvatures. shift: (horizon,) [0, 1, ..., 1]. b2_before: (horizon,) k * dt
+            (the steering-input column of the horizon's composed dynamics before step k). zeros3: (3, N, 1) zeros.
 
     Returns:
-        x, y, h, v, acceleration, steering angle, steering rate, yaw rate, yaw acceleration after the step, (N,) each.
+        x, y, h, v, acceleration, steering angle, its tangent, steering rate, yaw rate, yaw acceleration after the
+        step, (N,) each.
+
+    Every value has the arithmetic of navsim's step, one operation at a time; what is batched (the three prefix
+    sums, the seven horizon sums, the reference trigonometry of all steps) is elementwise or per row, so each
+    element keeps its bits (``benchmarks/scorer_ab.py``).
     """
-    zero_col = torch.zeros_like(x)[:, None]
-    # --- longitudinal one-step LQR (A = 1, B = horizon * dt); the error is navsim's row product 1 * v + 0 - v_ref
+    # --- longitudinal one-step LQR (A = 1, B = horizon * dt); the error is navsim's row product 1 * v + 0 * a - v_ref
+    # (1.0 * v is v bit for bit; the + 0.0 turns a -0.0 speed into +0.0 as navsim's sum does)
     B = c.horizon * c.dt
-    inverse = -1.0 / (B * c.q_lon * B + c.r_lon)
-    x_err = x - ref[:, 0]
-    y_err = y - ref[:, 1]
-    h_ref = ref[:, 2]
-    lat_err = -x_err * torch.sin(h_ref) + y_err * torch.cos(h_ref)
-    dh = h - h_ref
+    gain = -1.0 / (B * c.q_lon * B + c.r_lon) * B * c.q_lon
+    lat_err = -(x - ref_x) * sin_ref_h + (y - ref_y) * cos_ref_h
+    dh = h - ref_h
     head_err = torch.atan2(torch.sin(dh), torch.cos(dh))
-    stop = (v_ref <= c.stop_v) & (v <= c.stop_v)
-    err = 1.0 * v + 0.0 - v_ref
-    accel = torch.where(stop, -c.stop_gain * (v - v_ref), inverse * B * c.q_lon * err)
+    stop = v_ref_stopped & (v <= c.stop_v)
+    accel = torch.where(stop, -c.stop_gain * (v - v_ref), gain * ((v + 0.0) - v_ref))
     # --- lateral LQR over the horizon: the 10 steps e_{k+1} = S_k e_k + [0, 0, dt] u + [0, c_k, 0] with
     # S_k = I + a_k E01 + b_k E12 compose to a unit upper-triangular map, i.e. prefix sums over the horizon (the terms
-    # of navsim's 3 x 3 products, summed in another association: float64 round-off)
-    c0 = torch.cumsum(accel[:, None].expand(-1, c.horizon) * c.dt, dim=-1)
-    v_prof = v[:, None] + torch.cat([zero_col, c0[:, :-1]], dim=-1)
+    # of navsim's 3 x 3 products, summed in another association: float64 round-off).
+    # v_prof_k = v + (the k-th prefix sum of accel * dt): the cumulative sum of [0, ad, ..., ad] (0 + ad = ad)
+    v_prof = v[:, None] + torch.cumsum((accel * c.dt)[:, None] * shift, dim=-1)  # (N, horizon)
     a = v_prof * c.dt
-    b = v_prof * c.dt / c.wheel_base
+    b = a / c.wheel_base
     g = -v_prof * kappa * c.dt
-    b_before = torch.cat([zero_col, torch.cumsum(b, -1)[:, :-1]], -1)
-    b1_inc = b * b2_before
-    b1_before = torch.cat([zero_col, torch.cumsum(b1_inc, -1)[:, :-1]], -1)
-    g1_before = torch.cat([zero_col, torch.cumsum(g, -1)[:, :-1]], -1)
-    A01, A12, A02 = a.sum(-1), b.sum(-1), (a * b_before).sum(-1)
-    B0, B1 = (a * b1_before).sum(-1), b1_inc.sum(-1)
+    terms = torch.stack([b, b * b2_before, g])  # (3, N, horizon): b, b1 increments, g
+    # their exclusive prefix sums (0 first): the cumulative sums of the series shifted right by one
+    before = torch.cumsum(torch.cat([zeros3, terms[..., :-1]], dim=-1), dim=-1)
+    # the seven horizon sums in one reduction (each row is summed on its own, as a separate .sum(-1) would)
+    sums = torch.cat([a[None], terms, a * before]).sum(-1)  # (7, N)
+    A01, A12, B1, g1, A02, B0, g0 = sums.unbind(0)
     B2 = c.horizon * c.dt
-    g0, g1 = (a * g1_before).sum(-1), g.sum(-1)
     e0 = lat_err + A01 * head_err + A02 * steer + g0
     e1 = head_err + A12 * steer + g1
     e2 = steer + 0.0
@@ -146,7 +157,7 @@ def tracker_bicycle_step(
     bq0, bq1, bq2 = B0 * c.q0, B1 * c.q1, B2 * c.q2
     inv = -1.0 / ((bq0 * B0 + bq1 * B1 + bq2 * B2) + c.r_lat)
     rate = inv * (bq0 * e0 + bq1 * e1 + bq2 * e2)
-    rate = torch.where(stop, torch.zeros_like(rate), rate)
+    rate = torch.where(stop, 0.0, rate)
     # --- kinematic bicycle about the rear axle, explicit Euler, first-order command filters
     ideal_steer = c.sim_dt * rate + steer
     new_accel = c.sim_dt / (c.sim_dt + c.tau_a) * (accel - ax) + ax
@@ -154,12 +165,13 @@ def tracker_bicycle_step(
     new_rate = (new_steer_f - steer) / c.sim_dt
     x_new = x + v * torch.cos(h) * c.sim_dt
     y_new = y + v * torch.sin(h) * c.sim_dt
-    h_new = torch.remainder(h + v * torch.tan(steer) / c.wheel_base * c.sim_dt + c.pi, 2.0 * c.pi) - c.pi
+    h_new = torch.remainder(h + v * tan_steer / c.wheel_base * c.sim_dt + c.pi, 2.0 * c.pi) - c.pi
     v_new = v + new_accel * c.sim_dt
     steer_new = torch.clamp(steer + new_rate * c.sim_dt, -c.max_steer, c.max_steer)
-    omega_new = v_new * torch.tan(steer_new) / c.wheel_base
+    tan_new = torch.tan(steer_new)
+    omega_new = v_new * tan_new / c.wheel_base
     omega_rate = (omega_new - omega) / c.sim_dt
-    return x_new, y_new, h_new, v_new, new_accel, steer_new, new_rate, omega_new, omega_rate
+    return x_new, y_new, h_new, v_new, new_accel, steer_new, tan_new, new_rate, omega_new, omega_rate
 
 
 def _rollout_py(
@@ -172,16 +184,50 @@ def _rollout_py(
 ) -> torch.Tensor:
     """All steps of :func:`tracker_bicycle_step`; the state is kept as separate (N,) tensors so a step costs few
     kernels. Returns (N, steps + 1, 11) states (``StateIndex`` columns; vy = ay = 0 by construction)."""
+    steps = ref_all.shape[1] - 1
     x, y, h = init[:, 0], init[:, 1], init[:, 2]
     v, ax, steer, omega = init[:, 3], init[:, 5], init[:, 7], init[:, 9]
+    tan_steer = torch.tan(steer)
+    # what depends on the reference only, for every step at once; the heading column is strided as each step's
+    # slice was, so its sine and cosine take the same (scalar) path element by element
+    ref_x, ref_y, ref_h = ref_all[:, :steps, 0].unbind(1), ref_all[:, :steps, 1].unbind(1), ref_all[:, :steps, 2]
+    sin_ref, cos_ref = torch.sin(ref_h).unbind(1), torch.cos(ref_h).unbind(1)
+    ref_hs = ref_h.unbind(1)
+    v_refs, stopped = v_ref_all.unbind(1), (v_ref_all <= c.stop_v).unbind(1)
+    kappas = kappa_all.unbind(1)
     zeros = torch.zeros_like(x)
-    rows = [init]
-    for i in range(ref_all.shape[1] - 1):
-        x, y, h, v, ax, steer, rate, omega, omega_rate = tracker_bicycle_step(
-            x, y, h, v, ax, steer, omega, ref_all[:, i], v_ref_all[:, i], kappa_all[:, i], b2_before, c
+    zeros3 = torch.zeros((3, x.shape[0], 1), dtype=x.dtype, device=x.device)
+    shift = torch.ones_like(b2_before)
+    shift[0] = 0.0
+    cols = [[init[:, j]] for j in range(11)]
+    for i in range(steps):
+        x, y, h, v, ax, steer, tan_steer, rate, omega, omega_rate = tracker_bicycle_step(
+            x,
+            y,
+            h,
+            v,
+            ax,
+            steer,
+            tan_steer,
+            omega,
+            ref_x[i],
+            ref_y[i],
+            ref_hs[i],
+            sin_ref[i],
+            cos_ref[i],
+            v_refs[i],
+            stopped[i],
+            kappas[i],
+            shift,
+            b2_before,
+            zeros3,
+            c,
         )
-        rows.append(torch.stack([x, y, h, v, zeros, ax, zeros, steer, rate, omega, omega_rate], dim=1))
-    return torch.stack(rows, dim=1)
+        for j, val in ((0, x), (1, y), (2, h), (3, v), (4, zeros), (5, ax), (6, zeros), (7, steer)):
+            cols[j].append(val)
+        for j, val in ((8, rate), (9, omega), (10, omega_rate)):
+            cols[j].append(val)
+    return torch.stack([torch.stack(col, dim=1) for col in cols], dim=-1)
 
 
 with warnings.catch_warnings():  # torch 2.13 flags TorchScript as deprecated; it still runs, and compiles in ms
