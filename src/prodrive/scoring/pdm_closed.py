@@ -165,11 +165,17 @@ class ForecastWorld:
         return self.polygons[t // 2][self.index[token]]
 
 
-def _leading_velocity(ego_heading: float, ob: ForecastObject | None) -> float:
-    if ob is None or not ob.is_agent:
-        return 0.0
-    rel = np.arctan2(np.sin(ob.heading - ego_heading), np.cos(ob.heading - ego_heading))
-    return float(np.cos(rel) * ob.speed - np.sin(rel) * 0.0 + 0.0)
+def _leading_velocities(ego_heading: np.ndarray, obs: list[ForecastObject | None]) -> np.ndarray:
+    """navsim's leading-agent velocity per proposal: the object's speed projected on the ego heading (0 for static
+    objects and where there is none); (P,) ego headings [rad] -> (P,) [m/s], elementwise (each entry has the bits of
+    the scalar formula ``cos(rel) * speed - sin(rel) * 0 + 0``)."""
+    out = np.zeros(len(obs))
+    agent = [i for i, ob in enumerate(obs) if ob is not None and ob.is_agent]
+    if agent:
+        d = np.array([obs[i].heading for i in agent]) - ego_heading[agent]
+        rel = np.arctan2(np.sin(d), np.cos(d))
+        out[agent] = np.cos(rel) * np.array([obs[i].speed for i in agent]) - np.sin(rel) * 0.0 + 0.0
+    return out
 
 
 def unroll_proposals(
@@ -237,7 +243,7 @@ def _leading(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t:
     for gi, oi in zip(q_in.tolist(), q_obj.tolist()):
         if tokens[oi] not in collided:
             hits[gi].append(oi)
-    feet = footprints(state[np.concatenate([g for _, g in groups]), t - 1, :3])  # (P,) every path's proposals
+    props = np.concatenate([g for _, g in groups])  # (P,) every path's proposals
     objs = sorted({o for h in hits for o in h})
     progress = np.zeros(0)
     if objs:
@@ -255,24 +261,28 @@ def _leading(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t:
         pair_feet.append(first + rows)
         pair_objs += [polys_t[h[c]] for c in cols.tolist()]
         start, first = start + len(h), first + len(g)
-    dist = shapely.distance(feet[np.concatenate(pair_feet)], np.array(pair_objs, dtype=object)) if pair_objs else []
-    used = 0
+    dist = []
+    if pair_objs:  # footprints of the proposals with an object ahead only (elementwise: each has its own bits)
+        need, which = np.unique(np.concatenate(pair_feet), return_inverse=True)
+        feet = footprints(state[props[need], t - 1, :3])
+        dist = shapely.distance(feet[which], np.array(pair_objs, dtype=object))
+    used, first = 0, 0
     for (lat, g), h, (ahead, rows, cols) in zip(groups, hits, pairs):
         dists = np.full(ahead.shape, np.inf)
         dists[rows, cols] = dist[used : used + len(rows)]
         used += len(rows)
         # the first of equal distances, as argmin over the objects ahead
-        nearest = np.argmin(dists, axis=1).tolist() if h else [0] * len(g)
-        any_ahead = ahead.any(axis=1).tolist()
+        nearest = np.argmin(dists, axis=1) if h else np.zeros(len(g), dtype=np.int64)
+        any_ahead = ahead.any(axis=1)
         cur = idm[g, t - 1, 0]
+        toks = [tokens[h[j]] if a else None for j, a in zip(nearest.tolist(), any_ahead.tolist())]
+        speed = _leading_velocities(state[g, t - 1, 2], [world.objects.get(k) if k else None for k in toks])
         vec = np.zeros(3)
         for n, p in enumerate(g.tolist()):
-            if any_ahead[n]:
-                j = nearest[n]
-                vec[0] = cur[n] + dists[n, j]
-                tok = tokens[h[j]]
-                if RED_LIGHT not in tok:
-                    vec[1] = _leading_velocity(state[p, t - 1, 2], world.objects.get(tok))
+            if toks[n] is not None:
+                vec[0] = cur[n] + dists[n, nearest[n]]
+                if RED_LIGHT not in toks[n]:
+                    vec[1] = speed[n]
             else:
                 vec[0] = paths[lat].linestring.length
                 vec[2] = PACIFICA.length / 2
