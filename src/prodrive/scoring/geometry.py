@@ -337,18 +337,20 @@ def first_contacts(
         return has, first
     omin, omax = corner_box(obj) if obj_box is None else obj_box  # (B, F, A, 2)
     # an absent object (and a masked ego step) has an empty box, so no box test below can pass for it
-    omin = torch.where(valid[..., None], omin, torch.inf)
-    omax = torch.where(valid[..., None], omax, -torch.inf)
+    # object-major (B, A, F, 2), then the frames each step meets: (B, A, T, 2), contiguous per object (only the
+    # bounds are gathered per step; the polygons of the few candidate pairs below)
+    omin = torch.where(valid[..., None], omin, torch.inf).transpose(1, 2)
+    omax = torch.where(valid[..., None], omax, -torch.inf).transpose(1, 2)
     if frames is None:
-        omin, omax = omin[:, :t], omax[:, :t]
-    else:  # only the bounds are gathered per step; the polygons of the few candidate pairs below
-        omin, omax = omin[:, frames], omax[:, frames]  # (B, T, A, 2)
+        omin, omax = omin[:, :, :t].contiguous(), omax[:, :, :t].contiguous()
+    else:
+        omin, omax = omin.index_select(2, frames), omax.index_select(2, frames)
     if step_mask is not None:
         emin = torch.where(step_mask[..., None], emin, torch.inf)
         emax = torch.where(step_mask[..., None], emax, -torch.inf)
     # level 0: the boxes swept over the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
     whole = (
-        (emax.amax(2)[:, :, None] >= omin.amin(1)[:, None]) & (omax.amax(1)[:, None] >= emin.amin(2)[:, :, None])
+        (emax.amax(2)[:, :, None] >= omin.amin(2)[:, None]) & (omax.amax(2)[:, None] >= emin.amin(2)[:, :, None])
     ).all(-1)
     bi, ki, ai = torch.nonzero(whole, as_tuple=True)  # (P0,) each
     if len(bi) == 0:
@@ -357,8 +359,7 @@ def first_contacts(
     # chunk of steps is one row: ego (B * K, C, chunk, 2), objects (B * A, C, chunk, 2)
     n_chunks = -(-t // chunk)
     e_lo, e_hi = _pad_steps(emin.reshape(b * k, t, 2), emax.reshape(b * k, t, 2), n_chunks * chunk)
-    o_lo, o_hi = (x.permute(0, 2, 1, 3).reshape(b * a_n, t, 2) for x in (omin, omax))
-    o_lo, o_hi = _pad_steps(o_lo, o_hi, n_chunks * chunk)
+    o_lo, o_hi = _pad_steps(omin.reshape(b * a_n, t, 2), omax.reshape(b * a_n, t, 2), n_chunks * chunk)
     e_steps = tuple(x.view(b * k * n_chunks, chunk, 2) for x in (e_lo, e_hi))
     o_steps = tuple(x.view(b * a_n * n_chunks, chunk, 2) for x in (o_lo, o_hi))
     # level 1: the boxes swept per chunk of steps, for the surviving triples only; (P0, C)
