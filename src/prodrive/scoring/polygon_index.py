@@ -16,6 +16,7 @@ through the slab test (about half as many as boundary cells held). Both paths gi
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -126,37 +127,13 @@ class PolygonIndex:
         offset = 0
         for e in polygon_edges:
             e = np.asarray(e, dtype=np.float64).reshape(-1, 2, 2)
-            ids = np.arange(offset, offset + len(e))
-            offset += len(e)
             all_edges.append(e)
-            if len(e) == 0:
-                bboxes.append([np.inf, np.inf, -np.inf, -np.inf])
-                slabs.append(np.zeros(0))
-                slab_sets.append((np.zeros(0, dtype=np.int64),) * 3 + (np.zeros(1, dtype=np.int64),))
-                horiz.append((np.zeros(0, dtype=np.int64), np.zeros(0)))
-                continue
-            pts = e.reshape(-1, 2)
-            bboxes.append([pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max()])
-            lo = np.minimum(e[:, 0, 1], e[:, 1, 1])
-            hi = np.maximum(e[:, 0, 1], e[:, 1, 1])
-            ys = np.unique(pts[:, 1])
+            bbox, ys, (rows, pos, cols, counts), (h, h_y) = _polygon_slabs(e)
+            bboxes.append(bbox)
             slabs.append(ys)
-            # edge j straddles slab i iff lo_j <= ys[i] and hi_j >= ys[i+1], i.e. i in [first, last]: found by two
-            # searchsorted per edge, not an (L, E) comparison; listed by slab, then edge (np.nonzero's order of that
-            # comparison; the order inside a slab does not matter to the test, which counts crossings and looks for
-            # any incident edge)
-            first = np.searchsorted(ys, lo, side="left")
-            n_in = np.maximum(np.searchsorted(ys, hi, side="right") - 1 - first, 0)  # slabs i with ys[i+1] <= hi
-            cols = np.repeat(np.arange(len(e)), n_in)
-            rows = np.repeat(first, n_in) + (np.arange(len(cols)) - np.repeat(np.cumsum(n_in) - n_in, n_in))
-            order = np.argsort(rows, kind="stable")
-            rows, cols = rows[order], cols[order]
-            counts = np.bincount(rows, minlength=len(ys))
-            pos = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
-            slab_sets.append((rows, pos, ids[cols], counts))
-            h = np.nonzero(lo == hi)[0]
-            h = h[np.argsort(lo[h], kind="stable")]
-            horiz.append((ids[h], lo[h]))
+            slab_sets.append((rows, pos, offset + cols, counts))
+            horiz.append((offset + h, h_y))
+            offset += len(e)
         L = max(1, max(len(s) for s in slabs))
         S = max(1, max((int(c.max()) if len(c) else 0 for *_, c in slab_sets), default=1))
         H = max(1, max(len(h[0]) for h in horiz))
@@ -173,9 +150,11 @@ class PolygonIndex:
         edges = np.concatenate(all_edges) if offset else np.zeros((1, 2, 2))
         gy = np.unique(np.concatenate([sl for sl in slabs] + [np.zeros(0)]))
         gslab = np.full((m, max(1, len(gy))), -1, dtype=np.int32)
-        for j in range(m):
-            if len(slabs[j]):
-                gslab[j, : len(gy)] = np.searchsorted(slabs[j], gy, side="right") - 1
+        if len(gy):  # every polygon's local slab of every global y in one batched search (+inf padding is never <= y)
+            gslab[:] = (
+                torch.searchsorted(torch.as_tensor(slab_y), torch.as_tensor(gy).expand(m, -1).contiguous(), right=True)
+                - 1
+            ).numpy()
         t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)  # noqa: E731
         return cls(
             bbox=t(np.asarray(bboxes).reshape(m, 4)),
@@ -480,6 +459,57 @@ class PolygonIndex:
         """Whether each point lies on one of its edges ``ids`` (P, S)."""
         ax, ay, bx, by, valid = self._gather(ids.t().contiguous())
         return self._incident(ax, ay, bx, by, valid, x[None], y[None])
+
+
+_SLAB_CACHE: OrderedDict[bytes, tuple] = OrderedDict()
+_SLAB_CACHE_SIZE = 16_384  # polygons (a map region's lanes, roadblocks and junctions recur from scene to scene)
+
+
+def _polygon_slabs(e: np.ndarray) -> tuple:
+    """One polygon's part of :meth:`PolygonIndex.build` from its (E, 2, 2) edges: bounding box, sorted vertex y (the
+    slab bounds), the (slab, position, edge, count) listing of the edges straddling each slab and the horizontal
+    edges with their y; edge ids local to the polygon. Memoised on the edges' bytes (a process's scenes share most of
+    their polygons), so the same edges always give the same arrays (read-only)."""
+    key = e.tobytes()
+    hit = _SLAB_CACHE.get(key)
+    if hit is not None:
+        _SLAB_CACHE.move_to_end(key)
+        return hit
+    if len(e) == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        out = (
+            [np.inf, np.inf, -np.inf, -np.inf],
+            np.zeros(0),
+            (empty, empty, empty, np.zeros(1, dtype=np.int64)),
+            (empty, np.zeros(0)),
+        )
+    else:
+        pts = e.reshape(-1, 2)
+        bbox = [pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max()]
+        lo = np.minimum(e[:, 0, 1], e[:, 1, 1])
+        hi = np.maximum(e[:, 0, 1], e[:, 1, 1])
+        ys = np.unique(pts[:, 1])
+        # edge j straddles slab i iff lo_j <= ys[i] and hi_j >= ys[i+1], i.e. i in [first, last]: found by two
+        # searchsorted per edge, not an (L, E) comparison; listed by slab, then edge (np.nonzero's order of that
+        # comparison; the order inside a slab does not matter to the test, which counts crossings and looks for
+        # any incident edge)
+        first = np.searchsorted(ys, lo, side="left")
+        n_in = np.maximum(np.searchsorted(ys, hi, side="right") - 1 - first, 0)  # slabs i with ys[i+1] <= hi
+        cols = np.repeat(np.arange(len(e)), n_in)
+        rows = np.repeat(first, n_in) + (np.arange(len(cols)) - np.repeat(np.cumsum(n_in) - n_in, n_in))
+        order = np.argsort(rows, kind="stable")
+        rows, cols = rows[order], cols[order]
+        counts = np.bincount(rows, minlength=len(ys))
+        pos = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
+        h = np.nonzero(lo == hi)[0]
+        h = h[np.argsort(lo[h], kind="stable")]
+        out = (bbox, ys, (rows, pos, cols, counts), (h, lo[h]))
+    for a in (out[1], *out[2], *out[3]):
+        a.flags.writeable = False
+    _SLAB_CACHE[key] = out
+    if len(_SLAB_CACHE) > _SLAB_CACHE_SIZE:
+        _SLAB_CACHE.popitem(last=False)
+    return out
 
 
 def _touched_cells(
