@@ -72,6 +72,33 @@ def test_each_slab_lists_exactly_the_edges_that_straddle_it_in_edge_order():
         offset += len(e)
 
 
+def test_an_index_of_memoised_polygons_equals_a_fresh_build_whatever_their_order_and_offsets():
+    """Polygons seen before (in another scene, at another edge offset) give the index a fresh build gives."""
+    from dataclasses import fields
+
+    import prodrive.scoring.polygon_index as pi
+
+    rng = np.random.default_rng(5)
+    polys = [shapely.Point(rng.uniform(-20, 20, 2)).buffer(rng.uniform(3, 12), 8) for _ in range(6)]
+    polys.append(shapely.box(-30, -30, 30, 30).difference(shapely.box(-5, -5, 5, 5)))
+    edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
+    scenes = [edges, edges[::-1], edges[2:5] + [np.zeros((0, 2, 2))] + edges[:2]]
+    pi._SLAB_CACHE.clear()
+    fresh = []
+    for scene in scenes:
+        fresh.append(PolygonIndex.build(scene))
+        pi._SLAB_CACHE.clear()
+    for scene in scenes:
+        PolygonIndex.build(scene)  # fills the memo with every polygon
+    assert len(pi._SLAB_CACHE) == len(edges) + 1
+    for scene, want in zip(scenes, fresh):
+        got = PolygonIndex.build(scene)
+        for f in fields(want):
+            assert torch.equal(getattr(got, f.name), getattr(want, f.name)), f.name
+    ys = next(iter(pi._SLAB_CACHE.values()))[1]
+    assert not ys.flags.writeable  # shared between scenes: read-only
+
+
 def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_quadrants_edges_and_vertices():
     rng = np.random.default_rng(1)
     polys = [
