@@ -1,6 +1,7 @@
 """The scorer's geometry kernels agree with shapely/GEOS, including boundary cases."""
 
 import numpy as np
+import pytest
 import shapely
 import torch
 
@@ -158,7 +159,11 @@ def test_staged_separating_axis_test_equals_the_dense_one():
     assert (sat_intersects(a, b) == convex_intersects_dense(a, b)).all()
 
 
-def test_first_contacts_equal_the_brute_force_first_intersection_step():
+@pytest.mark.parametrize("table", [0, 10**9], ids=["levels_and_rounds", "one_dense_table"])
+def test_first_contacts_equal_the_brute_force_first_intersection_step(table, monkeypatch):
+    import prodrive.scoring.geometry as geometry
+
+    monkeypatch.setattr(geometry, "SMALL_CONTACT_TABLE", table)
     rng = np.random.default_rng(3)
     bsz, k, t, f, n_obj = 2, 7, 21, 21, 9
     ego = torch.tensor(_random_boxes(rng, bsz * k * t, 15.0)).reshape(bsz, k, t, 4, 2)

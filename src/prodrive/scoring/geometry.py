@@ -295,6 +295,9 @@ def _row_overlap(a: tuple, ia: torch.Tensor, b: tuple, ib: torch.Tensor) -> torc
     return ((a_hi >= b_lo) & (b_hi >= a_lo)).all(-1)
 
 
+SMALL_CONTACT_TABLE = 200_000  # (scene, proposal, object, step) boxes up to which one dense box test is cheapest
+
+
 def first_contacts(
     ego,
     obj: torch.Tensor,
@@ -348,6 +351,24 @@ def first_contacts(
     if step_mask is not None:
         emin = torch.where(step_mask[..., None], emin, torch.inf)
         emax = torch.where(step_mask[..., None], emax, -torch.inf)
+    n_frames = obj.shape[1]
+    obj_flat = obj.reshape(-1, 8)  # (B * F * A, 8) object corners
+    if b * k * a_n * t <= SMALL_CONTACT_TABLE:
+        # few boxes (PDM-Closed's 15 proposals): the per-step box test as one dense table and every candidate exact;
+        # the levels and rounds below only skip work, so both give the same first contacts
+        overlap = ((emax[:, :, None] >= omin[:, None]) & (omax[:, None] >= emin[:, :, None])).all(-1)  # (B, K, A, T)
+        bc, kc, ac, tc = torch.nonzero(overlap, as_tuple=True)
+        if len(bc):
+            polys = ego(bc, kc, tc) if callable(ego) else ego[bc, kc, tc]  # (P, 4, 2)
+            fr = tc if frames is None else frames[tc]
+            hit = sat_intersects(polys, obj_flat.index_select(0, (bc * n_frames + fr) * a_n + ac).view(-1, 4, 2))
+            triple = ((bc * k + kc) * a_n + ac)[hit]
+            big = torch.iinfo(torch.long).max
+            win = torch.full((b * k * a_n,), big, dtype=torch.long, device=emin.device)
+            win.scatter_reduce_(0, triple, tc[hit], reduce="amin")
+            has = (win != big).view(b, k, a_n)
+            first = torch.where(has, win.view(b, k, a_n), first)
+        return has, first
     # level 0: the boxes swept over the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
     whole = (
         (emax.amax(2)[:, :, None] >= omin.amin(2)[:, None]) & (omax.amax(2)[:, None] >= emin.amin(2)[:, :, None])
@@ -387,8 +408,6 @@ def first_contacts(
     rank_end = torch.searchsorted(rank[by_rank], torch.arange(1, int(rank.max()) + 2, device=rank.device))  # (R,)
     done = torch.zeros(b * k * a_n, dtype=torch.bool, device=emin.device)
     flat_first = first.view(-1)
-    n_frames = obj.shape[1]
-    obj_flat = obj.reshape(-1, 8)  # (B * F * A, 8) object corners
     big = torch.iinfo(torch.long).max
     lo, width, num_ranks = 0, 1, len(rank_end)
     while lo < num_ranks:
