@@ -150,11 +150,13 @@ class PolygonIndex:
         edges = np.concatenate(all_edges) if offset else np.zeros((1, 2, 2))
         gy = np.unique(np.concatenate([sl for sl in slabs] + [np.zeros(0)]))
         gslab = np.full((m, max(1, len(gy))), -1, dtype=np.int32)
-        if len(gy):  # every polygon's local slab of every global y in one batched search (+inf padding is never <= y)
-            gslab[:] = (
-                torch.searchsorted(torch.as_tensor(slab_y), torch.as_tensor(gy).expand(m, -1).contiguous(), right=True)
-                - 1
-            ).numpy()
+        if len(gy):
+            # the local vertex y are a subset of the global ones, so polygon j's slab of global slab u is the count of
+            # its vertex y <= global_y[u], minus one: a cumulative sum of where its y sit in the global table
+            mark = np.zeros((m, len(gy)), dtype=np.int32)
+            finite = np.isfinite(slab_y)
+            mark[np.nonzero(finite)[0], np.searchsorted(gy, slab_y[finite])] = 1
+            gslab = np.cumsum(mark, axis=1, dtype=np.int32) - 1
         t = lambda a: torch.as_tensor(a, dtype=dtype, device=device)  # noqa: E731
         return cls(
             bbox=t(np.asarray(bboxes).reshape(m, 4)),
