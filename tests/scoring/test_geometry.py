@@ -14,7 +14,7 @@ from prodrive.scoring.geometry import (
     quad_centroid,
     sat_intersects,
 )
-from prodrive.scoring.polygon_index import PolygonIndex, grid_contains_pairs
+from prodrive.scoring.polygon_index import PolygonIndex
 
 
 def _rings(p):
@@ -134,23 +134,13 @@ def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_quadrants_edges_and
     far = slice(0, 20000)
     ref = np.stack([shapely.contains_xy(p, pts[far, 0], pts[far, 1]) for p in polys], 1)
     assert (b[far].numpy() == (ref & mask.numpy()[np.arange(20000) % 3])).all()
-    # the grid without groups, with a per-point polygon mask, and several scenes' grids stacked in one lookup
+    # the grid without groups, and with a per-point polygon mask
     pmask = torch.tensor(rng.random((len(pts_t), len(polys))) < 0.7)
     assert (grid.contains(pts_t, use_grid=True, grid_center=(0.0, 0.0)) == slab.contains(pts_t, use_grid=False)).all()
     assert (
         grid.contains(pts_t, pmask, use_grid=True, grid_center=(0.0, 0.0))
         == slab.contains(pts_t, pmask, use_grid=False)
     ).all()
-    other = PolygonIndex.build(edges[1:3])
-    other.grid((20.0, -10.0))  # built: its queries take it
-    halves = [pts_t[: len(pts_t) // 2], pts_t[len(pts_t) // 2 // 3 * 3 :]]
-    masks = [mask, mask[:, 1:3]]
-    stacked = grid_contains_pairs([grid, other], halves, masks, [(0.0, 0.0), (20.0, -10.0)])
-    for (qi, mi), idx, pts_s, m_s in zip(stacked, [slab, PolygonIndex.build(edges[1:3])], halves, masks):
-        want = idx.contains(pts_s, group_mask=m_s, use_grid=False)
-        got = torch.zeros_like(want)
-        got[qi, mi] = True
-        assert (got == want).all()
 
 
 def _random_boxes(rng, n, spread):

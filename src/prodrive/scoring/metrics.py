@@ -23,7 +23,6 @@ from prodrive.scoring.geometry import (
     is_agent_behind,
     project_on_linestring,
 )
-from prodrive.scoring.polygon_index import grid_contains_pairs
 from prodrive.scoring.scene import SceneBatch
 
 TTC_OFFSETS = (0, 3, 6, 9)  # [steps of 0.1 s], hard-coded in navsim
@@ -63,16 +62,15 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     corner_drivable = torch.zeros((b, s_all, 4), dtype=torch.bool, device=coords.device)
     center_route = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
     rear_inter = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
-    # the grid's window of each scene: its ego start
-    centres = [(float(states[i, 0, 0, StateIndex.X]), float(states[i, 0, 0, StateIndex.Y])) for i in range(b)]
-    per_scene = grid_contains_pairs(
-        batch.polygon_indices,
-        [pts[i].reshape(-1, 2) for i in range(b)],
-        [groups[i, :, : idx.num_polygons] for i, idx in enumerate(batch.polygon_indices)],
-        centres,
-    )
-    # (point, polygon) hits with the point index offset to the whole batch
-    hits = [(qi + i * s_all * 6, pi + i * m) for i, (qi, pi) in enumerate(per_scene)]
+    hits = []  # per scene: (point, polygon) hits with the point index offset to the whole batch
+    for i, idx in enumerate(batch.polygon_indices):
+        mi = idx.num_polygons
+        centre = (
+            float(states[i, 0, 0, StateIndex.X]),
+            float(states[i, 0, 0, StateIndex.Y]),
+        )  # the grid's window: ego start
+        qi, pi = idx.contains_pairs(pts[i].reshape(-1, 2), group_mask=groups[i, :, :mi], grid_center=centre)
+        hits.append((qi + i * s_all * 6, pi + i * m))
     qi, pi = (torch.cat(c) for c in zip(*hits))  # batch point id (scene * S + state) * 6 + slot; scene * M + polygon
     si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6  # si: scene * S + state
     corner = slot < 4

@@ -73,75 +73,14 @@ class CellGrid:
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(Q,) points -> whether each lies in the window (Q,), and the entries of their cells as a sparse list:
         point index, polygon id and state (0 outside, 1 inside, 2 boundary: the exact test decides), (E,) each."""
-        stack = self.__dict__.get("_stack")
-        if stack is None:
-            stack = self.__dict__["_stack"] = GridStack.of([self])
-        return stack.lookup(px, py)
-
-
-@dataclass
-class GridStack:
-    """Several :class:`CellGrid` (e.g. every scene of a batch, restricted to each point group's polygons) as one
-    table, so that one lookup answers the points of all of them: grid g's cells are ids ``base[g] ...`` and its
-    entries follow those of the grids before it.
-
-    Attributes:
-        origin: (G, 2). nx, ny, base: (G,) long. start: (cells + 1,) long offsets into ``polys`` / ``quadrant_state``.
-    """
-
-    origin: torch.Tensor
-    cell: float
-    nx: torch.Tensor
-    ny: torch.Tensor
-    base: torch.Tensor
-    start: torch.Tensor
-    polys: torch.Tensor
-    quadrant_state: torch.Tensor
-
-    @classmethod
-    def of(cls, grids: list[CellGrid]) -> "GridStack":
-        if len({g.cell for g in grids}) != 1:
-            raise ValueError("stacked cell grids must share their cell size")
-        dev = grids[0].start.device
-        sizes = [g.nx * g.ny for g in grids]
-        counts = torch.tensor([0] + [len(g.polys) for g in grids[:-1]], device=dev).cumsum(0)
-        start = torch.cat(
-            [g.start[:-1].long() + c for g, c in zip(grids, counts.tolist())]
-            + [torch.tensor([int(counts[-1]) + len(grids[-1].polys)], device=dev)]
-        )
-        return cls(
-            origin=torch.stack([g.origin for g in grids]),
-            cell=grids[0].cell,
-            nx=torch.tensor([g.nx for g in grids], device=dev),
-            ny=torch.tensor([g.ny for g in grids], device=dev),
-            base=torch.tensor([0] + sizes[:-1], device=dev).cumsum(0),
-            start=start,
-            polys=torch.cat([g.polys for g in grids]),
-            quadrant_state=torch.cat([g.quadrant_state for g in grids]),
-        )
-
-    def lookup(
-        self, px: torch.Tensor, py: torch.Tensor, grid: torch.Tensor | None = None
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """:meth:`CellGrid.lookup` of (Q,) points, point q in grid ``grid[q]`` (default: the only one)."""
-        if grid is None:
-            if len(self.nx) != 1:
-                raise ValueError("name each point's grid when several are stacked")
-            ox, oy, nx, ny, base = self.origin[0, 0], self.origin[0, 1], int(self.nx[0]), int(self.ny[0]), 0
-        else:
-            ox, oy = self.origin[grid, 0], self.origin[grid, 1]
-            nx, ny, base = self.nx[grid], self.ny[grid], self.base[grid]
         # quadrant indices first; the cell is their half (dividing by a power of two is exact, so both agree)
-        sx = torch.floor((px - ox) / (0.5 * self.cell)).long()
-        sy = torch.floor((py - oy) / (0.5 * self.cell)).long()
+        sx = torch.floor((px - self.origin[0]) / (0.5 * self.cell)).long()
+        sy = torch.floor((py - self.origin[1]) / (0.5 * self.cell)).long()
         ix, iy = torch.div(sx, 2, rounding_mode="floor"), torch.div(sy, 2, rounding_mode="floor")
-        ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-        if grid is None:
-            cell = ix.clamp(0, nx - 1) * ny + iy.clamp(0, ny - 1)
-        else:
-            cell = base + torch.minimum(ix.clamp(min=0), nx - 1) * ny + torch.minimum(iy.clamp(min=0), ny - 1)
-        lo = self.start[cell]
-        n = (self.start[cell + 1] - lo) * ok  # (Q,) entries of each point's cell, none outside the window
+        ok = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
+        cell = ix.clamp(0, self.nx - 1) * self.ny + iy.clamp(0, self.ny - 1)
+        lo = self.start[cell].long()
+        n = (self.start[cell + 1].long() - lo) * ok  # (Q,) entries of each point's cell, none outside the window
         qi = torch.repeat_interleave(torch.arange(len(px), device=px.device), n)
         first = torch.cumsum(n, 0) - n
         j = lo[qi] + torch.arange(len(qi), device=px.device) - first[qi]
@@ -370,61 +309,61 @@ class PolygonIndex:
         if q == 0 or m == 0:
             return none, none
         px, py = points[:, 0], points[:, 1]
-        use_grid = self._count_queries(q, use_grid)
-        if grid_center is None or not use_grid:
-            return self._slab_pairs(points, polygon_mask, group_mask)
-        if group_mask is not None and polygon_mask is None:
-            return grid_contains_pairs([self], [points], [group_mask], [grid_center], decided=[True])[0]
-        ok, qi, mi, state = self.grid(grid_center).lookup(px, py)  # (Q,), then (E,) entries of the points' cells
-        take = torch.ones_like(qi, dtype=torch.bool)
-        if polygon_mask is not None:
-            take &= polygon_mask[qi, mi] if polygon_mask.ndim == 2 else polygon_mask[mi]
-        if group_mask is not None:
-            take &= group_mask[qi % group_mask.shape[0], mi]
-        return self._resolve(points, ok, qi[take], mi[take], state[take], polygon_mask, group_mask)
-
-    def _slab_pairs(self, points, polygon_mask=None, group_mask=None) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`contains_pairs` by the slab test alone (candidates from the bounding boxes)."""
-        q, m = points.shape[0], self.num_polygons
-        px, py = points[:, 0], points[:, 1]
-        bb = self.bbox
-        inb = (
-            (px[:, None] >= bb[:, 0])
-            & (px[:, None] <= bb[:, 2])
-            & (py[:, None] >= bb[:, 1])
-            & (py[:, None] <= bb[:, 3])
-        )
-        if polygon_mask is not None:
-            inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
-        if group_mask is not None:
-            inb &= group_mask[:, :m].repeat(q // group_mask.shape[0], 1)
-        qi, mi = torch.nonzero(inb, as_tuple=True)  # candidate pairs
-        hit = self._exact_pairs(px[qi], py[qi], mi)
-        return qi[hit], mi[hit]
-
-    def _count_queries(self, q: int, use_grid: bool | None) -> bool:
-        """Count ``q`` more queries; whether they take the grid (forced by ``use_grid``, else once the index has been
-        asked ``GRID_BUILD_QUERIES`` points in all: the grid pays for its build then, in one big call or several)."""
         self.__dict__["_queries"] = self.__dict__.get("_queries", 0) + q
-        if use_grid is None:
+        if use_grid is None:  # the grid pays for its build once a scene has been asked enough (one big call or several)
             use_grid = "_grid" in self.__dict__ or self.__dict__["_queries"] >= GRID_BUILD_QUERIES
-        return use_grid
-
-    def _resolve(self, points, ok, qi, mi, state, polygon_mask=None, group_mask=None) -> tuple[torch.Tensor, ...]:
-        """The hits among a grid lookup's (point, polygon, state) entries: the exact test decides the boundary
-        quadrants, and the points outside the window (``ok`` False) take the slab test."""
-        m = self.num_polygons
-        edge = state == 2
+        if grid_center is None or not use_grid:
+            bb = self.bbox
+            inb = (
+                (px[:, None] >= bb[:, 0])
+                & (px[:, None] <= bb[:, 2])
+                & (py[:, None] >= bb[:, 1])
+                & (py[:, None] <= bb[:, 3])
+            )
+            if polygon_mask is not None:
+                inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
+            if group_mask is not None:
+                inb &= group_mask[:, :m].repeat(q // group_mask.shape[0], 1)
+            qi, mi = torch.nonzero(inb, as_tuple=True)  # candidate pairs
+            hit = self._exact_pairs(px[qi], py[qi], mi)
+            return qi[hit], mi[hit]
+        grid = self.grid(grid_center)
+        if group_mask is not None and polygon_mask is None:
+            # one lookup per distinct row of the group mask, in the grid restricted to that row's polygons
+            g = group_mask.shape[0]
+            rows: dict[bytes, list[int]] = {}
+            for r in range(g):
+                rows.setdefault(group_mask[r, :m].cpu().numpy().tobytes(), []).append(r)
+            ok = torch.zeros(q, dtype=torch.bool, device=points.device)
+            parts = []
+            for slots in rows.values():
+                ids = (
+                    torch.arange(0, q, g, device=points.device)[:, None] + torch.tensor(slots, device=points.device)
+                ).reshape(-1)  # (Q / G * len(slots),) the points of these rows
+                ok_s, qi_s, mi_s, st_s = grid.subset(group_mask[slots[0], :m]).lookup(px[ids], py[ids])
+                ok[ids] = ok_s
+                parts.append((ids[qi_s], mi_s, st_s))
+            qi, mi, state = (torch.cat(c) for c in zip(*parts))
+        else:
+            ok, qi, mi, state = grid.lookup(px, py)  # (Q,), then (E,) entries of the points' cells
+            if polygon_mask is not None or group_mask is not None:
+                take = torch.ones_like(qi, dtype=torch.bool)
+                if polygon_mask is not None:
+                    take &= polygon_mask[qi, mi] if polygon_mask.ndim == 2 else polygon_mask[mi]
+                if group_mask is not None:
+                    take &= group_mask[qi % group_mask.shape[0], mi]
+                qi, mi, state = qi[take], mi[take], state[take]
+        edge = state == 2  # boundary quadrants: the exact test
         hit = state == 1
-        hit[edge] = self._exact_pairs(points[qi[edge], 0], points[qi[edge], 1], mi[edge])
+        hit[edge] = self._exact_pairs(px[qi[edge]], py[qi[edge]], mi[edge])
         qi, mi = qi[hit], mi[hit]
-        rest = torch.nonzero(~ok, as_tuple=True)[0]
+        rest = torch.nonzero(~ok, as_tuple=True)[0]  # outside the window: the slab test
         if len(rest):
             pm = None if group_mask is None else group_mask[:, :m][rest % group_mask.shape[0]]
             if polygon_mask is not None:
                 pr = polygon_mask[rest, :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m].expand(len(rest), -1)
                 pm = pr if pm is None else pm & pr
-            rq, rm = self._slab_pairs(points[rest], pm)
+            rq, rm = self.contains_pairs(points[rest], pm, use_grid=False)
             qi, mi = torch.cat([qi, rest[rq]]), torch.cat([mi, rm])
         return qi, mi
 
@@ -522,83 +461,6 @@ class PolygonIndex:
         """Whether each point lies on one of its edges ``ids`` (P, S)."""
         ax, ay, bx, by, valid = self._gather(ids.t().contiguous())
         return self._incident(ax, ay, bx, by, valid, x[None], y[None])
-
-
-def grid_contains_pairs(
-    indices: list[PolygonIndex],
-    points: list[torch.Tensor],
-    group_masks: list[torch.Tensor],
-    centres: list[tuple[float, float]],
-    decided: list[bool] | None = None,
-) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """:meth:`PolygonIndex.contains_pairs` (``group_mask``, ``grid_center``) of several scenes at once: the (point,
-    polygon) hits of ``points[s]`` (Q_s, 2) in scene s, point q using row q % G of ``group_masks[s]`` (G, M_s).
-
-    Each scene's points of one distinct mask row are looked up in its grid restricted to that row's polygons; the
-    grids of every (scene, row) are stacked (cached per scene: the subsets are), so all points take one lookup. The
-    answer is each scene's own call's. ``decided``: per scene, the queries are counted already and take the grid.
-    """
-    out: list = [None] * len(indices)
-    grids, ids, owner, scene_of = [], [], [], []
-    for s, (idx, pts, gm, centre) in enumerate(zip(indices, points, group_masks, centres)):
-        q, m = pts.shape[0], idx.num_polygons
-        if q == 0 or m == 0:
-            none = torch.zeros(0, dtype=torch.long, device=pts.device)
-            out[s] = (none, none)
-            continue
-        if not (decided[s] if decided is not None else idx._count_queries(q, None)):
-            out[s] = idx._slab_pairs(pts, group_mask=gm)
-            continue
-        grid = idx.grid(centre)
-        g = gm.shape[0]
-        rows: dict[bytes, list[int]] = {}
-        for r in range(g):
-            rows.setdefault(gm[r, :m].cpu().numpy().tobytes(), []).append(r)
-        for slots in rows.values():
-            sel = (torch.arange(0, q, g, device=pts.device)[:, None] + torch.tensor(slots, device=pts.device)).reshape(
-                -1
-            )  # (Q / G * len(slots),) the points of these rows
-            grids.append(grid.subset(gm[slots[0], :m]))
-            ids.append(sel)
-            owner.append(torch.full_like(sel, len(grids) - 1))
-            scene_of.append(s)
-    if not grids:
-        return out
-    stack = _stack_of(grids)
-    sel_all, grid_of = torch.cat(ids), torch.cat(owner)
-    pts_all = torch.cat([points[scene_of[k]][ids[k]] for k in range(len(ids))])
-    ok_all, qi, mi, state = stack.lookup(pts_all[:, 0], pts_all[:, 1], grid_of)  # entries in point order
-    bounds = torch.tensor([0] + [len(i) for i in ids], device=sel_all.device).cumsum(0)
-    cut = torch.searchsorted(qi, bounds)
-    for s in sorted(set(scene_of)):
-        ks = [k for k in range(len(ids)) if scene_of[k] == s]
-        lo_pt, hi_pt = int(bounds[ks[0]]), int(bounds[ks[-1] + 1])  # a scene's rows are consecutive
-        lo_e, hi_e = int(cut[ks[0]]), int(cut[ks[-1] + 1])
-        q = points[s].shape[0]
-        ok = torch.zeros(q, dtype=torch.bool, device=sel_all.device)
-        ok[sel_all[lo_pt:hi_pt]] = ok_all[lo_pt:hi_pt]
-        out[s] = indices[s]._resolve(
-            points[s], ok, sel_all[qi[lo_e:hi_e]], mi[lo_e:hi_e], state[lo_e:hi_e], group_mask=group_masks[s]
-        )
-    return out
-
-
-_STACKS: OrderedDict[tuple, tuple] = OrderedDict()
-
-
-def _stack_of(grids: list[CellGrid]) -> GridStack:
-    """The (cached) :class:`GridStack` of these grids; keyed by their identity (the grids are kept alive with it)."""
-    key = tuple(id(g) for g in grids)
-    hit = _STACKS.get(key)
-    if hit is not None and all(a is b for a, b in zip(hit[0], grids)):
-        _STACKS.move_to_end(key)
-        return hit[1]
-    stack = grids[0].__dict__.get("_stack") if len(grids) == 1 else None
-    stack = stack or GridStack.of(grids)
-    _STACKS[key] = (list(grids), stack)
-    if len(_STACKS) > 8:
-        _STACKS.popitem(last=False)
-    return stack
 
 
 _SLAB_CACHE: OrderedDict[bytes, tuple] = OrderedDict()
