@@ -399,34 +399,36 @@ def first_contacts(
     if len(bc) == 0:
         return has, first
     # the candidates are in (triple, step) order already: triples come out of level 0 in (b, k, a) order, chunks
-    # ascend within a triple and steps within a chunk; each one's rank among its triple's candidates
+    # ascend within a triple and steps within a chunk, so each triple's candidates are one run in time order
     triple = (bc * k + kc) * a_n + ac
-    _, counts = torch.unique_consecutive(triple, return_counts=True)
-    starts = torch.repeat_interleave(torch.cumsum(counts, 0) - counts, counts)
-    rank = torch.arange(len(triple), device=triple.device) - starts
-    by_rank = torch.argsort(rank, stable=True)  # candidates grouped by rank: each window below is one slice
-    rank_end = torch.searchsorted(rank[by_rank], torch.arange(1, int(rank.max()) + 2, device=rank.device))  # (R,)
+    _, counts = torch.unique_consecutive(triple, return_counts=True)  # (R,) candidates per run (triple)
+    run_start = torch.cumsum(counts, 0) - counts
+    alive = torch.arange(len(counts), device=triple.device)  # runs whose triple has no contact yet
     done = torch.zeros(b * k * a_n, dtype=torch.bool, device=emin.device)
     flat_first = first.view(-1)
     big = torch.iinfo(torch.long).max
-    lo, width, num_ranks = 0, 1, len(rank_end)
-    while lo < num_ranks:
-        start = 0 if lo == 0 else int(rank_end[lo - 1])
-        sel = by_rank[start : int(rank_end[min(lo + width, num_ranks) - 1])]
-        sel = sel[~done[triple[sel]]]
-        if len(sel):
-            polys = ego(bc[sel], kc[sel], tc[sel]) if callable(ego) else ego[bc[sel], kc[sel], tc[sel]]  # (P, 4, 2)
-            fr = tc[sel] if frames is None else frames[tc[sel]]
-            hit = sat_intersects(
-                polys, obj_flat.index_select(0, (bc[sel] * n_frames + fr) * a_n + ac[sel]).view(-1, 4, 2)
-            )
-            hs = sel[hit]
-            if len(hs):
-                win = torch.full((b * k * a_n,), big, dtype=torch.long, device=emin.device)
-                win.scatter_reduce_(0, triple[hs], tc[hs], reduce="amin")
-                new = win != big
-                flat_first[new] = win[new]
-                done |= new
+    lo, width, longest = 0, 1, int(counts.max())
+    while lo < longest and len(alive):
+        alive = alive[counts[alive] > lo]
+        take = torch.clamp(counts[alive], max=lo + width) - lo  # (R',) each run's candidates in this window
+        run_of = torch.repeat_interleave(alive, take)
+        within = torch.arange(len(run_of), device=triple.device) - torch.repeat_interleave(
+            torch.cumsum(take, 0) - take, take
+        )
+        sel = run_start[run_of] + lo + within  # candidates ranked lo .. lo + width - 1 in their run
+        polys = ego(bc[sel], kc[sel], tc[sel]) if callable(ego) else ego[bc[sel], kc[sel], tc[sel]]  # (P, 4, 2)
+        fr = tc[sel] if frames is None else frames[tc[sel]]
+        hit = sat_intersects(polys, obj_flat.index_select(0, (bc[sel] * n_frames + fr) * a_n + ac[sel]).view(-1, 4, 2))
+        hs = sel[hit]
+        if len(hs):
+            win = torch.full((b * k * a_n,), big, dtype=torch.long, device=emin.device)
+            win.scatter_reduce_(0, triple[hs], tc[hs], reduce="amin")
+            new = win != big
+            flat_first[new] = win[new]
+            done |= new
+            hit_run = torch.zeros(len(counts), dtype=torch.bool, device=triple.device)
+            hit_run[run_of[hit]] = True
+            alive = alive[~hit_run[alive]]
         lo, width = lo + width, width * 2
     has = done.view(b, k, a_n)
     return has, first
