@@ -1,7 +1,10 @@
 """Benchmark: metric-cache building (prodrive's PDM-Closed + GT interpolation: the block ``prodrive cache-metrics``
 writes) per scene, one process.
 
-Usage: python benchmarks/bench_metric_cache.py --data DIR [--split synthetic_test] [--scenes 100] [--json FILE]
+Usage: python benchmarks/bench_metric_cache.py --data DIR [--split synthetic_test] [--scenes 100] [--passes 1]
+    [--json FILE]
+With ``--passes P`` every scene is built P times (in P passes over all scenes, the inputs loaded once) and its fastest
+build counts: on a host whose speed drifts this is the steadier figure for an A/B.
 navsim v1.1's MetricCacheProcessor takes 0.22-0.30 s per scene on this machine kind (0.7-0.9 s with 80 objects),
 docs/scoring.md; navsim is not installed here, so that is a recorded reference, not a same-run baseline.
 """
@@ -16,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from prodrive.data.loader import SceneLoader
 from prodrive.data.paths import data_paths
@@ -29,6 +33,7 @@ def main() -> None:
     ap.add_argument("--data", required=True)
     ap.add_argument("--split", default="synthetic_test")
     ap.add_argument("--scenes", type=int, default=100)
+    ap.add_argument("--passes", type=int, default=1, help="builds per scene; its fastest counts")
     ap.add_argument("--json", default="benchmarks/results/metric_cache.json")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -36,18 +41,23 @@ def main() -> None:
     loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root)
     toks = loader.tokens[:: max(1, len(loader) // args.scenes)][: args.scenes]
     loader.get_scene_from_token(toks[0])  # map load is per process, not per scene
-    t_load, t_cache, n_obj = [], [], []
+    t_load, n_obj, inputs = [], [], []
     for tok in toks:
         t0 = time.perf_counter()
         scene = loader.get_scene_from_token(tok)
-        inputs = metric_cache_inputs(scene)
-        t1 = time.perf_counter()
-        metric_cache_block(*inputs)
-        t_cache.append(time.perf_counter() - t1)
-        t_load.append(t1 - t0)
-        n_obj.append(len(inputs[1][0]))
+        inputs.append(metric_cache_inputs(scene))
+        t_load.append(time.perf_counter() - t0)
+        n_obj.append(len(inputs[-1][1][0]))
+    builds = np.full((max(1, args.passes), len(toks)), np.inf)
+    for p in tqdm(range(len(builds)), desc="passes", disable=len(builds) == 1):
+        for i, inp in enumerate(inputs):
+            t1 = time.perf_counter()
+            metric_cache_block(*inp)
+            builds[p, i] = time.perf_counter() - t1
+    t_cache = builds.min(0)
     res = {
         "scenes": len(toks),
+        "passes": len(builds),
         "median_s_per_scene": float(np.median(t_cache)),
         "p90_s_per_scene": float(np.percentile(t_cache, 90)),
         "median_scene_load_s": float(np.median(t_load)),
