@@ -295,6 +295,13 @@ def _row_overlap(a: tuple, ia: torch.Tensor, b: tuple, ib: torch.Tensor) -> torc
     return ((a_hi >= b_lo) & (b_hi >= a_lo)).all(-1)
 
 
+def _earliest(key: torch.Tensor, step: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per key in [0, size): whether any (key, step) hit names it, and its earliest step (size,) each."""
+    big = torch.iinfo(torch.long).max
+    win = torch.full((size,), big, dtype=torch.long, device=step.device).scatter_reduce_(0, key, step, reduce="amin")
+    return win != big, win
+
+
 SMALL_CONTACT_TABLE = 200_000  # (scene, proposal, object, step) boxes up to which one dense box test is cheapest
 
 
@@ -353,20 +360,21 @@ def first_contacts(
         emax = torch.where(step_mask[..., None], emax, -torch.inf)
     n_frames = obj.shape[1]
     obj_flat = obj.reshape(-1, 8)  # (B * F * A, 8) object corners
+
+    def exact(bi, ki, ti, ai):  # the separating-axis test of candidate (scene, proposal, step, object) pairs
+        polys = ego(bi, ki, ti) if callable(ego) else ego[bi, ki, ti]  # (P, 4, 2)
+        fr = ti if frames is None else frames[ti]
+        return sat_intersects(polys, obj_flat.index_select(0, (bi * n_frames + fr) * a_n + ai).view(-1, 4, 2))
+
     if b * k * a_n * t <= SMALL_CONTACT_TABLE:
         # few boxes (PDM-Closed's 15 proposals): the per-step box test as one dense table and every candidate exact;
         # the levels and rounds below only skip work, so both give the same first contacts
         overlap = ((emax[:, :, None] >= omin[:, None]) & (omax[:, None] >= emin[:, :, None])).all(-1)  # (B, K, A, T)
         bc, kc, ac, tc = torch.nonzero(overlap, as_tuple=True)
         if len(bc):
-            polys = ego(bc, kc, tc) if callable(ego) else ego[bc, kc, tc]  # (P, 4, 2)
-            fr = tc if frames is None else frames[tc]
-            hit = sat_intersects(polys, obj_flat.index_select(0, (bc * n_frames + fr) * a_n + ac).view(-1, 4, 2))
-            triple = ((bc * k + kc) * a_n + ac)[hit]
-            big = torch.iinfo(torch.long).max
-            win = torch.full((b * k * a_n,), big, dtype=torch.long, device=emin.device)
-            win.scatter_reduce_(0, triple, tc[hit], reduce="amin")
-            has = (win != big).view(b, k, a_n)
+            hit = exact(bc, kc, tc, ac)
+            has_flat, win = _earliest(((bc * k + kc) * a_n + ac)[hit], tc[hit], b * k * a_n)
+            has = has_flat.view(b, k, a_n)
             first = torch.where(has, win.view(b, k, a_n), first)
         return has, first
     # level 0: the boxes swept over the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
@@ -406,7 +414,6 @@ def first_contacts(
     alive = torch.arange(len(counts), device=triple.device)  # runs whose triple has no contact yet
     done = torch.zeros(b * k * a_n, dtype=torch.bool, device=emin.device)
     flat_first = first.view(-1)
-    big = torch.iinfo(torch.long).max
     lo, width, longest = 0, 1, int(counts.max())
     while lo < longest and len(alive):
         alive = alive[counts[alive] > lo]
@@ -416,14 +423,10 @@ def first_contacts(
             torch.cumsum(take, 0) - take, take
         )
         sel = run_start[run_of] + lo + within  # candidates ranked lo .. lo + width - 1 in their run
-        polys = ego(bc[sel], kc[sel], tc[sel]) if callable(ego) else ego[bc[sel], kc[sel], tc[sel]]  # (P, 4, 2)
-        fr = tc[sel] if frames is None else frames[tc[sel]]
-        hit = sat_intersects(polys, obj_flat.index_select(0, (bc[sel] * n_frames + fr) * a_n + ac[sel]).view(-1, 4, 2))
+        hit = exact(bc[sel], kc[sel], tc[sel], ac[sel])
         hs = sel[hit]
         if len(hs):
-            win = torch.full((b * k * a_n,), big, dtype=torch.long, device=emin.device)
-            win.scatter_reduce_(0, triple[hs], tc[hs], reduce="amin")
-            new = win != big
+            new, win = _earliest(triple[hs], tc[hs], b * k * a_n)
             flat_first[new] = win[new]
             done |= new
             hit_run = torch.zeros(len(counts), dtype=torch.bool, device=triple.device)

@@ -266,7 +266,7 @@ def _leading(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t:
         need, which = np.unique(np.concatenate(pair_feet), return_inverse=True)
         feet = footprints(state[props[need], t - 1, :3])
         dist = shapely.distance(feet[which], np.array(pair_objs, dtype=object))
-    used, first = 0, 0
+    used = 0
     for (lat, g), h, (ahead, rows, cols) in zip(groups, hits, pairs):
         dists = np.full(ahead.shape, np.inf)
         dists[rows, cols] = dist[used : used + len(rows)]

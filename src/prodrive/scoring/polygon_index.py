@@ -464,7 +464,8 @@ class PolygonIndex:
 
 
 _SLAB_CACHE: OrderedDict[bytes, tuple] = OrderedDict()
-_SLAB_CACHE_SIZE = 16_384  # polygons (a map region's lanes, roadblocks and junctions recur from scene to scene)
+_SLAB_CACHE_BYTES = 64 << 20  # a map region's lanes, roadblocks and junctions recur from scene to scene
+_slab_cache_used = [0]  # bytes held (keys and arrays)
 
 
 def _polygon_slabs(e: np.ndarray) -> tuple:
@@ -506,11 +507,14 @@ def _polygon_slabs(e: np.ndarray) -> tuple:
         h = np.nonzero(lo == hi)[0]
         h = h[np.argsort(lo[h], kind="stable")]
         out = (bbox, ys, (rows, pos, cols, counts), (h, lo[h]))
-    for a in (out[1], *out[2], *out[3]):
+    arrays = (out[1], *out[2], *out[3])
+    for a in arrays:
         a.flags.writeable = False
     _SLAB_CACHE[key] = out
-    if len(_SLAB_CACHE) > _SLAB_CACHE_SIZE:
-        _SLAB_CACHE.popitem(last=False)
+    _slab_cache_used[0] += len(key) + sum(a.nbytes for a in arrays)
+    while _slab_cache_used[0] > _SLAB_CACHE_BYTES and len(_SLAB_CACHE) > 1:
+        old_key, old = _SLAB_CACHE.popitem(last=False)
+        _slab_cache_used[0] -= len(old_key) + sum(a.nbytes for a in (old[1], *old[2], *old[3]))
     return out
 
 
