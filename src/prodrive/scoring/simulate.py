@@ -125,7 +125,7 @@ def tracker_bicycle_step(
     sums, the seven horizon sums, the reference trigonometry of all steps) is elementwise or per row, so each
     element keeps its bits (``benchmarks/scorer_ab.py``).
     """
-    # --- longitudinal one-step LQR (A = 1, B = horizon * dt); the error is navsim's row product 1 * v + 0 * a - v_ref
+    # --- longitudinal one-step LQR (A = 1, B = horizon * dt); the error is navsim's row product 1 * v + 0 - v_ref
     # (1.0 * v is v bit for bit; the + 0.0 turns a -0.0 speed into +0.0 as navsim's sum does)
     B = c.horizon * c.dt
     gain = -1.0 / (B * c.q_lon * B + c.r_lon) * B * c.q_lon
