@@ -219,10 +219,11 @@ def corner_box(poly: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     )
 
 
-def _edge_normals(xs: torch.Tensor, ys: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """:func:`_axes` of (V, P) vertex columns as V (nx, ny) pairs of (P,) columns (the same subtractions)."""
+def _edge_normal(xs: torch.Tensor, ys: torch.Tensor, i: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`_axes`' normal of edge i of (V, P) vertex columns as an (nx, ny) pair of (P,) columns (the same
+    subtractions)."""
     v = xs.shape[0]
-    return [(-(ys[(i + 1) % v] - ys[i]), xs[(i + 1) % v] - xs[i]) for i in range(v)]
+    return -(ys[(i + 1) % v] - ys[i]), xs[(i + 1) % v] - xs[i]
 
 
 def _extent(
@@ -237,8 +238,9 @@ def _extent(
 
 
 def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """:func:`convex_intersects_dense` of P pairs in two passes: the normals of the first two edges of each polygon
-    (the two directions of a box), then, for the pairs none of those separates, the remaining normals.
+    """:func:`convex_intersects_dense` of P pairs in four passes: the normals of the first two edges of ``a`` (the
+    two directions of a box), of ``b``, then the remaining normals of each; a pair that a pass separates leaves
+    before the next one.
 
     Each axis is projected with the same arithmetic as the dense test (``x * nx + y * ny``, exact min / max) and a
     pair is separated iff some axis of the full set separates it, so every answer is the dense test's bit for bit.
@@ -255,22 +257,23 @@ def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     if a.shape[0] == 0:
         return out
     cols = [c.t().contiguous() for c in (a[..., 0], a[..., 1], b[..., 0], b[..., 1])]  # (V, P) each
-
-    def separated(cols: list[torch.Tensor], first: bool) -> torch.Tensor:
+    alive = torch.arange(a.shape[0], device=a.device)  # pairs no axis has separated yet
+    na, nb = a.shape[1], b.shape[1]
+    for which, edges in ((0, (0, 1)), (1, (0, 1)), (0, range(2, na)), (1, range(2, nb))):
         ax, ay, bx, by = cols
-        pick = slice(0, 2) if first else slice(2, None)
-        axes = _edge_normals(ax, ay)[pick] + _edge_normals(bx, by)[pick]
+        px, py = (ax, ay) if which == 0 else (bx, by)
         sep = torch.zeros(ax.shape[1], dtype=torch.bool, device=ax.device)
-        for nx, ny in axes:
+        for i in edges:
+            nx, ny = _edge_normal(px, py, i)
             a_lo, a_hi = _extent(ax, ay, nx, ny)
             b_lo, b_hi = _extent(bx, by, nx, ny)
             sep |= ((a_hi < b_lo) | (b_hi < a_lo)) & ~((nx == 0) & (ny == 0))  # a zero axis never separates
-        return sep
-
-    alive = torch.nonzero(~separated(cols, True), as_tuple=True)[0]
-    if len(alive) == 0:
-        return out
-    out[alive[~separated([c[:, alive] for c in cols], False)]] = True
+        keep = torch.nonzero(~sep, as_tuple=True)[0]
+        if len(keep) == 0:
+            return out
+        if len(keep) < len(alive):
+            alive, cols = alive[keep], [c[:, keep] for c in cols]
+    out[alive] = True
     return out
 
 
