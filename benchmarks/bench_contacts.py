@@ -34,9 +34,11 @@ from dense_scenes import dense_inputs  # noqa: E402
 from prodrive.scoring import PDMScorerConfig, score_proposals  # noqa: E402
 
 
-def _load(path: str):
-    spec = importlib.util.spec_from_file_location("old_geometry", path)
+def load_old(path: str, name: str):
+    """The module file of another checkout (e.g. a ``git worktree``) imported as ``name``, beside the current one."""
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # dataclasses in the module look themselves up there
     spec.loader.exec_module(mod)
     return mod
 
@@ -56,7 +58,7 @@ def contact_table(b: int, k: int, repeats: int, old: str | None) -> list[dict]:
         score_proposals(props, batch, PDMScorerConfig())
     finally:
         metrics.first_contacts = current
-    versions = [("current", current)] + ([("old", _load(old).first_contacts)] if old else [])
+    versions = [("current", current)] + ([("old", load_old(old, "old_geometry").first_contacts)] if old else [])
     rows = []
     for metric, (args, kwargs) in zip(("NC", "TTC"), captured):
         times: dict[str, list[float]] = {name: [] for name, _ in versions}

@@ -14,7 +14,6 @@ jittered golden trajectories, 1 thread).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import statistics
 import sys
@@ -26,16 +25,9 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import prodrive.scoring.simulate as current  # noqa: E402
+from bench_contacts import load_old  # noqa: E402
 from bench_scoring import inputs as golden_inputs  # noqa: E402
 from prodrive.scoring.interpolate import reference_poses  # noqa: E402
-
-
-def _load(path: str):
-    spec = importlib.util.spec_from_file_location("old_simulate", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["old_simulate"] = mod
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def main() -> None:
@@ -45,7 +37,9 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     torch.set_num_threads(1)
-    versions = [("current", current.simulate)] + ([("old", _load(args.old).simulate)] if args.old else [])
+    versions = [("current", current.simulate)] + (
+        [("old", load_old(args.old, "old_simulate").simulate)] if args.old else []
+    )
     props, batch = golden_inputs("cpu", 16, 64)
     refs = torch.cat(
         [batch.pdm_closed_reference[:, None], reference_poses(props, batch.ego_state, batch.time_us)], 1
