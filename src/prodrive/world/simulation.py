@@ -246,7 +246,7 @@ def red_light_gap(tile: Tile, stop_lines: list[tuple[float, int]], s_front: floa
     return np.inf
 
 
-EGO_LATERAL_ACCEL = 3.0  # [m/s^2] the expert's curve speed cap (traffic keeps 2.5); navsim's comfort bound is 4.89
+EGO_LATERAL_ACCEL = 3.5  # [m/s^2] the expert's curve speed cap (traffic keeps 2.5); navsim's comfort bound is 4.89
 #: [m/s^2] the expert's speed cap through junction turns, and [m] how far past the turn it holds that speed. navsim's
 #: tracked replay (LQR on the 2 Hz poses, from zero steering) first runs wide in a turn, then overshoots towards the
 #: inside kerb at the exit, by more the faster the turn (docs/world.md, "Junction turns and the tracked replay";
@@ -298,8 +298,9 @@ class EgoExpert:
     nudge: Nudge | None = None
     stop_lines: list[tuple[float, int]] = field(default_factory=list)
     speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
-    T: float = 1.6
-    s0: float = 3.0
+    # headway [s] and jam distance [m]: near PDM-Closed's IDM (1.5 s, 1 m), chosen on held-out train logs (docs/world.md)
+    T: float = 1.5
+    s0: float = 2.0
     a_max: float = 1.5
     b: float = 2.0
     a_min: float = -3.8
