@@ -298,7 +298,7 @@ class EgoExpert:
     nudge: Nudge | None = None
     stop_lines: list[tuple[float, int]] = field(default_factory=list)
     speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
-    # headway [s] and jam distance [m]: near PDM-Closed's IDM (1.5 s, 1 m), chosen on held-out train logs (docs/world.md)
+    # headway [s], jam distance [m]: near PDM-Closed's IDM (1.5 s, 1 m), chosen on held-out train logs (docs/world.md)
     T: float = 1.5
     s0: float = 2.0
     a_max: float = 1.5
