@@ -65,10 +65,7 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     hits = []  # per scene: (point, polygon) hits with the point index offset to the whole batch
     for i, idx in enumerate(batch.polygon_indices):
         mi = idx.num_polygons
-        centre = (
-            float(states[i, 0, 0, StateIndex.X]),
-            float(states[i, 0, 0, StateIndex.Y]),
-        )  # the grid's window: ego start
+        centre = (float(states[i, 0, 0, StateIndex.X]), float(states[i, 0, 0, StateIndex.Y]))  # grid window: ego start
         qi, pi = idx.contains_pairs(pts[i].reshape(-1, 2), group_mask=groups[i, :, :mi], grid_center=centre)
         hits.append((qi + i * s_all * 6, pi + i * m))
     qi, pi = (torch.cat(c) for c in zip(*hits))  # batch point id (scene * S + state) * 6 + slot; scene * M + polygon
