@@ -244,7 +244,7 @@ class Study:
         paths for git."""
         from prodrive.data.atomic import atomic_write_bytes
 
-        units = [(b, None) for b in BASELINES] + [(v, s) for s in self.seeds for v in self.variants]
+        units = [(b, None) for b in BASELINES] + [(v, s) for v in self.variants for s in self.seeds_of(v)]
         for v, s in units:
             if not self.unit_done(v, s):
                 continue
@@ -443,6 +443,13 @@ class Study:
         print(self.report())
 
     # --- report ----------------------------------------------------------------------------------------------------
+    def seeds_of(self, v: str) -> list[int]:
+        """The planned seeds and every other seed OUT holds an evaluation of ``v`` for, ascending: a later sitting
+        run with fewer ``--seeds`` (to add a variant) still reports, and commits, the seeds an earlier one finished."""
+        runs = self.eval_dir(self.test_splits[0], v, None).glob("seed*")
+        found = {int(d.name[4:]) for d in runs if d.name[4:].isdigit()}
+        return sorted(set(self.seeds) | found)
+
     def rows(self) -> list[tuple[str, list[int | None]]]:
         """(row name, finished seeds) per variant with at least one complete evaluation on every test split, then
         the baselines (one deterministic run each)."""
@@ -450,7 +457,7 @@ class Study:
         for v in self.variants:
             done = [
                 s
-                for s in self.seeds
+                for s in self.seeds_of(v)
                 if all(eval_done(self.eval_dir(sp, v, s), self.agent_of(v)) for sp in self.test_splits)
             ]
             if done:
@@ -566,8 +573,9 @@ class Study:
                 files += self.archive()
             if self.args.commit and files:
                 subprocess.run(["git", "add", *files], check=True)
-                done = sum(len(s) for v, s in rows if v not in BASELINES)
-                msg = f"study {prefix.name}: {done} of {len(self.variants) * len(self.seeds)} (variant, seed) runs done"
+                done = sum(len(set(s) & set(self.seeds)) for v, s in rows if v not in BASELINES)
+                planned = len(self.variants) * len(self.seeds)
+                msg = f"study {prefix.name}: {done} of {planned} planned (variant, seed) runs done"
                 subprocess.run(["git", "commit", "-q", "-m", msg, "--", *files], check=False)
         return table
 

@@ -183,3 +183,16 @@ def test_an_evaluation_only_pass_builds_no_feature_cache(ci_world, tmp_path, mon
     args.evaluate_only = False
     with pytest.raises(AssertionError, match="feature cache"):
         bench_learning.Study(args).prepare()
+
+
+def test_a_sitting_with_fewer_seeds_still_reports_the_seeds_an_earlier_one_finished(tmp_path):
+    args = _args(tmp_path, tmp_path / "world", "out")
+    args.seeds = "0,1"
+    study = bench_learning.Study(args)
+    for seed in (0, 1):
+        ev = study.eval_dir("synthetic_navtest", "transfuser", seed)
+        ev.mkdir(parents=True)
+        (ev / "transfuser.summary.json").write_text(json.dumps({"complete": True}))
+    later = bench_learning.Study(_args(tmp_path, tmp_path / "world", "out"))  # --seeds 0, to add a variant
+    assert later.seeds_of("transfuser") == [0, 1]
+    assert ("transfuser", [0, 1]) in later.rows()
