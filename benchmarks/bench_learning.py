@@ -525,6 +525,7 @@ class Study:
             for v, _ in rows:
                 fam = res[v]["per_family"]
                 lines.append(f"| {v} | " + " | ".join(f"{fam[f][0]:.1f}" if f in fam else "-" for f in fams) + " |")
+            lines += self.event_table(rows, scenes, res)
             ref = self.args.reference
             if ref and ref in scenes:
                 lines += [
@@ -578,6 +579,34 @@ class Study:
                 msg = f"study {prefix.name}: {done} of {planned} planned (variant, seed) runs done"
                 subprocess.run(["git", "commit", "-q", "-m", msg, "--", *files], check=False)
         return table
+
+    @staticmethod
+    def event_table(rows: list[tuple[str, list[int | None]]], scenes: dict, res: dict) -> list[str]:
+        """PDMS per scripted event (the seed-mean per-scene PDMS over the scenes of the logs that carry it; a scene
+        counts under each event of its log), most frequent event first; ``res[v]["per_event"]`` gets the numbers."""
+        first = next(iter(scenes.values()))
+        counts: dict[str, int] = {}
+        for evs in first.events.values():
+            for e in evs:
+                counts[e] = counts.get(e, 0) + 1
+        if not counts:
+            return []
+        events = sorted(counts, key=lambda e: (-counts[e], e))
+        lines = [
+            "",
+            "PDMS per scripted event (a scene counts under each event of its log):",
+            "",
+            "| agent | " + " | ".join(f"{e} ({counts[e]})" for e in events) + " |",
+            "|---|" + "---|" * len(events),
+        ]
+        for v, _ in rows:
+            per = {}
+            for e in events:
+                sel = list(scenes[v].of_event(e).values())  # every row scored the same scenes: none is empty
+                per[e] = 100 * sum(sel) / len(sel)
+            res[v]["per_event"] = per
+            lines.append(f"| {v} | " + " | ".join(f"{per[e]:.1f}" for e in events) + " |")
+        return lines
 
     def paper_tables(self, res: dict) -> list[str]:
         """The paper's Table 1 (methods) and Table 2 (ablations) layout on the headline split: ours (mean over the

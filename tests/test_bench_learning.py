@@ -196,3 +196,19 @@ def test_a_sitting_with_fewer_seeds_still_reports_the_seeds_an_earlier_one_finis
     later = bench_learning.Study(_args(tmp_path, tmp_path / "world", "out"))  # --seeds 0, to add a variant
     assert later.seeds_of("transfuser") == [0, 1]
     assert ("transfuser", [0, 1]) in later.rows()
+
+
+def test_the_event_table_averages_each_events_scenes_and_counts_a_scene_under_every_event_of_its_log(tmp_path):
+    from prodrive.evaluation.compare import SceneScores
+
+    fam = {"a": "straight", "b": "curve"}
+    events = {"a": ("lead_brake", "cut_in"), "b": ("lead_brake",)}
+    scenes = {
+        "transfuser": SceneScores({"a": 1.0, "b": 0.5}, fam, events),
+        "human": SceneScores({"a": 0.0, "b": 1.0}, fam, events),
+    }
+    res = {"transfuser": {}, "human": {}}
+    lines = bench_learning.Study.event_table([("transfuser", [0]), ("human", [None])], scenes, res)
+    assert "| agent | lead_brake (2) | cut_in (1) |" in lines
+    assert "| transfuser | 75.0 | 100.0 |" in lines and "| human | 50.0 | 0.0 |" in lines
+    assert res["human"]["per_event"] == {"lead_brake": 50.0, "cut_in": 0.0}

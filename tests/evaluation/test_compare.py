@@ -40,7 +40,8 @@ def test_seed_mean_averages_each_scene_and_mean_std_uses_the_sample_deviation():
 def test_reading_scores_refuses_missing_and_partial_runs_and_keeps_families(tmp_path):
     with pytest.raises(DataFormatError, match="no finished evaluation"):
         read_scene_scores(tmp_path, "human")
-    (tmp_path / "world.json").write_text(json.dumps({"logs": {"log_a": {"family": "curve"}}}))
+    logs = {"log_a": {"family": "curve", "events": ["lead_brake", "jaywalk"]}}
+    (tmp_path / "world.json").write_text(json.dumps({"logs": logs}))
     rows = [
         {"token": "a", "log_name": "log_a", "status": "ok", "score": 0.9},
         {"token": "b", "log_name": "log_b", "status": "ok", "score": 0.2},
@@ -56,3 +57,5 @@ def test_reading_scores_refuses_missing_and_partial_runs_and_keeps_families(tmp_
     (tmp_path / "human.summary.json").write_text(json.dumps({**summary, "complete": True}))
     s = read_scene_scores(tmp_path, "human")
     assert s.scores == {"a": 0.9, "b": 0.2} and s.families == {"a": "curve", "b": "all"}
+    assert s.of_event("jaywalk") == {"a": 0.9} and s.of_event("cut_in") == {}
+    assert seed_mean([s, s]).of_event("lead_brake") == {"a": 0.9}  # the seed mean keeps the events

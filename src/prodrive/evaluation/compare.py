@@ -9,7 +9,7 @@ scenes (resampling scenes with replacement, the percentile interval). docs/bench
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -19,13 +19,19 @@ from prodrive.errors import DataFormatError
 
 @dataclass(frozen=True)
 class SceneScores:
-    """One agent's PDMS per scene (token -> score in [0, 1]) and each scene's scenario family."""
+    """One agent's PDMS per scene (token -> score in [0, 1]), each scene's scenario family and the events of its log
+    (a generated world's tags; empty for real data)."""
 
     scores: dict[str, float]
     families: dict[str, str]
+    events: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def of_family(self, family: str) -> dict[str, float]:
         return {t: s for t, s in self.scores.items() if self.families.get(t) == family}
+
+    def of_event(self, event: str) -> dict[str, float]:
+        """The scenes whose log carries ``event`` (a scene counts under each event of its log)."""
+        return {t: s for t, s in self.scores.items() if event in self.events.get(t, ())}
 
 
 @dataclass(frozen=True)
@@ -42,13 +48,22 @@ class PairedCI:
         return self.low > 0.0 or self.high < 0.0
 
 
-def log_families(data_root: str | Path) -> dict[str, str]:
-    """Log name -> scenario family from a generated world's ``world.json`` (empty for real data)."""
+def _world_logs(data_root: str | Path) -> dict[str, dict]:
+    """The ``logs`` table of a generated world's ``world.json`` (empty for real data)."""
     manifest = Path(data_root) / "world.json"
     if not manifest.is_file():
         return {}
-    logs = json.loads(manifest.read_text()).get("logs", {})
-    return {name: info.get("family", "?") for name, info in logs.items()}
+    return json.loads(manifest.read_text()).get("logs", {})
+
+
+def log_families(data_root: str | Path) -> dict[str, str]:
+    """Log name -> scenario family from a generated world's ``world.json`` (empty for real data)."""
+    return {name: info.get("family", "?") for name, info in _world_logs(data_root).items()}
+
+
+def log_events(data_root: str | Path) -> dict[str, tuple[str, ...]]:
+    """Log name -> its scripted events (``world.json``'s ``events``, e.g. ``lead_brake``; empty for real data)."""
+    return {name: tuple(info.get("events", ())) for name, info in _world_logs(data_root).items()}
 
 
 def read_scene_scores(eval_dir: str | Path, agent: str) -> SceneScores:
@@ -65,8 +80,8 @@ def read_scene_scores(eval_dir: str | Path, agent: str) -> SceneScores:
         raise DataFormatError(
             f"{summary_path}: partial evaluation ({summary.get('scored')} of {summary.get('expected')} scenes)"
         )
-    fam = log_families(summary["data_root"])
-    scores, families = {}, {}
+    fam, ev = log_families(summary["data_root"]), log_events(summary["data_root"])
+    scores, families, events = {}, {}, {}
     for line in (eval_dir / f"{agent}.jsonl").read_text().splitlines():
         if not line.strip():
             continue
@@ -74,10 +89,11 @@ def read_scene_scores(eval_dir: str | Path, agent: str) -> SceneScores:
         if row.get("status") == "ok":
             scores[row["token"]] = float(row["score"])
             families[row["token"]] = fam.get(row["log_name"], "all")
+            events[row["token"]] = ev.get(row["log_name"], ())
     if len(scores) != summary["scored"]:
         log = eval_dir / f"{agent}.jsonl"
         raise DataFormatError(f"{log}: {len(scores)} scored rows, the summary says {summary['scored']}")
-    return SceneScores(scores, families)
+    return SceneScores(scores, families, events)
 
 
 def seed_mean(runs: list[SceneScores]) -> SceneScores:
@@ -88,7 +104,8 @@ def seed_mean(runs: list[SceneScores]) -> SceneScores:
     for r in runs[1:]:
         if set(r.scores) != tokens:
             raise ValueError(f"seeds scored different scenes ({len(tokens ^ set(r.scores))} differ)")
-    return SceneScores({t: float(np.mean([r.scores[t] for r in runs])) for t in sorted(tokens)}, runs[0].families)
+    mean = {t: float(np.mean([r.scores[t] for r in runs])) for t in sorted(tokens)}
+    return SceneScores(mean, runs[0].families, runs[0].events)
 
 
 def paired_bootstrap(
