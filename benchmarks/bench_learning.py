@@ -81,6 +81,9 @@ VARIANTS = {
         "model.transfuser_bev_stride=16",
     ],
     "ltf": ["model=ltf"],
+    # the settings of the reference TransFuser (weight EMA) for the agents compared with it
+    "ltf_ema": ["model=ltf", "train.ema_decay=0.999"],
+    "transfuser_privileged_ema": ["model=transfuser", "model.transfuser_input=privileged", "train.ema_decay=0.999"],
     "ego_status_mlp": ["model=ego_status_mlp", "train.batch_size=32", "train.max_epochs=30"],
 }
 KEEP_SKIP = ("checkpoints",)  # never archived by --keep: weights (large, and not needed once evaluated)
@@ -614,8 +617,9 @@ class Study:
         split = self.test_splits[0]
         out = []
         for title, names in (("Table 1 (methods)", TABLE1), ("Table 2 (ablations)", TABLE2)):
-            # a variant at the paper's Ego:Env learning-rate ratio (NAME_lr_env) follows its study-rate row
-            have = [x for v in names for x in (v, f"{v}_lr_env") if x in res]
+            # a variant at the paper's Ego:Env learning-rate ratio (NAME_lr_env) or with the weight EMA (NAME_ema)
+            # follows its study-rate row
+            have = [x for v in names for x in (v, f"{v}_ema", f"{v}_lr_env") if x in res]
             if not have:
                 continue
             out += [
@@ -625,8 +629,8 @@ class Study:
                 "|---|---|" + "---|" * len(METRICS),
             ]
             for v in have:
-                label, paper = PAPER[v.removesuffix("_lr_env")]
-                label += ", Env lr / 10" if v.endswith("_lr_env") else ""
+                label, paper = PAPER[v.removesuffix("_lr_env").removesuffix("_ema")]
+                label += ", Env lr / 10" if v.endswith("_lr_env") else ", weight EMA" if v.endswith("_ema") else ""
                 ours = [res[v]["metrics"][m][0] for m, _ in METRICS]
                 n = "-" if v in BASELINES else str(len(res[v]["seeds"]))
                 cells = " | ".join(f"{o:.1f} ({q:.1f})" for o, q in zip(ours, paper))

@@ -154,6 +154,9 @@ def test_the_paper_tables_put_a_paper_ratio_variant_after_its_study_rate_row(tmp
     rows = [line for line in study.paper_tables(res) if line.startswith("| ")]
     labels = [r.split(" | ")[0][2:] for r in rows if not r.startswith("| method")]
     assert labels == ["ProDrive, Env lr / 10", "w/o PG", "w/o PG, Env lr / 10", "ProDrive, Env lr / 10"]
+    res = {v: {"metrics": metrics, "seeds": [0, 1]} for v in ("transfuser_ema", "ltf_ema", "ltf")}
+    rows = [line for line in study.paper_tables(res) if line.startswith("| ") and not line.startswith("| method")]
+    assert [r.split(" | ")[0][2:] for r in rows] == ["LTF", "LTF, weight EMA", "TransFuser, weight EMA"]
 
 
 def test_an_anchor_target_variant_trains_on_the_studys_anchor_table(tmp_path):
