@@ -49,6 +49,20 @@ def test_sensors_load_only_for_requested_frames(ci_world):
     assert scene.frames[2].cameras.cam_f0.image is None and scene.frames[2].lidar.lidar_pc is None
 
 
+def test_a_subset_loader_holds_only_its_tokens_and_reads_the_same_scenes(ci_world):
+    import pickle
+
+    loader = _loader(ci_world, "synthetic_test")
+    log, toks = next(iter(loader.get_tokens_list_per_log().items()))
+    sub = loader.subset(toks[:2], SensorConfig.build_all_sensors([3]))
+    assert sub.tokens == toks[:2] and not loader.sensor_config.cam_f0  # the original keeps its sensors
+    with pytest.raises(SceneNotFoundError):
+        sub.get_scene_from_token(toks[2])
+    scene = sub.get_scene_from_token(toks[0])
+    assert scene.frames[3].cameras.cam_f0.image.ndim == 3 and scene.scene_metadata.log_name == log
+    assert 2 * len(pickle.dumps(sub)) < len(pickle.dumps(loader))  # what a worker is sent (one of two logs)
+
+
 def test_missing_sensor_file_raises_naming_it(ci_world, tmp_path):
     root = tmp_path / "w"
     shutil.copytree(ci_world, root)

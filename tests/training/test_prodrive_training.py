@@ -129,7 +129,7 @@ def test_ci_preset_trains_checkpoints_resumes_and_evaluates(ci_world, ci_caches,
     assert main(argv + ["--out", str(png), "--token", "0" * 16]) == 2  # not a scene: one line, exit 2
 
 
-def test_feature_cache_is_reused_until_a_builder_setting_changes(ci_world, tmp_path):
+def test_feature_cache_is_reused_until_a_builder_setting_changes(ci_world, tmp_path, monkeypatch):
     from prodrive.models.prodrive_config import prodrive_config
     from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDataset, build_feature_cache
 
@@ -137,8 +137,14 @@ def test_feature_cache_is_reused_until_a_builder_setting_changes(ci_world, tmp_p
     toks = loader.tokens[:3]
     cfg = FeatureBuilderConfig.from_model(prodrive_config("ci"))
     root = build_feature_cache(loader, tmp_path, cfg, toks, workers=1, progress=False)
+    import prodrive.training.feature_cache as fc
+
+    sent = []
+    monkeypatch.setattr(fc, "map_logs", lambda worker, tasks, *a: sent.extend(tasks) or [])
     again = build_feature_cache(loader, tmp_path, cfg, toks, workers=1, progress=False)
     assert root == again and json.loads((root / "manifest.json").read_text())["counts"]["cached"] == 3
+    assert sent == []  # a resume sends no worker the scenes that are cached
+    monkeypatch.undo()
     other = build_feature_cache(
         loader,
         tmp_path,

@@ -8,6 +8,7 @@ filter tokens / log names that match nothing are errors (navsim drops them silen
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -283,6 +284,16 @@ class SceneLoader:
         return agent_input_from_frames(
             self._window(token), self.sensor_blobs_path, self.scene_filter.num_history_frames, self.sensor_config
         )
+
+    def subset(self, tokens: list[str], sensor_config: SensorConfig | None = None) -> "SceneLoader":
+        """A loader of ``tokens`` only, sharing this one's frame windows (nothing is read again), optionally with
+        other sensors: what a per-log worker needs, small enough to send to a process."""
+        out = copy.copy(self)
+        out._frames = {t: self._window(t) for t in tokens}
+        out._sources = {t: self._sources[t] for t in tokens}
+        if sensor_config is not None:
+            out.sensor_config = sensor_config
+        return out
 
     def get_tokens_list_per_log(self) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {}

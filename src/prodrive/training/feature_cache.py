@@ -147,20 +147,21 @@ def build_feature_cache(
         root / "builder.json",
         json.dumps({"format": FEATURE_CACHE_FORMAT, "config": dataclasses.asdict(cfg)}, indent=1) + "\n",
     )
-    cur = loader.scene_filter.num_history_frames - 1
-    loader = SceneLoader(
-        loader.navsim_log_path,
-        loader.sensor_blobs_path,
-        loader.scene_filter,
-        SensorConfig.build_all_sensors([cur]),
-        loader.maps_root,
-    )
+    sensors = SensorConfig.build_all_sensors([loader.scene_filter.num_history_frames - 1])
     wanted = set(loader.tokens if tokens is None else tokens)
     per_log = {log: [t for t in toks if t in wanted] for log, toks in loader.get_tokens_list_per_log().items()}
-    tasks = [(loader, root, cfg, log, toks) for log, toks in sorted(per_log.items()) if toks]
     t0 = time.perf_counter()
+    # cached scenes are counted here; a worker gets only its log's missing scenes (a loader of the whole split sent
+    # with every task made the parent the bottleneck: ~3 min to resume a fully cached `small` split)
+    rows, tasks = [], []
+    for log, toks in sorted(per_log.items()):
+        cached = {t for t in toks if _sample_path(root, log, t).is_file()}
+        rows += [{"token": t, "log_name": log, "status": "cached"} for t in toks if t in cached]
+        todo = [t for t in toks if t not in cached]
+        if todo:
+            tasks.append((loader.subset(todo, sensors), root, cfg, log, todo))
     bar = tqdm(total=sum(len(t[-1]) for t in tasks), desc="feature cache", unit="scene", disable=not progress)
-    rows = map_logs(_cache_log, tasks, workers, bar)
+    rows += map_logs(_cache_log, tasks, workers, bar)
     bar.close()
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "cached", "failed")}
     known: dict[str, str] = {}
