@@ -383,6 +383,15 @@ class Study:
         run = self.run_dir(v, seed)
         return [self.exe, "train", "--data", self.args.world, "--out", str(run), "--workers", "1", *over]
 
+    def chunks(self, units: list[tuple[str, int]]) -> list[list[tuple[str, int]]]:
+        """``--parallel`` units at a time: the trained ones first (at most evaluations left), then the ones still to
+        train, in order, so no chunk trains fewer units than it could (a trained unit of a resumed study left a core
+        idle for a whole budget)."""
+        trained = [u for u in units if (self.run_dir(*u) / "train_summary.json").is_file()]
+        pending = [u for u in units if u not in trained]
+        n = self.args.parallel
+        return [grp[i : i + n] for grp in (trained, pending) for i in range(0, len(grp), n)]
+
     def run_chunk(self, chunk: list[tuple[str, int]]) -> None:
         todo = [(v, s) for v, s in chunk if not (self.run_dir(v, s) / "train_summary.json").is_file()]
         if self.args.evaluate_only:
@@ -439,8 +448,8 @@ class Study:
         self.prepare()
         self.run_baselines()
         units = [(v, s) for s in self.seeds for v in self.variants]  # seed-major: every variant gets seed 0 first
-        for i in range(0, len(units), self.args.parallel):
-            self.run_chunk(units[i : i + self.args.parallel])
+        for part in self.chunks(units):
+            self.run_chunk(part)
             if not self.args.evaluate_only:  # an evaluation-only pass reports (and commits) once, at the end
                 self.report()
         print(self.report())

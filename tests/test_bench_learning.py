@@ -215,3 +215,18 @@ def test_the_event_table_averages_each_events_scenes_and_counts_a_scene_under_ev
     assert "| agent | lead_brake (2) | cut_in (1) |" in lines
     assert "| transfuser | 75.0 | 100.0 |" in lines and "| human | 50.0 | 0.0 |" in lines
     assert res["human"]["per_event"] == {"lead_brake": 50.0, "cut_in": 0.0}
+
+
+def test_a_resumed_study_trains_its_remaining_units_side_by_side(tmp_path):
+    args = _args(tmp_path, tmp_path / "world", "out")
+    args.parallel = 2
+    study = bench_learning.Study(args)
+    units = [("transfuser", 0), ("ego_status_mlp", 0), ("ltf", 0), ("transfuser", 1), ("ego_status_mlp", 1)]
+    for u in (units[0], units[1], units[3]):  # finished in an earlier sitting
+        study.run_dir(*u).mkdir(parents=True)
+        (study.run_dir(*u) / "train_summary.json").write_text("{}")
+    assert study.chunks(units) == [
+        [("transfuser", 0), ("ego_status_mlp", 0)],
+        [("transfuser", 1)],
+        [("ltf", 0), ("ego_status_mlp", 1)],  # not ltf alone, then the MLP alone
+    ]
