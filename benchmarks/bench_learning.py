@@ -169,6 +169,7 @@ class Study:
         if args.reference and args.reference not in self.variants + list(BASELINES):
             fail(f"--reference {args.reference!r} is not among the variants {self.variants}")
         self.keep = Path(args.keep) if args.keep else None
+        self.has_navval = True  # False once write_navval finds no curated scene in the validation logs
         times_path = self.out / "times.json"
         self.times = json.loads(times_path.read_text()) if times_path.is_file() else {}
 
@@ -347,6 +348,10 @@ class Study:
             fail(f"{self.args.world}/scene_filters/synthetic_navtrain.yaml lists no tokens (an older world?)")
         curated = set(navtrain.tokens)
         tokens = tuple(t for t in val_tokens if t in curated)
+        if not tokens:  # e.g. a test-only world (one training log: no validation logs) that trained units are run on
+            self.has_navval = False
+            print(f"{self.args.world}: no synthetic_navtrain scene in the validation logs: no {NAVVAL} evaluations")
+            return
         wanted = set(tokens)
         logs = tuple(sorted(log for log, ts in loader.get_tokens_list_per_log().items() if wanted & set(ts)))
         self.navval = self.out / "scene_filters" / f"{NAVVAL}.yaml"
@@ -433,7 +438,7 @@ class Study:
 
     @property
     def eval_splits(self) -> list[str]:
-        return self.test_splits + [NAVVAL]
+        return self.test_splits + ([NAVVAL] if self.has_navval else [])
 
     def run_baselines(self) -> None:
         for split in self.eval_splits:

@@ -230,3 +230,18 @@ def test_a_resumed_study_trains_its_remaining_units_side_by_side(tmp_path):
         [("transfuser", 1)],
         [("ltf", 0), ("ego_status_mlp", 1)],  # not ltf alone, then the MLP alone
     ]
+
+
+def test_a_world_without_validation_logs_gets_no_curated_validation_split(tmp_path):
+    from prodrive.data.scene_filter import SceneFilter, save_scene_filter
+
+    world = tmp_path / "world"
+    save_scene_filter(world / "scene_filters" / "synthetic_navtrain.yaml", SceneFilter(tokens=("t1",)))
+
+    class OneLog:  # a test-only world: its one training log is all there is, so no log is held out
+        def get_tokens_list_per_log(self):
+            return {"log_a": ["t1"]}
+
+    study = bench_learning.Study(_args(tmp_path, world, "out"))
+    study.write_navval(OneLog())
+    assert not study.has_navval and study.eval_splits == ["synthetic_navtest"]
