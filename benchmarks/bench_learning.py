@@ -46,6 +46,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -602,10 +603,7 @@ class Study:
         """PDMS per scripted event (the seed-mean per-scene PDMS over the scenes of the logs that carry it; a scene
         counts under each event of its log), most frequent event first; ``res[v]["per_event"]`` gets the numbers."""
         first = next(iter(scenes.values()))
-        counts: dict[str, int] = {}
-        for evs in first.events.values():
-            for e in evs:
-                counts[e] = counts.get(e, 0) + 1
+        counts = Counter(e for evs in first.events.values() for e in evs)
         if not counts:
             return []
         events = sorted(counts, key=lambda e: (-counts[e], e))
