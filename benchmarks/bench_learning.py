@@ -72,6 +72,8 @@ VARIANTS = {
     "transfuser": ["model=transfuser"],
     "transfuser_privileged": ["model=transfuser", "model.transfuser_input=privileged"],
     "transfuser_ema": ["model=transfuser", "train.ema_decay=0.999"],
+    # half the training samples without the ego acceleration, so the curve must be read from the sensors
+    "transfuser_accel_dropout_ema": ["model=transfuser", "train.ema_decay=0.999", "train.accel_dropout=0.5"],
     # the rate decays to 0 over the wall-clock budget (training/lr_schedule.py): the last checkpoint without SGD noise
     "transfuser_cosine": ["model=transfuser", "train.lr_schedule=cosine"],
     "prodrive_ema": ["model=prodrive", "train.ema_decay=0.999"],

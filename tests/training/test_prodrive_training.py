@@ -465,3 +465,33 @@ def test_weight_ema_is_what_checkpoints_hold_and_agents_drive(ci_world, tmp_path
     assert torch.equal(agent.model.traj_head[0].weight, avg[w])
     with pytest.raises(ConfigError, match="ema_decay"):
         apply_overrides(ExperimentConfig(), ["model=transfuser", "train.ema_decay=1.0"])
+
+
+def test_accel_dropout_hides_the_ego_acceleration_from_training_steps_only(monkeypatch):
+    import sys
+    from pathlib import Path
+
+    from prodrive.models.prodrive_config import prodrive_config
+    from prodrive.training.transfuser_module import TransfuserModule
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from bench_model import batch  # random inputs of the preset's shapes
+
+    feats, targets, tokens = batch(prodrive_config("ci"), 4, "cpu")
+    module = TransfuserModule(
+        to_dict(apply_overrides(ExperimentConfig(), ["model=transfuser", "model.preset=ci", "train.accel_dropout=1"]))
+    )
+    seen = []
+    monkeypatch.setattr(module, "log_terms", lambda *a, **k: None)
+    real = module.forward
+    monkeypatch.setattr(module, "forward", lambda f: seen.append(f["env_status"].clone()) or real(f))
+    module._step((feats, targets, tokens), "train")
+    module._step((feats, targets, tokens), "val")
+    train_status, val_status = seen
+    assert torch.all(train_status[:, 6:8] == 0) and torch.equal(train_status[:, :6], feats["env_status"][:, :6])
+    assert torch.equal(val_status, feats["env_status"])  # validation (and driving) see the true acceleration
+    assert feats["env_status"][:, 6:8].abs().sum() > 0  # the caller's batch is not modified
+    with pytest.raises(ConfigError, match="accel_dropout"):
+        apply_overrides(ExperimentConfig(), ["model=transfuser", "train.accel_dropout=1.5"])
+    with pytest.raises(ConfigError, match="transfuser / ltf only"):
+        apply_overrides(ExperimentConfig(), ["model=ego_status_mlp", "train.accel_dropout=0.5"])

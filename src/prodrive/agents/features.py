@@ -65,6 +65,9 @@ def lidar_feature(agent_input: AgentInput, cfg: TransfuserFeatureConfig = Transf
     return torch.from_numpy(hist).float()[None]
 
 
+TRANSFUSER_STATUS_ACCEL = slice(6, 8)  # the acceleration entries of TransFuser's (8,) status (ego frame, m/s^2)
+
+
 def status_feature(agent_input: AgentInput, order: str = "transfuser") -> torch.Tensor:
     """(8,) float32 ego status: TransFuser ``[command(4), velocity(2), acceleration(2)]``, EgoStatusMLP ``[v, a,
     command]``.

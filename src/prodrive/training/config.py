@@ -54,6 +54,10 @@ class TrainConfig:
     # exponential moving average of the weights, updated every step (Lightning's EMAWeightAveraging); validation and
     # the checkpoints' state_dict (what agents load) use the average; 0 = off
     ema_decay: float = 0.0
+    # TransFuser / LTF: probability, per training sample, that the acceleration entries of the ego status are zeroed
+    # (validation and driving always see them): a curve's lateral acceleration at t = 0 predicts most of the 4 s plan
+    # (docs/benchmarks.md, "Where the planners take a curve from"), so the road must be read from the sensors instead
+    accel_dropout: float = 0.0
     logger: str = "csv"  # csv or tensorboard
     progress: bool = True
 
@@ -157,6 +161,10 @@ def validate(cfg: ExperimentConfig) -> None:
             raise ConfigError(f"{section}.{name} must be one of {list(allowed)}, got {value!r}")
     if not 0.0 <= cfg.train.ema_decay < 1.0:
         raise ConfigError(f"train.ema_decay must be in [0, 1), got {cfg.train.ema_decay}")
+    if not 0.0 <= cfg.train.accel_dropout <= 1.0:
+        raise ConfigError(f"train.accel_dropout must be in [0, 1], got {cfg.train.accel_dropout}")
+    if cfg.train.accel_dropout > 0.0 and cfg.model.agent not in ("transfuser", "ltf"):
+        raise ConfigError(f"train.accel_dropout applies to model=transfuser / ltf only, not {cfg.model.agent!r}")
     if cfg.model.transfuser_input == "privileged" and cfg.model.agent != "transfuser":
         raise ConfigError(
             f"model.transfuser_input=privileged applies to model=transfuser only, not {cfg.model.agent!r}"

@@ -10,6 +10,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from prodrive.agents.features import TRANSFUSER_STATUS_ACCEL
 from prodrive.models.transfuser_model import TransfuserModel, privileged_raster, transfuser_config
 from prodrive.training import losses as Ls
 from prodrive.training.config import ExperimentConfig, from_dict
@@ -39,6 +40,11 @@ class TransfuserModule(TermLoggingModule):
         feats, targets, tokens = batch
         if self.privileged:  # perfect perception: the ground-truth BEV of the current frame in place of the LiDAR
             feats = {**feats, "lidar": privileged_raster(targets["bev"], self.model.cfg.backbone.lidar_pixels)}
+        if stage == "train" and self.cfg.train.accel_dropout > 0.0:  # the road, not the lateral acceleration
+            drop = torch.rand(len(tokens), device=feats["env_status"].device) < self.cfg.train.accel_dropout
+            status = feats["env_status"].clone()  # (B, 8) command, velocity, acceleration; ego frame
+            status[drop, TRANSFUSER_STATUS_ACCEL] = 0.0
+            feats = {**feats, "env_status": status}
         out = self(feats)
         lw = self.cfg.loss
         terms = {"traj": F.l1_loss(out["trajectory"], targets["trajectory"])}
