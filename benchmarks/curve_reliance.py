@@ -9,7 +9,7 @@ hidden. What is left with a_y = 0 is what the agent takes from its sensors (and 
 docs/benchmarks.md, "Where the planners take a curve from".
 
 Usage: python benchmarks/curve_reliance.py --world W --agent NAME=AGENT:CHECKPOINT ... [--split synthetic_navtest]
-       [--family curve] [--limit N] [--json FILE]
+       [--scene-filter YAML] [--family curve] [--limit N] [--json FILE]
 (AGENT: an agent of ``prodrive eval --agent``, e.g. transfuser, ltf, ego_status_mlp; CHECKPOINT may be empty for
 agents without weights, e.g. ``cv=constant_velocity:``.)
 """
@@ -30,6 +30,7 @@ from prodrive.agents import build_agent
 from prodrive.cli.main import INPUT_ERRORS, _one_line
 from prodrive.data.atomic import atomic_write_text
 from prodrive.data.loader import SceneLoader
+from prodrive.data.paths import data_paths
 from prodrive.data.scene_filter import load_scene_filter
 from prodrive.datatypes import AgentInput, SensorConfig
 from prodrive.evaluation.compare import log_families
@@ -82,11 +83,15 @@ def reliance(y: np.ndarray, y0: np.ndarray, human: np.ndarray) -> Reliance:
     )
 
 
-def curve_reliance(world: Path, split: str, family: str, agents: dict, limit: int = 0) -> dict:
-    sub = "test" if "test" in split else "train"
-    yaml = world / "scene_filters" / f"{split}.yaml"
-    if not yaml.is_file():
-        raise FileNotFoundError(f"{yaml}: no such scene filter")
+def curve_reliance(
+    world: Path, split: str, family: str, agents: dict, limit: int = 0, scene_filter: Path | None = None
+) -> dict:
+    """The scenes of ``family`` in ``split`` (a split name of ``prodrive eval --split``; its scene filter, or
+    ``scene_filter`` in its place, e.g. the study's ``synthetic_navval`` with ``split=synthetic_train``)."""
+    paths, yaml = data_paths(world, split)
+    yaml = scene_filter or yaml
+    if yaml is None or not Path(yaml).is_file():
+        raise FileNotFoundError(f"{yaml or world / 'scene_filters' / (split + '.yaml')}: no such scene filter")
     families = log_families(world)
     built = {}
     for name, (agent, ckpt) in agents.items():
@@ -94,9 +99,8 @@ def curve_reliance(world: Path, split: str, family: str, agents: dict, limit: in
         built[name].initialize()
     sensors = merged_sensors([a.get_sensor_config() for a in built.values()])
     loader = SceneLoader(
-        world / "navsim_logs" / sub, world / "sensor_blobs" / sub, load_scene_filter(yaml), sensors,
-        maps_root=world / "maps",
-    )  # fmt: skip
+        paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml), sensors, maps_root=paths.maps_root
+    )
     tokens = [t for t in loader.tokens if families.get(loader.get_scene_metadata(t).log_name) == family]
     tokens = tokens[:limit] if limit else tokens
     if not tokens:
@@ -138,13 +142,14 @@ def main() -> None:
     ap.add_argument("--world", required=True, type=Path)
     ap.add_argument("--agent", action="append", type=_agent_arg, required=True, help="NAME=AGENT:CHECKPOINT")
     ap.add_argument("--split", default="synthetic_navtest")
+    ap.add_argument("--scene-filter", type=Path, default=None, help="a scene-filter YAML in place of the split's own")
     ap.add_argument("--family", default="curve")
     ap.add_argument("--limit", type=int, default=0, help="the first N scenes of the family (0 = all)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     torch.set_num_threads(1)
     try:
-        res = curve_reliance(args.world, args.split, args.family, dict(args.agent), args.limit)
+        res = curve_reliance(args.world, args.split, args.family, dict(args.agent), args.limit, args.scene_filter)
     except INPUT_ERRORS as e:  # a missing or altered world or checkpoint: one line, exit status 2
         print(f"curve_reliance: {_one_line(e)}", file=sys.stderr)
         raise SystemExit(2) from None
