@@ -6,7 +6,7 @@ scenes of one family (default: curves) of a curated split, each agent plans twic
 a_y set to 0 (everything else equal). Reported per agent: the mean |y| of its 4-s pose, the slope of that y on the
 human's (1 = as far round the curve as the expert), the mean |y - human|, and the part of |y| that goes when a_y is
 hidden. What is left with a_y = 0 is what the agent takes from its sensors (and the rest of its status).
-docs/benchmarks.md, "Where the planners take a curve from".
+docs/benchmarks.md, "Twice the budget, and where the planners take a curve from".
 
 Usage: python benchmarks/curve_reliance.py --world W --agent NAME=AGENT:CHECKPOINT ... [--split synthetic_navtest]
        [--scene-filter YAML] [--family curve] [--limit N] [--json FILE]

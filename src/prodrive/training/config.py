@@ -55,8 +55,9 @@ class TrainConfig:
     # the checkpoints' state_dict (what agents load) use the average; 0 = off
     ema_decay: float = 0.0
     # TransFuser / LTF: probability, per training sample, that the acceleration entries of the ego status are zeroed
-    # (validation and driving always see them): a curve's lateral acceleration at t = 0 predicts most of the 4 s plan
-    # (docs/benchmarks.md, "Where the planners take a curve from"), so the road must be read from the sensors instead
+    # (validation and driving always see them): a curve's lateral acceleration at t = 0 predicts most of the 4 s
+    # plan, so the road would have to be read from the sensors (docs/benchmarks.md, "Twice the budget, and where the
+    # planners take a curve from"; not chosen there)
     accel_dropout: float = 0.0
     logger: str = "csv"  # csv or tensorboard
     progress: bool = True
