@@ -2,7 +2,8 @@
 
 Three batches of the golden scenes (16 x 64, 3 x 200, 1 x 5 proposals, rescaled and jittered golden trajectories)
 and two of the dense scenes of ``dense_scenes.py`` (10 x 100, 1 x 1024: rescaled PDM-Closed references and arcs,
-jittered), both modes. Usage (the old version from a git worktree):
+jittered), both modes; the golden 16 x 64 and dense 10 x 100 batches once more with every scene's cell grid built.
+Usage (the old version from a git worktree):
     git worktree add /tmp/old <rev>
     PYTHONPATH=/tmp/old/src python benchmarks/scorer_ab.py --out /tmp/old.npz
     python benchmarks/scorer_ab.py --out /tmp/new.npz --compare /tmp/old.npz
@@ -38,6 +39,7 @@ FIELDS = (
 )
 BATCHES = ((16, 64, 0), (3, 200, 1), (1, 5, 2))
 DENSE_BATCHES = ((10, 100, 3), (1, 1024, 4))
+PREPARED = ((16, 64, 0), (10, 100, 3))  # scored again with every scene's cell grid built (the path of repeated calls)
 
 
 def dump() -> dict[str, np.ndarray]:
@@ -46,11 +48,20 @@ def dump() -> dict[str, np.ndarray]:
         for b, k, seed in BATCHES + DENSE_BATCHES:
             props, batch = (inputs if (b, k, seed) in BATCHES else dense_inputs)("cpu", b, k, seed)
             props = props + torch.tensor(np.random.default_rng(seed).normal(0, 0.5, props.shape))
-            r = score_proposals(props, batch, PDMScorerConfig(mode=mode), keep_states=True)
             tag = f"{mode.value}_{b}x{k}" + ("" if (b, k, seed) in BATCHES else "_dense")
-            out.update({f"{tag}/{f}": getattr(r, f).numpy() for f in FIELDS})
-            out.update({f"{tag}/term_{n}": v.numpy() for n, v in r.comfort_terms.items()})
-            out.update({f"{tag}/pdm_{n}": v.numpy() for n, v in r.pdm_closed.items() if v is not None})
+            out.update(_fields(tag, score_proposals(props, batch, PDMScorerConfig(mode=mode), keep_states=True)))
+            if (b, k, seed) in PREPARED:
+                for idx, ego in zip(batch.polygon_indices, batch.ego_state.tolist()):
+                    idx.grid((ego[0], ego[1]))
+                r = score_proposals(props, batch, PDMScorerConfig(mode=mode), keep_states=True)
+                out.update(_fields(tag + "_grid", r))
+    return out
+
+
+def _fields(tag: str, r) -> dict[str, np.ndarray]:
+    out = {f"{tag}/{f}": getattr(r, f).numpy() for f in FIELDS}
+    out.update({f"{tag}/term_{n}": v.numpy() for n, v in r.comfort_terms.items()})
+    out.update({f"{tag}/pdm_{n}": v.numpy() for n, v in r.pdm_closed.items() if v is not None})
     return out
 
 
@@ -62,7 +73,7 @@ def main() -> None:
     torch.set_num_threads(1)
     mine = dump()
     np.savez(args.out, **mine)
-    proposals = sum(b * k for b, k, _ in BATCHES + DENSE_BATCHES)
+    proposals = sum(b * k for b, k, _ in BATCHES + DENSE_BATCHES + PREPARED)
     print(f"wrote {args.out}: {len(mine)} arrays, {proposals} proposals per mode")
     if args.compare:
         ref = dict(np.load(args.compare))

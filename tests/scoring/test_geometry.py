@@ -141,6 +141,19 @@ def test_cell_grid_answers_exactly_as_the_slab_test_on_cells_quadrants_edges_and
         grid.contains(pts_t, pmask, use_grid=True, grid_center=(0.0, 0.0))
         == slab.contains(pts_t, pmask, use_grid=False)
     ).all()
+    # "any polygon of a set", and several queries on rows of one point set (quadrants held by three polygons at once
+    # included: the box, the ring and the disc overlap), through the per-quadrant tables
+    dense = slab.contains(pts_t, use_grid=False)
+    for keep in (torch.tensor([True, False, True, True, False]), torch.tensor([False, True, False, False, True])):
+        assert (grid.contains_any(pts_t, keep, use_grid=True, grid_center=(0.0, 0.0)) == dense[:, keep].any(1)).all()
+    assert (dense[:, [0, 2, 3]].sum(1) == 3).any()
+    rows = torch.tensor(rng.permutation(len(pts_t))[: len(pts_t) // 2])
+    keep_any, keep_pairs = torch.tensor([True, True, False, True, True]), torch.tensor([True, False, True, True, True])
+    got_any, (qi, mi) = grid.contains_many(pts_t, [(rows, keep_any, True), (None, keep_pairs, False)], (0.0, 0.0))
+    assert (got_any == dense[rows][:, keep_any].any(1)).all()
+    pairs = torch.zeros_like(dense)
+    pairs[qi, mi] = True
+    assert len(qi) == int(pairs.sum()) and (pairs == dense & keep_pairs).all()  # each hit once
 
 
 def _random_boxes(rng, n, spread):

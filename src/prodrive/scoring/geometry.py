@@ -12,6 +12,7 @@ import math
 import torch
 
 from prodrive.scoring.config import BBCoordsIndex, StateIndex, VehicleParameters
+from prodrive.scoring.sparse import flat_nonzero, nonzero
 
 HALF_PI = math.pi / 2.0
 
@@ -80,7 +81,7 @@ def convex_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     bmin, bmax = b.amin(-2), b.amax(-2)
     overlap = ((amax >= bmin) & (bmax >= amin)).all(-1).expand(batch)
     out = torch.zeros(batch, dtype=torch.bool, device=a.device)
-    idx = torch.nonzero(overlap, as_tuple=True)
+    idx = nonzero(overlap)
     if len(idx[0]) == 0:
         return out
     ae = a.expand(batch + a.shape[-2:])[idx]  # (P, Va, 2)
@@ -90,7 +91,7 @@ def convex_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     lo_b, hi_b = _project(be, axes)
     sep = ((hi_a < lo_b) | (hi_b < lo_a)) & ~(axes == 0).all(-1)
     keep = ~sep.any(-1)
-    sel = torch.nonzero(keep, as_tuple=True)[0]
+    sel = flat_nonzero(keep)
     if len(sel):
         res = torch.zeros(len(ae), dtype=torch.bool, device=a.device)
         res[sel] = convex_intersects_dense(ae[sel], be[sel])
@@ -268,7 +269,7 @@ def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
             a_lo, a_hi = _extent(ax, ay, nx, ny)
             b_lo, b_hi = _extent(bx, by, nx, ny)
             sep |= ((a_hi < b_lo) | (b_hi < a_lo)) & ~((nx == 0) & (ny == 0))  # a zero axis never separates
-        keep = torch.nonzero(~sep, as_tuple=True)[0]
+        keep = flat_nonzero(~sep)
         if len(keep) == 0:
             return out
         if len(keep) < len(alive):
@@ -373,7 +374,7 @@ def first_contacts(
         # few boxes (PDM-Closed's 15 proposals): the per-step box test as one dense table and every candidate exact;
         # the levels and rounds below only skip work, so both give the same first contacts
         overlap = ((emax[:, :, None] >= omin[:, None]) & (omax[:, None] >= emin[:, :, None])).all(-1)  # (B, K, A, T)
-        bc, kc, ac, tc = torch.nonzero(overlap, as_tuple=True)
+        bc, kc, ac, tc = nonzero(overlap)
         if len(bc):
             hit = exact(bc, kc, tc, ac)
             has_flat, win = _earliest(((bc * k + kc) * a_n + ac)[hit], tc[hit], b * k * a_n)
@@ -384,7 +385,7 @@ def first_contacts(
     whole = (
         (emax.amax(2)[:, :, None] >= omin.amin(2)[:, None]) & (omax.amax(2)[:, None] >= emin.amin(2)[:, :, None])
     ).all(-1)
-    bi, ki, ai = torch.nonzero(whole, as_tuple=True)  # (P0,) each
+    bi, ki, ai = nonzero(whole)  # (P0,) each
     if len(bi) == 0:
         return has, first
     # the step axis padded to whole chunks with empty boxes and made contiguous per ego proposal and per object, so a
@@ -399,13 +400,13 @@ def first_contacts(
     o_chunks = (o_steps[0].amin(1).view(b * a_n, n_chunks, 2), o_steps[1].amax(1).view(b * a_n, n_chunks, 2))
     e_row, o_row = bi * k + ki, bi * a_n + ai  # (P0,)
     swept = _row_overlap(e_chunks, e_row, o_chunks, o_row)
-    pi, ci = torch.nonzero(swept, as_tuple=True)  # chunks ascend within a triple
+    pi, ci = nonzero(swept)  # chunks ascend within a triple
     if len(pi) == 0:
         return has, first
     bi, ki, ai = bi[pi], ki[pi], ai[pi]
     # level 2: the per-step boxes of those chunks, (P1, chunk); padded steps never overlap
     overlap = _row_overlap(e_steps, e_row[pi] * n_chunks + ci, o_steps, o_row[pi] * n_chunks + ci)
-    pi, si = torch.nonzero(overlap, as_tuple=True)
+    pi, si = nonzero(overlap)
     bc, kc, tc, ac = bi[pi], ki[pi], ci[pi] * chunk + si, ai[pi]  # candidate pairs (P,)
     if len(bc) == 0:
         return has, first

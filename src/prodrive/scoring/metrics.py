@@ -24,6 +24,7 @@ from prodrive.scoring.geometry import (
     project_on_linestring,
 )
 from prodrive.scoring.scene import SceneBatch
+from prodrive.scoring.sparse import nonzero
 
 TTC_OFFSETS = (0, 3, 6, 9)  # [steps of 0.1 s], hard-coded in navsim
 EGO_STOPPED_SPEED = 5e-2  # [m/s] collision classification (<=)
@@ -55,31 +56,53 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     lanes, drivable = _isin(types, LANE_TYPES), _isin(types, DRIVABLE_TYPES)
     is_inter, on_route = types == int(MapType.INTERSECTION), batch.map_on_route
     m = types.shape[1]
-    # one polygon pass per scene, as a sparse list of (point, polygon) hits: corners against lanes and drivable
-    # areas, the centre against on-route lanes, the rear axle against intersections
-    groups = torch.stack([lanes | drivable] * 4 + [on_route, is_inter], dim=1)  # (B, 6, M)
     s_all = n * t  # ego states of a scene
-    corner_drivable = torch.zeros((b, s_all, 4), dtype=torch.bool, device=coords.device)
-    center_route = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
-    rear_inter = torch.zeros((b, s_all), dtype=torch.bool, device=coords.device)
-    hits = []  # per scene: (point, polygon) hits with the point index offset to the whole batch
-    for i, idx in enumerate(batch.polygon_indices):
-        mi = idx.num_polygons
-        centre = (float(states[i, 0, 0, StateIndex.X]), float(states[i, 0, 0, StateIndex.Y]))  # grid window: ego start
-        qi, pi = idx.contains_pairs(pts[i].reshape(-1, 2), group_mask=groups[i, :, :mi], grid_center=centre)
-        hits.append((qi + i * s_all * 6, pi + i * m))
-    qi, pi = (torch.cat(c) for c in zip(*hits))  # batch point id (scene * S + state) * 6 + slot; scene * M + polygon
-    si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6  # si: scene * S + state
+    # per scene: which corners some drivable polygon holds (S, 4), the (state, corner, lane) hits, whether an on-route
+    # lane holds the centre (S,) and an intersection the rear axle (S,)
+    parts = [
+        _scene_areas(idx, pts[i].reshape(s_all, 6, 2), lanes[i], drivable[i], on_route[i], is_inter[i], states[i])
+        for i, idx in enumerate(batch.polygon_indices)
+    ]
+    corner_drivable, lane_state, lane_corner, lane_id, center_route, rear_inter = zip(*parts)
+    state = torch.cat([s + i * s_all for i, s in enumerate(lane_state)])  # batch state ids
+    multiple = _multiple_lanes(state, torch.cat(lane_corner), torch.cat(lane_id), b * s_all, m).view(b, s_all)
+    non_drivable = ~torch.stack(corner_drivable).all(-1)
+    areas = torch.stack([multiple, non_drivable, ~torch.stack(center_route)], dim=-1).reshape(b, n, t, 3)
+    return areas, torch.stack(rear_inter).reshape(b, n, t)
+
+
+def _scene_areas(idx, pts, lanes, drivable, on_route, is_inter, states):
+    """One scene's polygon answers for :func:`ego_areas`: ``pts`` (S, 6, 2) corners, centre, rear axle; the masks
+    (M,) of the batch's padded polygons. Returns corner_drivable (S, 4), the lane hits as (H,) state, corner and lane
+    ids, center_route (S,) and rear_inter (S,), all bool but the ids."""
+    s_all = pts.shape[0]
+    mi = idx.num_polygons
+    lanes, drivable, on_route, is_inter = (v[:mi] for v in (lanes, drivable, on_route, is_inter))
+    centre = (float(states[0, 0, StateIndex.X]), float(states[0, 0, StateIndex.Y]))  # grid window: ego start
+    if idx.uses_grid(6 * s_all):
+        # through the grid, one exact test for all: "some polygon holds the point" for the drivable areas, the
+        # on-route lanes and the intersections; the lanes holding each corner as a sparse list
+        rows = torch.arange(6 * s_all, device=pts.device).view(s_all, 6)
+        corners = rows[:, :4].reshape(-1)  # (4 S,) rows of the corners, state-major
+        queries = [(corners, drivable, True), (corners, lanes, False), (rows[:, 4], on_route, True)]
+        queries.append((rows[:, 5], is_inter, True))
+        drv, (qi, li), route, inter = idx.contains_many(pts.reshape(-1, 2), queries, grid_center=centre)
+        return drv.view(s_all, 4), torch.div(qi, 4, rounding_mode="floor"), qi % 4, li, route, inter
+    # few queries so far: one slab pass as a sparse list of (point, polygon) hits, corners against lanes and drivable
+    # areas, the centre against on-route lanes, the rear axle against intersections
+    groups = torch.stack([lanes | drivable] * 4 + [on_route, is_inter])  # (6, M)
+    qi, pi = idx.contains_pairs(pts.reshape(-1, 2), group_mask=groups, use_grid=False)
+    si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6
     corner = slot < 4
-    lane_hit = corner & lanes.view(-1)[pi]
-    multiple = _multiple_lanes(si[lane_hit], slot[lane_hit], pi[lane_hit] % m, b * s_all, m).view(b, s_all)
-    drv = corner & drivable.view(-1)[pi]
-    corner_drivable.view(-1, 4)[si[drv], slot[drv]] = True
-    center_route.view(-1)[si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
-    rear_inter.view(-1)[si[slot == 5]] = True
-    non_drivable = ~corner_drivable.all(-1)
-    areas = torch.stack([multiple, non_drivable, ~center_route], dim=-1).reshape(b, n, t, 3)
-    return areas, rear_inter.reshape(b, n, t)
+    lane_hit = corner & lanes[pi]
+    drv = torch.zeros((s_all, 4), dtype=torch.bool, device=pts.device)
+    hit = corner & drivable[pi]
+    drv[si[hit], slot[hit]] = True
+    route = torch.zeros(s_all, dtype=torch.bool, device=pts.device)
+    route[si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
+    inter = torch.zeros(s_all, dtype=torch.bool, device=pts.device)
+    inter[si[slot == 5]] = True
+    return drv, si[lane_hit], slot[lane_hit], pi[lane_hit], route, inter
 
 
 def _multiple_lanes(state: torch.Tensor, corner: torch.Tensor, lane: torch.Tensor, num_states: int, m: int):
@@ -120,7 +143,7 @@ def no_at_fault_collisions(coords, states, areas, batch: SceneBatch) -> tuple[to
         coords[..., :4, :], obj, _object_validity(batch), obj_box=(batch.obs_box_min, batch.obs_box_max)
     )
     # classify only the (scene, proposal, object) triples that touch: (P,) each
-    bi, ni, ai = torch.nonzero(has, as_tuple=True)
+    bi, ni, ai = nonzero(has)
     fi = first[bi, ni, ai]
     st = states[bi, ni, fi]  # (P, 11) ego state at the first contact
     ego_stopped = torch.hypot(st[:, StateIndex.VELOCITY_X], st[:, StateIndex.VELOCITY_Y]) <= EGO_STOPPED_SPEED
@@ -236,7 +259,7 @@ def time_to_collision(
         step_mask=moving,
     )
     step = torch.div(first, n_off, rounding_mode="floor")  # (B, N, A)
-    bi, ni, ai = torch.nonzero(has, as_tuple=True)  # triples with a contact while moving: (P,) each
+    bi, ni, ai = nonzero(has)  # triples with a contact while moving: (P,) each
     fi, si = first[bi, ni, ai], step[bi, ni, ai]
     centroid = batch.obs_centroids[bi, si + offs[fi % n_off], ai]  # (P, 2) object at t + offset
     r = rear[bi, ni, si]  # (P, 3) ego rear axle at t

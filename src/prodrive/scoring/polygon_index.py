@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from prodrive.scoring.sparse import flat_nonzero, nonzero
+
 GRID_MARGIN = (
     1e-6  # [m] a cell is "pure" only if every edge stays this far from it (float error is ~1e-9 m at UTM scale)
 )
@@ -67,6 +69,69 @@ class CellGrid:
                 self.origin, self.cell, self.nx, self.ny, start, self.polys[take], self.quadrant_state[take]
             )
         return sub
+
+    def quadrant_keys(self, px: torch.Tensor, py: torch.Tensor) -> torch.Tensor:
+        """(Q,) points -> (Q,) quadrant ids ``sx * 2 ny + sy``, or ``4 nx ny`` (the tables' last entry) outside the
+        window; the quadrant is :meth:`lookup`'s (the same arithmetic)."""
+        sx = torch.floor((px - self.origin[0]) / (0.5 * self.cell)).long()
+        sy = torch.floor((py - self.origin[1]) / (0.5 * self.cell)).long()
+        ok = (sx >= 0) & (sx < 2 * self.nx) & (sy >= 0) & (sy < 2 * self.ny)
+        return torch.where(ok, sx * (2 * self.ny) + sy, 4 * self.nx * self.ny)
+
+    def _quadrant_entries(self, keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The entries of the polygons ``keep`` per quadrant: quadrant id, polygon id and state, (4 E,) each."""
+        sub = self.subset(keep)
+        owner = torch.repeat_interleave(
+            torch.arange(len(sub.start) - 1, device=keep.device), (sub.start[1:] - sub.start[:-1]).long()
+        )  # (E,) cell of each entry
+        ix, iy = torch.div(owner, self.ny, rounding_mode="floor"), owner % self.ny
+        qx, qy = torch.tensor([0, 0, 1, 1], device=keep.device), torch.tensor([0, 1, 0, 1], device=keep.device)
+        key = (2 * ix[:, None] + qx) * (2 * self.ny) + 2 * iy[:, None] + qy  # (E, 4), state index 2 * qx + qy
+        poly = sub.polys.long()[:, None].expand(-1, 4)
+        return key.reshape(-1), poly.reshape(-1), sub.quadrant_state.reshape(-1)
+
+    def any_table(self, keep: torch.Tensor) -> torch.Tensor:
+        """(4 nx ny + 1,) int8 per quadrant, for the polygons ``keep`` (M,) bool (cached per mask): 1 where one of
+        them holds the whole quadrant, 0 where none comes near it, 2 otherwise (the exact test decides); the last
+        entry, 3, is outside the window (:meth:`quadrant_keys`)."""
+        key = b"any" + keep.cpu().numpy().tobytes()
+        table = self._subsets.get(key)
+        if table is None:
+            qk, _, state = self._quadrant_entries(keep)
+            table = torch.zeros(4 * self.nx * self.ny + 1, dtype=torch.int8, device=keep.device)
+            table[qk[state == 2]] = 2
+            table[qk[state == 1]] = 1  # a polygon holding the quadrant decides "any", whatever the others' edges
+            table[-1] = 3
+            self._subsets[key] = table
+        return table
+
+    def sole_table(self, keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Two (4 nx ny + 1,) int16 per quadrant, for the polygons ``keep`` (M,) bool (cached per mask): the
+        polygons that hold the whole quadrant (-1 padded) where they are at most two and no other polygon's edge
+        comes near it; the first is -2 elsewhere (the entries and the exact test decide) and -3 at the last entry,
+        outside the window (:meth:`quadrant_keys`)."""
+        key = b"sole" + keep.cpu().numpy().tobytes()
+        table = self._subsets.get(key)
+        if table is None:
+            n_q = 4 * self.nx * self.ny
+            qk, poly, state = self._quadrant_entries(keep)
+            ins = state == 1
+            count = torch.bincount(qk[ins], minlength=n_q)
+            lo = torch.full((n_q,), 1 << 15, dtype=torch.long, device=keep.device)
+            lo = lo.scatter_reduce(0, qk[ins], poly[ins], reduce="amin")
+            hi = torch.full((n_q,), -1, dtype=torch.long, device=keep.device)
+            hi = hi.scatter_reduce(0, qk[ins], poly[ins], reduce="amax")
+            undecided = torch.zeros(n_q, dtype=torch.bool, device=keep.device)
+            undecided[qk[state == 2]] = True
+            undecided |= count > 2
+            first = torch.where(undecided, -2, torch.where(count >= 1, lo, -1))
+            second = torch.where(~undecided & (count == 2), hi, -1)
+            outside = torch.tensor([-3], device=keep.device)
+            table = self._subsets[key] = (
+                torch.cat([first, outside]).to(torch.int16),
+                torch.cat([second, outside * 0 - 1]).to(torch.int16),
+            )
+        return table
 
     def lookup(
         self, px: torch.Tensor, py: torch.Tensor
@@ -289,6 +354,16 @@ class PolygonIndex:
         out[qi, mi] = True
         return out
 
+    def uses_grid(self, queries: int, use_grid: bool | None = None) -> bool:
+        """Count ``queries`` more points asked of the index and say whether its :class:`CellGrid` answers them: once
+        it exists, or once the index has been asked ``GRID_BUILD_QUERIES`` points in all (one big call or several, so
+        one-off calls never pay for the build); ``use_grid`` forces the answer (and is not counted). Results never
+        depend on it."""
+        if use_grid is None:
+            self.__dict__["_queries"] = self.__dict__.get("_queries", 0) + queries
+            use_grid = "_grid" in self.__dict__ or self.__dict__["_queries"] >= GRID_BUILD_QUERIES
+        return use_grid
+
     def contains_pairs(
         self,
         points: torch.Tensor,
@@ -301,71 +376,139 @@ class PolygonIndex:
 
         ``polygon_mask`` (M,) or (Q, M) restricts the test to some (point, polygon) pairs (the others are never hits);
         ``group_mask`` (G, M) does so for points that come in groups of G (point q uses row q % G). With ``grid_center``
-        (where the queries concentrate, e.g. the ego), the :class:`CellGrid` of that window answers once the index has
-        been asked ``GRID_BUILD_QUERIES`` points in all (``use_grid`` forces it on or off); the answer is the same.
+        (where the queries concentrate, e.g. the ego), the :class:`CellGrid` of that window answers when
+        :meth:`uses_grid` says so (not for a per-point (Q, M) mask); the answer is the same. The pairs come in no
+        particular order.
         """
         q, m = points.shape[0], self.num_polygons
         none = torch.zeros(0, dtype=torch.long, device=points.device)
         if q == 0 or m == 0:
             return none, none
-        px, py = points[:, 0], points[:, 1]
-        self.__dict__["_queries"] = self.__dict__.get("_queries", 0) + q
-        if use_grid is None:  # the grid pays for its build once a scene has been asked enough (one big call or several)
-            use_grid = "_grid" in self.__dict__ or self.__dict__["_queries"] >= GRID_BUILD_QUERIES
-        if grid_center is None or not use_grid:
-            bb = self.bbox
-            inb = (
-                (px[:, None] >= bb[:, 0])
-                & (px[:, None] <= bb[:, 2])
-                & (py[:, None] >= bb[:, 1])
-                & (py[:, None] <= bb[:, 3])
-            )
-            if polygon_mask is not None:
-                inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
-            if group_mask is not None:
-                inb &= group_mask[:, :m].repeat(q // group_mask.shape[0], 1)
-            qi, mi = torch.nonzero(inb, as_tuple=True)  # candidate pairs
-            hit = self._exact_pairs(px[qi], py[qi], mi)
+        grid = self.uses_grid(q, use_grid) and grid_center is not None
+        if not grid or (polygon_mask is not None and polygon_mask.ndim == 2):
+            qi, mi = self._box_candidates(points, polygon_mask, group_mask)
+            hit = self._exact_pairs(points[qi, 0], points[qi, 1], mi)
             return qi[hit], mi[hit]
+        keep = torch.ones(m, dtype=torch.bool, device=points.device) if polygon_mask is None else polygon_mask[:m]
+        if group_mask is None:
+            return self.contains_many(points, [(None, keep, False)], grid_center=grid_center)[0]
+        # one query per distinct row of the group mask (its points, its polygons)
+        g = group_mask.shape[0]
+        rows: dict[bytes, list[int]] = {}
+        for r in range(g):
+            rows.setdefault((group_mask[r, :m] & keep).cpu().numpy().tobytes(), []).append(r)
+        ids = [
+            (torch.arange(0, q, g, device=points.device)[:, None] + torch.tensor(slots, device=points.device)).reshape(
+                -1
+            )
+            for slots in rows.values()
+        ]  # the points of each row set
+        found = self.contains_many(
+            points, [(i, group_mask[slots[0], :m] & keep, False) for i, slots in zip(ids, rows.values())], grid_center
+        )
+        return torch.cat([i[qi] for i, (qi, _) in zip(ids, found)]), torch.cat([mi for _, mi in found])
+
+    def _box_candidates(
+        self, points: torch.Tensor, polygon_mask: torch.Tensor | None = None, group_mask: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The (point, polygon) pairs of the masks whose polygon's bounding box holds the point, (P,) each."""
+        q, m = points.shape[0], self.num_polygons
+        px, py, bb = points[:, 0], points[:, 1], self.bbox
+        inb = (
+            (px[:, None] >= bb[:, 0])
+            & (px[:, None] <= bb[:, 2])
+            & (py[:, None] >= bb[:, 1])
+            & (py[:, None] <= bb[:, 3])
+        )
+        if polygon_mask is not None:
+            inb &= polygon_mask[..., :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m]
+        if group_mask is not None:
+            inb &= group_mask[:, :m].repeat(q // group_mask.shape[0], 1)
+        return nonzero(inb)
+
+    def contains_any(
+        self,
+        points: torch.Tensor,
+        polygon_mask: torch.Tensor,
+        use_grid: bool | None = None,
+        grid_center: tuple[float, float] | None = None,
+    ) -> torch.Tensor:
+        """(Q, 2) points -> (Q,) bool: whether any of the polygons ``polygon_mask`` (M,) holds the point strictly
+        inside (:meth:`contains_pairs` reduced; through the grid a quadrant one polygon holds whole decides alone)."""
+        if points.shape[0] and self.num_polygons and self.uses_grid(points.shape[0], use_grid) and grid_center:
+            return self.contains_many(points, [(None, polygon_mask, True)], grid_center=grid_center)[0]
+        out = torch.zeros(points.shape[0], dtype=torch.bool, device=points.device)
+        out[self.contains_pairs(points, polygon_mask, use_grid=False)[0]] = True
+        return out
+
+    def contains_many(self, points: torch.Tensor, queries: list, grid_center: tuple[float, float]) -> list:
+        """Several sets of points against several sets of polygons through the grid, with one exact test for all.
+
+        Args:
+            points: (Q, 2); their quadrants are found once for all queries.
+            queries: (rows, polygon mask (M,) bool, any) triples: the query's points are ``points[rows]`` ((Q_j,)
+                long indices, or None for all).
+            grid_center: the window of the :class:`CellGrid` (built if it is not).
+
+        Returns:
+            per query, ``any``: (Q_j,) bool, whether one of its polygons holds the point strictly inside; otherwise the
+            (point, polygon) hits as in :meth:`contains_pairs` (point indices into the query's rows), in no order.
+
+        A quadrant's answer comes from the grid's per-quadrant tables where they decide it (:meth:`CellGrid.any_table`,
+        :meth:`CellGrid.sole_table`), else from its cell's entries; the boundary entries, and the points outside the
+        window against their polygons' boxes, then take the exact slab test in one batch.
+        """
         grid = self.grid(grid_center)
-        if group_mask is not None and polygon_mask is None:
-            # one lookup per distinct row of the group mask, in the grid restricted to that row's polygons
-            g = group_mask.shape[0]
-            rows: dict[bytes, list[int]] = {}
-            for r in range(g):
-                rows.setdefault(group_mask[r, :m].cpu().numpy().tobytes(), []).append(r)
-            ok = torch.zeros(q, dtype=torch.bool, device=points.device)
-            parts = []
-            for slots in rows.values():
-                ids = (
-                    torch.arange(0, q, g, device=points.device)[:, None] + torch.tensor(slots, device=points.device)
-                ).reshape(-1)  # (Q / G * len(slots),) the points of these rows
-                ok_s, qi_s, mi_s, st_s = grid.subset(group_mask[slots[0], :m]).lookup(px[ids], py[ids])
-                ok[ids] = ok_s
-                parts.append((ids[qi_s], mi_s, st_s))
-            qi, mi, state = (torch.cat(c) for c in zip(*parts))
-        else:
-            ok, qi, mi, state = grid.lookup(px, py)  # (Q,), then (E,) entries of the points' cells
-            if polygon_mask is not None or group_mask is not None:
-                take = torch.ones_like(qi, dtype=torch.bool)
-                if polygon_mask is not None:
-                    take &= polygon_mask[qi, mi] if polygon_mask.ndim == 2 else polygon_mask[mi]
-                if group_mask is not None:
-                    take &= group_mask[qi % group_mask.shape[0], mi]
-                qi, mi, state = qi[take], mi[take], state[take]
-        edge = state == 2  # boundary quadrants: the exact test
-        hit = state == 1
-        hit[edge] = self._exact_pairs(px[qi[edge]], py[qi[edge]], mi[edge])
-        qi, mi = qi[hit], mi[hit]
-        rest = torch.nonzero(~ok, as_tuple=True)[0]  # outside the window: the slab test
-        if len(rest):
-            pm = None if group_mask is None else group_mask[:, :m][rest % group_mask.shape[0]]
-            if polygon_mask is not None:
-                pr = polygon_mask[rest, :m] if polygon_mask.ndim == 2 else polygon_mask[None, :m].expand(len(rest), -1)
-                pm = pr if pm is None else pm & pr
-            rq, rm = self.contains_pairs(points[rest], pm, use_grid=False)
-            qi, mi = torch.cat([qi, rest[rq]]), torch.cat([mi, rm])
-        return qi, mi
+        m = self.num_polygons
+        masks = torch.stack([mask[:m] for _, mask, _ in queries])  # (J, M)
+        key = grid.quadrant_keys(points[:, 0], points[:, 1])  # (Q,)
+        out, und, und_j, rest, rest_j = [], [], [], [], []  # undecided / outside points: global row, query
+        for j, (rows, _, any_) in enumerate(queries):
+            kj = key if rows is None else key.index_select(0, rows)
+            if any_:
+                state = grid.any_table(masks[j]).index_select(0, kj)  # (Q_j,) int8
+                out.append(state == 1)
+                open_ = flat_nonzero(state >= 2)
+                outside = state.index_select(0, open_) == 3
+            else:
+                first, second = (t.index_select(0, kj) for t in grid.sole_table(masks[j]))  # (Q_j,) int16 each
+                q1, q2 = flat_nonzero(first >= 0), flat_nonzero(second >= 0)
+                out.append(([q1, q2], [first.index_select(0, q1).long(), second.index_select(0, q2).long()]))
+                open_ = flat_nonzero(first <= -2)
+                outside = first.index_select(0, open_) == -3
+            # (local, global) rows of the open points; the local row is what the query's answer is indexed by
+            for dst, js, sel in ((und, und_j, ~outside), (rest, rest_j, outside)):
+                local = open_[sel]
+                dst.append((local, local if rows is None else rows.index_select(0, local)))
+                js.append(torch.full_like(local, j))
+        # the undecided points of all queries: their cells' entries, of their own query's polygons
+        u_local, u_row = (torch.cat(c) for c in zip(*und))
+        uj = torch.cat(und_j)
+        _, uq, um, us = grid.lookup(points[u_row, 0], points[u_row, 1])
+        take = flat_nonzero(masks[uj[uq], um] & (us != 0))
+        uq, um, us = uq[take], um[take], us[take]
+        inside = us == 1  # whole-quadrant entries are hits (an "any" query has none: its table said 1)
+        edge = ~inside  # boundary quadrants: the exact test
+        # the points outside the window: every polygon of their query whose box holds the point
+        r_local, r_row = (torch.cat(c) for c in zip(*rest))
+        rj = torch.cat(rest_j)
+        rq, rm = self._box_candidates(points[r_row], masks.index_select(0, rj)) if len(rj) else (rj, rj)
+        c_row = torch.cat([u_row[uq[edge]], r_row[rq]])
+        c_m = torch.cat([um[edge], rm])
+        hit = self._exact_pairs(points[c_row, 0], points[c_row, 1], c_m)
+        hit_j = torch.cat([uj[uq[edge]], rj[rq]])[hit]
+        hit_p = torch.cat([u_local[uq[edge]], r_local[rq]])[hit]
+        hit_m = c_m[hit]
+        in_j, in_p, in_m = uj[uq[inside]], u_local[uq[inside]], um[inside]
+        for j, (_, _, any_) in enumerate(queries):
+            mine = hit_j == j
+            if any_:
+                out[j][hit_p[mine]] = True
+            else:
+                qi, mi = out[j]
+                here = in_j == j
+                out[j] = (torch.cat(qi + [in_p[here], hit_p[mine]]), torch.cat(mi + [in_m[here], hit_m[mine]]))
+        return out
 
     def _exact_pairs(self, x: torch.Tensor, y: torch.Tensor, mi: torch.Tensor) -> torch.Tensor:
         """Strict interior of point (x[p], y[p]) in polygon mi[p], for P (point, polygon) pairs: (P,) bool."""
@@ -386,7 +529,7 @@ class PolygonIndex:
         inside = crossings % 2 == 1
         # a point at one of its polygon's vertex y: edges ending there belong to the slab below, and horizontal
         # edges at that y are in no slab; both are tested for incidence on this (rare) subset only
-        pv = torch.nonzero(valid & (self.slab_y[mi, sc] == y), as_tuple=True)[0]
+        pv = flat_nonzero(valid & (self.slab_y[mi, sc] == y))
         if len(pv):
             below = self.slab_edges[mi[pv], (sj[pv] - 1).clamp(min=0)]
             below = torch.where((sj[pv] >= 1)[:, None], below, torch.full_like(below, -1))
@@ -428,8 +571,8 @@ class PolygonIndex:
                 crossings = torch.empty(len(ids), dtype=torch.long, device=ids.device)
                 on = torch.empty(len(ids), dtype=torch.bool, device=ids.device)
                 for sel, cols in (
-                    (torch.nonzero(narrow, as_tuple=True)[0], 2),
-                    (torch.nonzero(~narrow, as_tuple=True)[0], ids.shape[1]),
+                    (flat_nonzero(narrow), 2),
+                    (flat_nonzero(~narrow), ids.shape[1]),
                 ):
                     crossings[sel], on[sel] = self._crossings_and_on(ids[sel, :cols], x[sel], y[sel])
                 return crossings, on
