@@ -95,7 +95,10 @@ def test_an_index_of_memoised_polygons_equals_a_fresh_build_whatever_their_order
     for scene, want in zip(scenes, fresh):
         got = PolygonIndex.build(scene)
         for f in fields(want):
-            assert torch.equal(getattr(got, f.name), getattr(want, f.name)), f.name
+            if getattr(want, f.name) is None:  # polygon_scene: only a stack of scenes has one
+                assert getattr(got, f.name) is None, f.name
+            else:
+                assert torch.equal(getattr(got, f.name), getattr(want, f.name)), f.name
     ys = next(iter(pi._SLAB_CACHE.values()))[1]
     assert not ys.flags.writeable  # shared between scenes: read-only
 
@@ -233,3 +236,41 @@ def test_centroid_and_line_projection_match_geos():
     got = project_on_linestring(torch.tensor(pts), torch.tensor(line)).numpy()
     ls = shapely.LineString(line)
     np.testing.assert_allclose(got, [ls.project(shapely.Point(p)) for p in pts], atol=1e-9)
+
+
+def test_a_grid_batch_of_several_scenes_answers_each_scene_as_its_own_slab_test():
+    """Scenes of different sizes and places, stacked: every set's answer equals the scene's own exact test."""
+    from prodrive.scoring.polygon_index import GridBatch
+
+    rng = np.random.default_rng(7)
+    scenes, pts = [], []
+    for s, shift in enumerate(((0.0, 0.0), (15.0, -10.0), (-40.0, 1e3))):  # the first two overlap
+        polys = [shapely.Point(rng.uniform(-20, 20, 2)).buffer(rng.uniform(3, 12), 8) for _ in range(3 + 2 * s)]
+        polys.append(shapely.box(-30, -6, 30, 6).difference(shapely.box(-2, -2, 2, 2)))
+        polys = [shapely.affinity.translate(p, *shift) for p in polys]
+        edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
+        scenes.append(PolygonIndex.build(edges))
+        verts = np.concatenate([e[:, 0] for e in edges])[:100]
+        p = np.concatenate([rng.uniform(-80, 80, (2900, 2)) + shift, verts])  # some beyond the 64 m window
+        pts.append(torch.tensor(p))
+    m = max(i.num_polygons for i in scenes)
+    masks = torch.tensor(rng.random((3, 3, m)) < 0.7)
+    grids = GridBatch(scenes, [(0.0, 0.0), (15.0, -10.0), (-40.0, 1e3)], masks, (True, False, True))
+    rows = [torch.arange(0, 3000, 2), torch.arange(1000), None]
+    got = grids.answer(torch.stack(pts), rows)
+    for s, (idx, p) in enumerate(zip(scenes, pts)):
+        dense = idx.contains(p, use_grid=False)  # (Q, M_s)
+        mk = masks[s, :, : idx.num_polygons]
+        assert (got[0][s] == (dense[rows[0]] & mk[0]).any(1)).all()
+        assert (got[2][s] == (dense & mk[2]).any(1)).all()
+        scene, point, poly = got[1]
+        pairs = torch.zeros((1000, idx.num_polygons), dtype=torch.bool)
+        pairs[point[scene == s], poly[scene == s]] = True
+        assert int((scene == s).sum()) == int(pairs.sum()) and (pairs == dense[rows[1]] & mk[1]).all()
+    stacked = PolygonIndex.stack(scenes)
+    q = torch.cat(pts)
+    owner = torch.repeat_interleave(torch.arange(3), torch.tensor([len(p) for p in pts]))
+    base = torch.tensor([0, scenes[0].num_polygons, scenes[0].num_polygons + scenes[1].num_polygons])
+    local = torch.tensor(rng.integers(0, 3, len(q)))  # polygon 0..2 of the point's scene
+    want = torch.cat([scenes[s]._exact_pairs(p[:, 0], p[:, 1], local[owner == s]) for s, p in enumerate(pts)])
+    assert torch.equal(stacked._exact_pairs(q[:, 0], q[:, 1], base[owner] + local), want)

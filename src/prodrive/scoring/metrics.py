@@ -23,6 +23,7 @@ from prodrive.scoring.geometry import (
     is_agent_behind,
     project_on_linestring,
 )
+from prodrive.scoring.polygon_index import GridBatch
 from prodrive.scoring.scene import SceneBatch
 from prodrive.scoring.sparse import nonzero
 
@@ -49,60 +50,66 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
         areas (B, N, T, 3) bool (``EgoAreaIndex``), rear_axle_in_intersection (B, N, T) bool.
     """
     b, n, t = coords.shape[:3]
-    pts = torch.cat(
-        [coords, states[..., None, : StateIndex.HEADING]], dim=-2
-    )  # (B, N, T, 6, 2): corners, centre, rear axle
+    dev = coords.device
+    s_all = n * t  # ego states of a scene
+    pts = torch.cat([coords, states[..., None, : StateIndex.HEADING]], dim=-2).reshape(
+        b, s_all * 6, 2
+    )  # (B, S * 6, 2): per state its corners, centre, rear axle
     types = batch.map_types  # (B, M), -1 = padding
     lanes, drivable = _isin(types, LANE_TYPES), _isin(types, DRIVABLE_TYPES)
     is_inter, on_route = types == int(MapType.INTERSECTION), batch.map_on_route
     m = types.shape[1]
-    s_all = n * t  # ego states of a scene
-    # per scene: which corners some drivable polygon holds (S, 4), the (state, corner, lane) hits, whether an on-route
-    # lane holds the centre (S,) and an intersection the rear axle (S,)
-    parts = [
-        _scene_areas(idx, pts[i].reshape(s_all, 6, 2), lanes[i], drivable[i], on_route[i], is_inter[i], states[i])
-        for i, idx in enumerate(batch.polygon_indices)
-    ]
-    corner_drivable, lane_state, lane_corner, lane_id, center_route, rear_inter = zip(*parts)
-    state = torch.cat([s + i * s_all for i, s in enumerate(lane_state)])  # batch state ids
-    multiple = _multiple_lanes(state, torch.cat(lane_corner), torch.cat(lane_id), b * s_all, m).view(b, s_all)
-    non_drivable = ~torch.stack(corner_drivable).all(-1)
-    areas = torch.stack([multiple, non_drivable, ~torch.stack(center_route)], dim=-1).reshape(b, n, t, 3)
-    return areas, torch.stack(rear_inter).reshape(b, n, t)
+    corner_drivable = torch.zeros((b, s_all, 4), dtype=torch.bool, device=dev)
+    center_route = torch.zeros((b, s_all), dtype=torch.bool, device=dev)
+    rear_inter = torch.zeros((b, s_all), dtype=torch.bool, device=dev)
+    lane_hits = []  # (batch state, corner, lane) of every scene
+    on_grid = [i for i, idx in enumerate(batch.polygon_indices) if idx.uses_grid(6 * s_all)]
+    if on_grid:
+        # the scenes whose cell grids answer: one pass over all of them through the per-quadrant tables ("some
+        # drivable area holds the corner", "some on-route lane the centre", "some intersection the rear axle", the
+        # lanes holding each corner), one exact test per scene
+        grids = _grid_batch(batch, on_grid, torch.stack([drivable, lanes, on_route, is_inter], 1))
+        rows = torch.arange(6 * s_all, device=dev).view(s_all, 6)
+        corners = rows[:, :4].reshape(-1)  # (4 S,) state-major
+        sel = torch.tensor(on_grid, device=dev)
+        drv, (gs, corner_row, lane), route, inter = grids.answer(
+            pts.index_select(0, sel), [corners, corners, rows[:, 4], rows[:, 5]]
+        )
+        corner_drivable[sel] = drv.view(-1, s_all, 4)
+        center_route[sel], rear_inter[sel] = route, inter
+        lane_hits.append((sel[gs] * s_all + torch.div(corner_row, 4, rounding_mode="floor"), corner_row % 4, lane))
+    for i, idx in enumerate(batch.polygon_indices):
+        if i in on_grid:
+            continue
+        # few queries so far: one slab pass as a sparse list of (point, polygon) hits, corners against lanes and
+        # drivable areas, the centre against on-route lanes, the rear axle against intersections
+        groups = torch.stack([lanes[i] | drivable[i]] * 4 + [on_route[i], is_inter[i]])  # (6, M)
+        qi, pi = idx.contains_pairs(pts[i], group_mask=groups[:, : idx.num_polygons], use_grid=False)
+        si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6
+        corner = slot < 4
+        hit = corner & drivable[i, pi]
+        corner_drivable[i, si[hit], slot[hit]] = True
+        center_route[i, si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
+        rear_inter[i, si[slot == 5]] = True
+        lane_hit = corner & lanes[i, pi]
+        lane_hits.append((i * s_all + si[lane_hit], slot[lane_hit], pi[lane_hit]))
+    state, corner, lane = (torch.cat(c) for c in zip(*lane_hits))
+    multiple = _multiple_lanes(state, corner, lane, b * s_all, m).view(b, s_all)
+    areas = torch.stack([multiple, ~corner_drivable.all(-1), ~center_route], dim=-1).reshape(b, n, t, 3)
+    return areas, rear_inter.reshape(b, n, t)
 
 
-def _scene_areas(idx, pts, lanes, drivable, on_route, is_inter, states):
-    """One scene's polygon answers for :func:`ego_areas`: ``pts`` (S, 6, 2) corners, centre, rear axle; the masks
-    (M,) of the batch's padded polygons. Returns corner_drivable (S, 4), the lane hits as (H,) state, corner and lane
-    ids, center_route (S,) and rear_inter (S,), all bool but the ids."""
-    s_all = pts.shape[0]
-    mi = idx.num_polygons
-    lanes, drivable, on_route, is_inter = (v[:mi] for v in (lanes, drivable, on_route, is_inter))
-    centre = (float(states[0, 0, StateIndex.X]), float(states[0, 0, StateIndex.Y]))  # grid window: ego start
-    if idx.uses_grid(6 * s_all):
-        # through the grid, one exact test for all: "some polygon holds the point" for the drivable areas, the
-        # on-route lanes and the intersections; the lanes holding each corner as a sparse list
-        rows = torch.arange(6 * s_all, device=pts.device).view(s_all, 6)
-        corners = rows[:, :4].reshape(-1)  # (4 S,) rows of the corners, state-major
-        queries = [(corners, drivable, True), (corners, lanes, False), (rows[:, 4], on_route, True)]
-        queries.append((rows[:, 5], is_inter, True))
-        drv, (qi, li), route, inter = idx.contains_many(pts.reshape(-1, 2), queries, grid_center=centre)
-        return drv.view(s_all, 4), torch.div(qi, 4, rounding_mode="floor"), qi % 4, li, route, inter
-    # few queries so far: one slab pass as a sparse list of (point, polygon) hits, corners against lanes and drivable
-    # areas, the centre against on-route lanes, the rear axle against intersections
-    groups = torch.stack([lanes | drivable] * 4 + [on_route, is_inter])  # (6, M)
-    qi, pi = idx.contains_pairs(pts.reshape(-1, 2), group_mask=groups, use_grid=False)
-    si, slot = torch.div(qi, 6, rounding_mode="floor"), qi % 6
-    corner = slot < 4
-    lane_hit = corner & lanes[pi]
-    drv = torch.zeros((s_all, 4), dtype=torch.bool, device=pts.device)
-    hit = corner & drivable[pi]
-    drv[si[hit], slot[hit]] = True
-    route = torch.zeros(s_all, dtype=torch.bool, device=pts.device)
-    route[si[slot == 4]] = True  # group masks: slot 4 only meets on-route lanes, slot 5 intersections
-    inter = torch.zeros(s_all, dtype=torch.bool, device=pts.device)
-    inter[si[slot == 5]] = True
-    return drv, si[lane_hit], slot[lane_hit], pi[lane_hit], route, inter
+def _grid_batch(batch: SceneBatch, scenes: list[int], masks: torch.Tensor) -> GridBatch:
+    """The :class:`GridBatch` of ``scenes`` of the batch for the (B, 4, M) ego-area polygon sets, kept on the batch
+    (its masks are the batch's own)."""
+    cache = batch.__dict__.setdefault("_grid_batches", {})
+    key = tuple(scenes)
+    if key not in cache:
+        centres = [tuple(batch.ego_state[i, :2].tolist()) for i in scenes]  # grid windows: the ego start
+        cache[key] = GridBatch(
+            [batch.polygon_indices[i] for i in scenes], centres, masks[scenes], (True, False, True, True)
+        )
+    return cache[key]
 
 
 def _multiple_lanes(state: torch.Tensor, corner: torch.Tensor, lane: torch.Tensor, num_states: int, m: int):

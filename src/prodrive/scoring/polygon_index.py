@@ -154,6 +154,150 @@ class CellGrid:
         return ok, qi, self.polys.index_select(0, j).long(), state
 
 
+def _cat(tensors: list[torch.Tensor]) -> torch.Tensor:
+    """``torch.cat`` that hands a single tensor back as it is (no copy)."""
+    return tensors[0] if len(tensors) == 1 else torch.cat(tensors)
+
+
+class GridBatch:
+    """The cell grids of B scenes' polygon indices side by side, with the per-quadrant tables of J polygon sets per
+    scene (:meth:`CellGrid.any_table` for an "any" set, :meth:`CellGrid.sole_table` otherwise), so that one pass of
+    tensor ops answers the points of every scene; only the exact slab test of the undecided quadrants' entries and of
+    the points outside a window runs per scene (each scene has its own index).
+
+    Args:
+        indices: B :class:`PolygonIndex`. centers: their grid windows (:meth:`PolygonIndex.grid`).
+        masks: (B, J, M) bool, the polygons of each set in each scene (M >= every scene's polygon count).
+        any_sets: J flags, whether set j answers "some polygon holds the point" or lists the polygons that do.
+    """
+
+    def __init__(self, indices: list, centers: list, masks: torch.Tensor, any_sets: tuple[bool, ...]):
+        grids = [idx.grid(c) for idx, c in zip(indices, centers)]
+        dev = masks.device
+        self.indices, self.any_sets = indices, any_sets
+        self.masks = masks
+        col = lambda v: torch.tensor(v, dtype=torch.long, device=dev)[:, None]  # noqa: E731  (B, 1)
+        n_q = [4 * g.nx * g.ny for g in grids]
+        q_base = np.cumsum([0] + [n + 1 for n in n_q])[:-1]  # each scene's tables, its sentinel last
+        self.origin = torch.stack([g.origin for g in grids])  # (B, 2)
+        self.half = 0.5 * grids[0].cell
+        self.nx2, self.ny2 = col([2 * g.nx for g in grids]), col([2 * g.ny for g in grids])
+        self.q_base, self.sentinel = col(q_base), col(q_base + np.asarray(n_q))
+        self.tables = []
+        for j, any_ in enumerate(any_sets):
+            per = [
+                g.any_table(masks[i, j, : idx.num_polygons]) if any_ else g.sole_table(masks[i, j, : idx.num_polygons])
+                for i, (g, idx) in enumerate(zip(grids, indices))
+            ]
+            self.tables.append(_cat(per) if any_ else tuple(_cat(t) for t in zip(*per)))
+        # the cells' entries of every scene, one table: cell id = cell_base[scene] + ix * ny + iy
+        counts = [int(g.start[-1]) for g in grids]
+        e_base = np.cumsum([0] + counts)
+        self.start = torch.cat(
+            [g.start[:-1].long() + int(e) for g, e in zip(grids, e_base[:-1])] + [col([e_base[-1]])[0]]
+        )
+        self.cell_base = col(np.cumsum([0] + [g.nx * g.ny for g in grids])[:-1])[:, 0]
+        self.nx, self.ny = col([g.nx for g in grids])[:, 0], col([g.ny for g in grids])[:, 0]
+        self.polys = _cat([g.polys for g in grids]).long()
+        self.quadrant_state = _cat([g.quadrant_state for g in grids]).view(-1)
+        # every scene's polygons in one index for the exact test: scene b's polygon m is poly_base[b] + m
+        self.stacked = PolygonIndex.stack(indices)
+        self.poly_base = torch.tensor(np.cumsum([0] + [i.num_polygons for i in indices])[:-1], device=dev)
+        self.stacked_masks = torch.cat([masks[i, :, : idx.num_polygons] for i, idx in enumerate(indices)], 1)
+
+    def answer(self, points: torch.Tensor, rows: list) -> list:
+        """Every set's answer for the points of B scenes.
+
+        Args:
+            points: (B, Q, 2), scene b's against scene b's polygons. rows: J (Q_j,) long column indices of the points
+                set j asks about (or None for all).
+
+        Returns:
+            per set, "any": (B, Q_j) bool; otherwise the hits as (scene, point, polygon) (H,) long each, the point
+            indexing the set's rows and the polygon the scene's own ids; in no particular order.
+        """
+        b, q = points.shape[:2]
+        sx = torch.floor((points[..., 0] - self.origin[:, :1]) / self.half).long()  # (B, Q) as CellGrid.quadrant_keys
+        sy = torch.floor((points[..., 1] - self.origin[:, 1:]) / self.half).long()
+        ok = (sx >= 0) & (sx < self.nx2) & (sy >= 0) & (sy < self.ny2)
+        key = torch.where(ok, sx * self.ny2 + sy + self.q_base, self.sentinel)  # (B, Q) into the stacked tables
+        out, open_sets = [], []  # per set: its open (undecided or outside) points as flat (scene * Q_j + row) indices
+        for j, (cols, any_) in enumerate(zip(rows, self.any_sets)):
+            kj = (key if cols is None else key.index_select(1, cols)).reshape(-1)  # (B * Q_j,)
+            qj = q if cols is None else len(cols)
+            if any_:
+                state = self.tables[j].index_select(0, kj)
+                out.append((state == 1).view(b, qj))
+                open_ = flat_nonzero(state >= 2)
+                outside = state.index_select(0, open_) == 3
+            else:
+                first, second = (t.index_select(0, kj) for t in self.tables[j])
+                q1, q2 = flat_nonzero(first >= 0), flat_nonzero(second >= 0)
+                hits = [(q1, first.index_select(0, q1).long()), (q2, second.index_select(0, q2).long())]
+                out.append(hits)
+                open_ = flat_nonzero(first <= -2)
+                outside = first.index_select(0, open_) == -3
+            open_sets.append((open_, outside, qj, cols))
+        # the undecided points: their cells' entries of their own set's polygons; the points outside their window:
+        # every polygon of their scene and set whose box holds the point; then one exact test for all
+        cand = []  # (set, flat point, scene, scene's polygon id, (x, y)) of the exact test
+        for j, (open_, outside, qj, cols) in enumerate(open_sets):
+            und = open_[~outside]
+            scene = torch.div(und, qj, rounding_mode="floor")
+            col_ = und - scene * qj if cols is None else cols.index_select(0, und - scene * qj)
+            px, py = sx[scene, col_], sy[scene, col_]
+            ix, iy = torch.div(px, 2, rounding_mode="floor"), torch.div(py, 2, rounding_mode="floor")
+            cell = self.cell_base[scene] + ix * self.ny[scene] + iy
+            lo = self.start[cell]
+            n = self.start[cell + 1] - lo
+            pi = torch.repeat_interleave(torch.arange(len(und), device=und.device), n)
+            e = lo[pi] + torch.arange(len(pi), device=und.device) - (torch.cumsum(n, 0) - n)[pi]
+            quad = ((px - 2 * ix) * 2 + (py - 2 * iy)).index_select(0, pi)
+            state = self.quadrant_state.index_select(0, e * 4 + quad)
+            poly = self.polys.index_select(0, e)
+            keep = flat_nonzero(self.masks[scene[pi], j, poly] & (state != 0))
+            pi, poly, state = pi[keep], poly[keep], state[keep]
+            if not self.any_sets[j]:  # whole-quadrant entries are hits (an "any" set has none: its table said 1)
+                inside = state == 1
+                out[j].append((und[pi[inside]], poly[inside]))
+                pi, poly = pi[~inside], poly[~inside]
+            cand.append((torch.full_like(pi, j), und[pi], scene[pi], poly, points[scene[pi], col_[pi]]))
+            rest = open_[outside]
+            if len(rest):
+                scene = torch.div(rest, qj, rounding_mode="floor")
+                col_ = rest - scene * qj if cols is None else cols.index_select(0, rest - scene * qj)
+                xy = points[scene, col_]  # (R, 2)
+                bb = self.stacked.bbox
+                inb = (
+                    (xy[:, :1] >= bb[:, 0])
+                    & (xy[:, :1] <= bb[:, 2])
+                    & (xy[:, 1:] >= bb[:, 1])
+                    & (xy[:, 1:] <= bb[:, 3])
+                )
+                inb &= self.stacked_masks[j][None]
+                if self.stacked.polygon_scene is not None:  # only the point's own scene's polygons
+                    inb &= self.stacked.polygon_scene[None] == scene[:, None]
+                rq, rm = nonzero(inb)
+                cand.append((torch.full_like(rq, j), rest[rq], scene[rq], rm - self.poly_base[scene[rq]], xy[rq]))
+        cj, cp, cs, cm, cxy = (torch.cat(c) for c in zip(*cand))
+        hit = self.stacked._exact_pairs(cxy[:, 0].contiguous(), cxy[:, 1].contiguous(), self.poly_base[cs] + cm)
+        cj, cp, cm = cj[hit], cp[hit], cm[hit]
+        results = []
+        for j, any_ in enumerate(self.any_sets):
+            mine = flat_nonzero(cj == j)
+            qj = open_sets[j][2]
+            if any_:
+                res = out[j].view(-1)
+                res[cp.index_select(0, mine)] = True
+                results.append(out[j])
+            else:
+                flat = torch.cat([p for p, _ in out[j]] + [cp.index_select(0, mine)])
+                poly = torch.cat([pl for _, pl in out[j]] + [cm.index_select(0, mine)])
+                scene = torch.div(flat, qj, rounding_mode="floor")
+                results.append((scene, flat - scene * qj, poly))
+        return results
+
+
 @dataclass
 class PolygonIndex:
     """Slab decomposition of M polygons (global edge array shared by all).
@@ -168,6 +312,8 @@ class PolygonIndex:
             One ``searchsorted`` of a query in ``global_y`` then finds its slab in every polygon at once, exactly
             (the local vertex y are a subset of the global ones).
         edge_owner: (G,) the polygon of each edge.
+        polygon_scene: (M,) long, the scene of each polygon in a :meth:`stack` of B scenes' indices (whose
+            ``global_y`` is then (B, U), one +inf-padded row per scene); None for one scene's index.
     """
 
     bbox: torch.Tensor
@@ -179,10 +325,54 @@ class PolygonIndex:
     global_y: torch.Tensor
     global_slab: torch.Tensor
     edge_owner: torch.Tensor
+    polygon_scene: torch.Tensor | None = None
 
     @property
     def num_polygons(self) -> int:
         return self.bbox.shape[0]
+
+    @classmethod
+    def stack(cls, indices: list["PolygonIndex"]) -> "PolygonIndex":
+        """The indices of B scenes as one index of all their polygons (scene b's polygon m is ``base[b] + m``, base
+        the cumulative polygon counts), for exact tests of many scenes' points in one pass; the slab search stays
+        per scene (:attr:`polygon_scene`). A single index is returned as it is."""
+        if len(indices) == 1:
+            return indices[0]
+        dev = indices[0].bbox.device
+        n_l = max(i.slab_y.shape[1] for i in indices)
+        n_s = max(i.slab_edges.shape[2] for i in indices)
+        n_h = max(i.horiz_edges.shape[1] for i in indices)
+        n_u = max(i.global_y.shape[0] for i in indices)
+        counts = [len(i.edge_owner) for i in indices]
+        e_base = np.cumsum([0] + counts)[:-1]
+        m_base = np.cumsum([0] + [i.num_polygons for i in indices])[:-1]
+
+        def pad(t: torch.Tensor, shape: tuple, fill) -> torch.Tensor:
+            out = torch.full(shape, fill, dtype=t.dtype, device=dev)
+            out[tuple(slice(0, d) for d in t.shape)] = t
+            return out
+
+        def ids(t: torch.Tensor, base: int) -> torch.Tensor:  # edge ids into the stacked edges, -1 kept
+            return torch.where(t >= 0, t + base, t)
+
+        return cls(
+            bbox=torch.cat([i.bbox for i in indices]),
+            slab_y=torch.cat([pad(i.slab_y, (i.num_polygons, n_l), torch.inf) for i in indices]),
+            slab_edges=torch.cat(
+                [pad(ids(i.slab_edges, int(e)), (i.num_polygons, n_l, n_s), -1) for i, e in zip(indices, e_base)]
+            ),
+            horiz_edges=torch.cat(
+                [pad(ids(i.horiz_edges, int(e)), (i.num_polygons, n_h), -1) for i, e in zip(indices, e_base)]
+            ),
+            horiz_y=torch.cat([pad(i.horiz_y, (i.num_polygons, n_h), torch.inf) for i in indices]),
+            edges=torch.cat([i.edges[:c] for i, c in zip(indices, counts)]),
+            global_y=torch.stack([pad(i.global_y, (n_u,), torch.inf) for i in indices]),
+            global_slab=torch.cat([pad(i.global_slab, (i.num_polygons, n_u), -1) for i in indices]),
+            edge_owner=torch.cat([i.edge_owner + int(m) for i, m in zip(indices, m_base)]),
+            polygon_scene=torch.repeat_interleave(
+                torch.arange(len(indices), device=dev), torch.tensor([i.num_polygons for i in indices], device=dev)
+            ),
+        )
 
     @classmethod
     def build(cls, polygon_edges: list[np.ndarray], dtype=torch.float64, device="cpu") -> "PolygonIndex":
@@ -442,7 +632,8 @@ class PolygonIndex:
         return out
 
     def contains_many(self, points: torch.Tensor, queries: list, grid_center: tuple[float, float]) -> list:
-        """Several sets of points against several sets of polygons through the grid, with one exact test for all.
+        """Several sets of points against several sets of polygons through the grid (:class:`GridBatch` of this one
+        index, kept per polygon sets), with one exact test for all.
 
         Args:
             points: (Q, 2); their quadrants are found once for all queries.
@@ -453,62 +644,16 @@ class PolygonIndex:
         Returns:
             per query, ``any``: (Q_j,) bool, whether one of its polygons holds the point strictly inside; otherwise the
             (point, polygon) hits as in :meth:`contains_pairs` (point indices into the query's rows), in no order.
-
-        A quadrant's answer comes from the grid's per-quadrant tables where they decide it (:meth:`CellGrid.any_table`,
-        :meth:`CellGrid.sole_table`), else from its cell's entries; the boundary entries, and the points outside the
-        window against their polygons' boxes, then take the exact slab test in one batch.
         """
-        grid = self.grid(grid_center)
         m = self.num_polygons
         masks = torch.stack([mask[:m] for _, mask, _ in queries])  # (J, M)
-        key = grid.quadrant_keys(points[:, 0], points[:, 1])  # (Q,)
-        out, und, und_j, rest, rest_j = [], [], [], [], []  # undecided / outside points: global row, query
-        for j, (rows, _, any_) in enumerate(queries):
-            kj = key if rows is None else key.index_select(0, rows)
-            if any_:
-                state = grid.any_table(masks[j]).index_select(0, kj)  # (Q_j,) int8
-                out.append(state == 1)
-                open_ = flat_nonzero(state >= 2)
-                outside = state.index_select(0, open_) == 3
-            else:
-                first, second = (t.index_select(0, kj) for t in grid.sole_table(masks[j]))  # (Q_j,) int16 each
-                q1, q2 = flat_nonzero(first >= 0), flat_nonzero(second >= 0)
-                out.append(([q1, q2], [first.index_select(0, q1).long(), second.index_select(0, q2).long()]))
-                open_ = flat_nonzero(first <= -2)
-                outside = first.index_select(0, open_) == -3
-            # (local, global) rows of the open points; the local row is what the query's answer is indexed by
-            for dst, js, sel in ((und, und_j, ~outside), (rest, rest_j, outside)):
-                local = open_[sel]
-                dst.append((local, local if rows is None else rows.index_select(0, local)))
-                js.append(torch.full_like(local, j))
-        # the undecided points of all queries: their cells' entries, of their own query's polygons
-        u_local, u_row = (torch.cat(c) for c in zip(*und))
-        uj = torch.cat(und_j)
-        _, uq, um, us = grid.lookup(points[u_row, 0], points[u_row, 1])
-        take = flat_nonzero(masks[uj[uq], um] & (us != 0))
-        uq, um, us = uq[take], um[take], us[take]
-        inside = us == 1  # whole-quadrant entries are hits (an "any" query has none: its table said 1)
-        edge = ~inside  # boundary quadrants: the exact test
-        # the points outside the window: every polygon of their query whose box holds the point
-        r_local, r_row = (torch.cat(c) for c in zip(*rest))
-        rj = torch.cat(rest_j)
-        rq, rm = self._box_candidates(points[r_row], masks.index_select(0, rj)) if len(rj) else (rj, rj)
-        c_row = torch.cat([u_row[uq[edge]], r_row[rq]])
-        c_m = torch.cat([um[edge], rm])
-        hit = self._exact_pairs(points[c_row, 0], points[c_row, 1], c_m)
-        hit_j = torch.cat([uj[uq[edge]], rj[rq]])[hit]
-        hit_p = torch.cat([u_local[uq[edge]], r_local[rq]])[hit]
-        hit_m = c_m[hit]
-        in_j, in_p, in_m = uj[uq[inside]], u_local[uq[inside]], um[inside]
-        for j, (_, _, any_) in enumerate(queries):
-            mine = hit_j == j
-            if any_:
-                out[j][hit_p[mine]] = True
-            else:
-                qi, mi = out[j]
-                here = in_j == j
-                out[j] = (torch.cat(qi + [in_p[here], hit_p[mine]]), torch.cat(mi + [in_m[here], hit_m[mine]]))
-        return out
+        kinds = tuple(bool(any_) for _, _, any_ in queries)
+        cache = self.__dict__.setdefault("_grid_batches", {})
+        key = (masks.cpu().numpy().tobytes(), kinds)
+        if key not in cache:
+            cache[key] = GridBatch([self], [grid_center], masks[None], kinds)
+        found = cache[key].answer(points[None], [rows for rows, _, _ in queries])
+        return [f[0] if any_ else (f[1], f[2]) for f, any_ in zip(found, kinds)]
 
     def _exact_pairs(self, x: torch.Tensor, y: torch.Tensor, mi: torch.Tensor) -> torch.Tensor:
         """Strict interior of point (x[p], y[p]) in polygon mi[p], for P (point, polygon) pairs: (P,) bool."""
@@ -517,9 +662,7 @@ class PolygonIndex:
         bb = self.bbox[mi]
         inb = (x >= bb[:, 0]) & (x <= bb[:, 2]) & (y >= bb[:, 1]) & (y <= bb[:, 3])
         # the slab of every pair: one search in the global y table, one gather of the local slab
-        uq = (
-            torch.searchsorted(self.global_y, y.contiguous(), right=True) - 1
-        )  # (P,) global slab, -1 below all vertices
+        uq = self._global_slab_of(y.contiguous(), mi)  # (P,) global slab, -1 below all vertices
         sj = torch.where(uq >= 0, self.global_slab[mi, uq.clamp(min=0)].long(), torch.full_like(uq, -1))  # (P,)
         valid = (sj >= 0) & inb
         sc = sj.clamp(min=0)
@@ -536,6 +679,24 @@ class PolygonIndex:
             extra = self._on_edges(below, x[pv], y[pv]) | self._on_edges(self.horiz_edges[mi[pv]], x[pv], y[pv])
             on[pv] = on[pv] | extra
         return inside & ~on & inb
+
+    def _global_slab_of(self, y: torch.Tensor, mi: torch.Tensor) -> torch.Tensor:
+        """(P,) the global slab of each query y (the row of its polygon's scene in a stack), -1 below them all."""
+        if self.polygon_scene is None:
+            return torch.searchsorted(self.global_y, y, right=True) - 1
+        # one row of queries per scene, +inf padded, for the batched search; then back to the pairs' order
+        scene = self.polygon_scene.index_select(0, mi)
+        order = torch.argsort(scene, stable=True)
+        sorted_scene = scene.index_select(0, order)
+        counts = torch.bincount(sorted_scene, minlength=self.global_y.shape[0])
+        pos = torch.arange(len(y), device=y.device) - (torch.cumsum(counts, 0) - counts).index_select(0, sorted_scene)
+        width = int(counts.max()) if len(y) else 0
+        rows = torch.full((self.global_y.shape[0], width), torch.inf, dtype=y.dtype, device=y.device)
+        rows[sorted_scene, pos] = y.index_select(0, order)
+        found = torch.searchsorted(self.global_y, rows, right=True)[sorted_scene, pos]
+        out = torch.empty_like(found)
+        out[order] = found
+        return out - 1
 
     def _endpoints(self) -> tuple[torch.Tensor, ...]:
         """Edge endpoint coordinates as four contiguous (G + 1,) columns; the last row is a dummy for id -1."""
