@@ -4,8 +4,9 @@ The host's speed drifts by 10-20 % between processes and within minutes, more th
 separate-process A/B needs many alternating runs. Here the old checkout's package is copied under another name
 (``prodrive_old``, its imports rewritten), both build the same scenes from the same files, and their calls alternate:
 drift hits both alike. Each row: the minimum and median over ``--calls`` calls of each, after ``--warmup`` calls each
-(the warm-up builds the scenes' cell grids, as a long-lived cache of scenes holds them), ms per trajectory, and the
-new / old ratio of the minima.
+(the warm-up builds the scenes' cell grids, as a long-lived cache of scenes holds them), ms per trajectory, the
+new / old ratio of the minima and the median over the pairs of adjacent calls of new / old (the steadiest figure
+when the host's speed changes from second to second).
 
 Usage: python benchmarks/bench_ab.py --old /tmp/old/src [--calls 15] [--json PATH]
 (``git worktree add /tmp/old <rev>`` makes the old checkout.)
@@ -101,10 +102,11 @@ def main() -> None:
         for code, ts in times.items():
             row[f"{code}_min"], row[f"{code}_median"] = min(ts), statistics.median(ts)
         row["ratio"] = row["new_min"] / row["old_min"]
+        row["paired_ratio"] = statistics.median(n / o for n, o in zip(times["new"], times["old"]))
         out.append(row)
         print(
             f"{scenes:>7} {f'{b} x {k}':>10}  {row['old_min']:8.3f} / {row['old_median']:7.3f}  "
-            f"{row['new_min']:8.3f} / {row['new_median']:7.3f}  {row['ratio']:7.3f}"
+            f"{row['new_min']:8.3f} / {row['new_median']:7.3f}  {row['ratio']:7.3f}  {row['paired_ratio']:7.3f}"
         )
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n")

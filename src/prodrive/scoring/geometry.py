@@ -290,6 +290,13 @@ def _pad_steps(lo: torch.Tensor, hi: torch.Tensor, steps: int) -> tuple[torch.Te
     )
 
 
+def _empty_where_not(lo: torch.Tensor, hi: torch.Tensor, keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(..., 2) box bounds with the boxes where ``keep`` (...) is false made empty (+inf, -inf). The mask is
+    expanded to the bounds' shape first: ``where`` with a trailing broadcast dim is several times slower."""
+    full = keep[..., None].expand(lo.shape).contiguous()
+    return torch.where(full, lo, torch.inf), torch.where(full, hi, -torch.inf)
+
+
 def _row_overlap(a: tuple, ia: torch.Tensor, b: tuple, ib: torch.Tensor) -> torch.Tensor:
     """Whether boxes overlap, row against row: ``a`` / ``b`` are (lo, hi) pairs of (R, W, 2) bounds; rows ``ia`` of
     ``a`` against rows ``ib`` of ``b`` -> (P, W) bool. Whole rows are gathered (contiguous copies, faster than
@@ -353,15 +360,13 @@ def first_contacts(
     # an absent object (and a masked ego step) has an empty box, so no box test below can pass for it
     # object-major (B, A, F, 2), then the frames each step meets: (B, A, T, 2), contiguous per object (only the
     # bounds are gathered per step; the polygons of the few candidate pairs below)
-    omin = torch.where(valid[..., None], omin, torch.inf).transpose(1, 2)
-    omax = torch.where(valid[..., None], omax, -torch.inf).transpose(1, 2)
+    omin, omax = (x.transpose(1, 2) for x in _empty_where_not(omin, omax, valid))
     if frames is None:
         omin, omax = omin[:, :, :t].contiguous(), omax[:, :, :t].contiguous()
     else:
         omin, omax = omin.index_select(2, frames), omax.index_select(2, frames)
     if step_mask is not None:
-        emin = torch.where(step_mask[..., None], emin, torch.inf)
-        emax = torch.where(step_mask[..., None], emax, -torch.inf)
+        emin, emax = _empty_where_not(emin, emax, step_mask)
     n_frames = obj.shape[1]
     obj_flat = obj.reshape(-1, 8)  # (B * F * A, 8) object corners
 
@@ -381,13 +386,6 @@ def first_contacts(
             has = has_flat.view(b, k, a_n)
             first = torch.where(has, win.view(b, k, a_n), first)
         return has, first
-    # level 0: the boxes swept over the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
-    whole = (
-        (emax.amax(2)[:, :, None] >= omin.amin(2)[:, None]) & (omax.amax(2)[:, None] >= emin.amin(2)[:, :, None])
-    ).all(-1)
-    bi, ki, ai = nonzero(whole)  # (P0,) each
-    if len(bi) == 0:
-        return has, first
     # the step axis padded to whole chunks with empty boxes and made contiguous per ego proposal and per object, so a
     # chunk of steps is one row: ego (B * K, C, chunk, 2), objects (B * A, C, chunk, 2)
     n_chunks = -(-t // chunk)
@@ -395,9 +393,17 @@ def first_contacts(
     o_lo, o_hi = _pad_steps(omin.reshape(b * a_n, t, 2), omax.reshape(b * a_n, t, 2), n_chunks * chunk)
     e_steps = tuple(x.view(b * k * n_chunks, chunk, 2) for x in (e_lo, e_hi))
     o_steps = tuple(x.view(b * a_n * n_chunks, chunk, 2) for x in (o_lo, o_hi))
-    # level 1: the boxes swept per chunk of steps, for the surviving triples only; (P0, C)
+    # the boxes swept per chunk of steps (B * K, C, 2) / (B * A, C, 2), and over the whole horizon, from those
     e_chunks = (e_steps[0].amin(1).view(b * k, n_chunks, 2), e_steps[1].amax(1).view(b * k, n_chunks, 2))
     o_chunks = (o_steps[0].amin(1).view(b * a_n, n_chunks, 2), o_steps[1].amax(1).view(b * a_n, n_chunks, 2))
+    e_whole = (e_chunks[0].amin(1).view(b, k, 2), e_chunks[1].amax(1).view(b, k, 2))
+    o_whole = (o_chunks[0].amin(1).view(b, a_n, 2), o_chunks[1].amax(1).view(b, a_n, 2))
+    # level 0: the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
+    whole = ((e_whole[1][:, :, None] >= o_whole[0][:, None]) & (o_whole[1][:, None] >= e_whole[0][:, :, None])).all(-1)
+    bi, ki, ai = nonzero(whole)  # (P0,) each
+    if len(bi) == 0:
+        return has, first
+    # level 1: the chunks, for the surviving triples only; (P0, C)
     e_row, o_row = bi * k + ki, bi * a_n + ai  # (P0,)
     swept = _row_overlap(e_chunks, e_row, o_chunks, o_row)
     pi, ci = nonzero(swept)  # chunks ascend within a triple
@@ -415,27 +421,42 @@ def first_contacts(
     triple = (bc * k + kc) * a_n + ac
     _, counts = torch.unique_consecutive(triple, return_counts=True)  # (R,) candidates per run (triple)
     run_start = torch.cumsum(counts, 0) - counts
+    run_triple = triple.index_select(0, run_start)  # (R,)
+    o_rows = (bc * n_frames + (tc if frames is None else frames.index_select(0, tc))) * a_n + ac  # (P,) object rows
+    e_rows = None if callable(ego) else (bc * k + kc) * t + tc  # (P,) ego rows of a (B, K, T, 4, 2) tensor
+    ego_flat = None if callable(ego) else ego.reshape(-1, 8)
     alive = torch.arange(len(counts), device=triple.device)  # runs whose triple has no contact yet
+    run_done = torch.zeros(len(counts), dtype=torch.bool, device=triple.device)
     done = torch.zeros(b * k * a_n, dtype=torch.bool, device=emin.device)
     flat_first = first.view(-1)
     lo, width, longest = 0, 1, int(counts.max())
     while lo < longest and len(alive):
-        alive = alive[counts[alive] > lo]
-        take = torch.clamp(counts[alive], max=lo + width) - lo  # (R',) each run's candidates in this window
+        n_alive = counts.index_select(0, alive)
+        alive = alive.index_select(0, flat_nonzero(n_alive > lo))
+        take = torch.clamp(counts.index_select(0, alive), max=lo + width) - lo  # (R',) each run's candidates here
         run_of = torch.repeat_interleave(alive, take)
         within = torch.arange(len(run_of), device=triple.device) - torch.repeat_interleave(
             torch.cumsum(take, 0) - take, take
         )
-        sel = run_start[run_of] + lo + within  # candidates ranked lo .. lo + width - 1 in their run
-        hit = exact(bc[sel], kc[sel], tc[sel], ac[sel])
-        hs = sel[hit]
-        if len(hs):
-            new, win = _earliest(triple[hs], tc[hs], b * k * a_n)
-            flat_first[new] = win[new]
-            done |= new
-            hit_run = torch.zeros(len(counts), dtype=torch.bool, device=triple.device)
-            hit_run[run_of[hit]] = True
-            alive = alive[~hit_run[alive]]
+        sel = run_start.index_select(0, run_of) + lo + within  # candidates ranked lo .. lo + width - 1 in their run
+        if e_rows is None:
+            polys = ego(bc.index_select(0, sel), kc.index_select(0, sel), tc.index_select(0, sel))  # (P', 4, 2)
+        else:
+            polys = ego_flat.index_select(0, e_rows.index_select(0, sel)).view(-1, 4, 2)
+        hit = flat_nonzero(sat_intersects(polys, obj_flat.index_select(0, o_rows.index_select(0, sel)).view(-1, 4, 2)))
+        if len(hit):
+            # a run's first hit in this window is its first contact (the window's candidates ascend in time and the
+            # windows before had none): where the run id of the hits changes
+            hit_run = run_of.index_select(0, hit)
+            head = torch.ones(len(hit), dtype=torch.bool, device=hit.device)
+            head[1:] = hit_run[1:] != hit_run[:-1]
+            head = flat_nonzero(head)
+            runs = hit_run.index_select(0, head)
+            won = run_triple.index_select(0, runs)
+            flat_first[won] = tc.index_select(0, sel.index_select(0, hit.index_select(0, head)))
+            done[won] = True
+            run_done[runs] = True
+            alive = alive.index_select(0, flat_nonzero(~run_done.index_select(0, alive)))
         lo, width = lo + width, width * 2
     has = done.view(b, k, a_n)
     return has, first
