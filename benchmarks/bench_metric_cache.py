@@ -2,9 +2,12 @@
 writes) per scene, one process.
 
 Usage: python benchmarks/bench_metric_cache.py --data DIR [--split synthetic_test] [--scenes 100] [--passes 1]
-    [--json FILE]
+    [--old SRC] [--json FILE]
 With ``--passes P`` every scene is built P times (in P passes over all scenes, the inputs loaded once) and its fastest
-build counts: on a host whose speed drifts this is the steadier figure for an A/B.
+build counts: on a host whose speed drifts this is the steadier figure for an A/B. With ``--old SRC`` (the ``src/`` of
+another checkout, e.g. a ``git worktree``) that checkout's package builds every scene too, alternating with this one
+scene by scene in the same process (``bench_ab.py``), and both results are printed with the median of the per-scene
+new / old ratios.
 navsim v1.1's MetricCacheProcessor takes 0.22-0.30 s per scene on this machine kind (0.7-0.9 s with 80 objects),
 docs/scoring.md; navsim is not installed here, so that is a recorded reference, not a same-run baseline.
 """
@@ -12,8 +15,11 @@ docs/scoring.md; navsim is not installed here, so that is a recorded reference, 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import resource
+import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -21,11 +27,29 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from prodrive.data.loader import SceneLoader
-from prodrive.data.paths import data_paths
-from prodrive.data.scene_filter import load_scene_filter
 from prodrive.scoring.metric_cache import metric_cache_block
-from prodrive.scoring.navsim_inputs import metric_cache_inputs
+
+
+def _inputs(pkg: str, data: str, split: str, scenes: int) -> tuple[list, list, list]:
+    """Package ``pkg``'s metric-cache inputs of ``scenes`` evenly spaced scenes: (inputs, load seconds, objects)."""
+    paths_mod = importlib.import_module(f"{pkg}.data.paths")
+    loader_mod = importlib.import_module(f"{pkg}.data.loader")
+    filt = importlib.import_module(f"{pkg}.data.scene_filter")
+    nav = importlib.import_module(f"{pkg}.scoring.navsim_inputs")
+    paths, yaml_path = paths_mod.data_paths(data, split)
+    loader = loader_mod.SceneLoader(
+        paths.navsim_logs, paths.sensor_blobs, filt.load_scene_filter(yaml_path), maps_root=paths.maps_root
+    )
+    toks = loader.tokens[:: max(1, len(loader) // scenes)][:scenes]
+    loader.get_scene_from_token(toks[0])  # map load is per process, not per scene
+    t_load, n_obj, inputs = [], [], []
+    for tok in toks:
+        t0 = time.perf_counter()
+        scene = loader.get_scene_from_token(tok)
+        inputs.append(nav.metric_cache_inputs(scene))
+        t_load.append(time.perf_counter() - t0)
+        n_obj.append(len(inputs[-1][1][0]))
+    return inputs, t_load, n_obj
 
 
 def main() -> None:
@@ -34,30 +58,34 @@ def main() -> None:
     ap.add_argument("--split", default="synthetic_test")
     ap.add_argument("--scenes", type=int, default=100)
     ap.add_argument("--passes", type=int, default=1, help="builds per scene; its fastest counts")
+    ap.add_argument("--old", default=None, help="src/ of another checkout, built alternately in this process")
     ap.add_argument("--json", default="benchmarks/results/metric_cache.json")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    paths, yaml_path = data_paths(args.data, args.split)
-    loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), maps_root=paths.maps_root)
-    toks = loader.tokens[:: max(1, len(loader) // args.scenes)][: args.scenes]
-    loader.get_scene_from_token(toks[0])  # map load is per process, not per scene
-    t_load, n_obj, inputs = [], [], []
-    for tok in toks:
-        t0 = time.perf_counter()
-        scene = loader.get_scene_from_token(tok)
-        inputs.append(metric_cache_inputs(scene))
-        t_load.append(time.perf_counter() - t0)
-        n_obj.append(len(inputs[-1][1][0]))
-    builds = np.full((max(1, args.passes), len(toks)), np.inf)
-    for p in tqdm(range(len(builds)), desc="passes", disable=len(builds) == 1):
-        for i, inp in enumerate(inputs):
-            t1 = time.perf_counter()
-            metric_cache_block(*inp)
-            builds[p, i] = time.perf_counter() - t1
-    t_cache = builds.min(0)
+    versions = {"new": ("prodrive", metric_cache_block)}
+    if args.old:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from bench_ab import import_renamed
+
+        import_renamed(args.old)
+        versions = {
+            "old": ("prodrive_old", importlib.import_module("prodrive_old.scoring.metric_cache").metric_cache_block),
+            **versions,
+        }
+    prepared = {code: _inputs(pkg, args.data, args.split, args.scenes) for code, (pkg, _) in versions.items()}
+    _, t_load, n_obj = prepared["new"]
+    n = len(n_obj)
+    builds = {code: np.full((max(1, args.passes), n), np.inf) for code in versions}
+    for p in tqdm(range(max(1, args.passes)), desc="passes", disable=args.passes <= 1):
+        for i in range(n):
+            for code, (_, build) in versions.items():
+                t1 = time.perf_counter()
+                build(*prepared[code][0][i])
+                builds[code][p, i] = time.perf_counter() - t1
+    t_cache = builds["new"].min(0)
     res = {
-        "scenes": len(toks),
-        "passes": len(builds),
+        "scenes": n,
+        "passes": max(1, args.passes),
         "median_s_per_scene": float(np.median(t_cache)),
         "p90_s_per_scene": float(np.percentile(t_cache, 90)),
         "median_scene_load_s": float(np.median(t_load)),
@@ -71,6 +99,15 @@ def main() -> None:
         f"{res['median_objects']:.0f} objects median; navsim reference 0.22-0.30 s/scene; max RSS "
         f"{res['max_rss_mb']:.0f} MB"
     )
+    if args.old:
+        old = builds["old"].min(0)
+        res["old_median_s_per_scene"] = float(np.median(old))
+        res["old_p90_s_per_scene"] = float(np.percentile(old, 90))
+        res["paired_ratio"] = statistics.median((t_cache / old).tolist())
+        print(
+            f"old ({args.old}): median {res['old_median_s_per_scene']:.3f} s/scene (p90 "
+            f"{res['old_p90_s_per_scene']:.3f}); new / old per scene, median {res['paired_ratio']:.3f}"
+        )
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
 

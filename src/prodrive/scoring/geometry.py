@@ -220,22 +220,22 @@ def corner_box(poly: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     )
 
 
-def _edge_normal(xs: torch.Tensor, ys: torch.Tensor, i: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`_axes`' normal of edge i of (V, P) vertex columns as an (nx, ny) pair of (P,) columns (the same
-    subtractions)."""
+def _edge_normals(xs: torch.Tensor, ys: torch.Tensor, edges: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`_axes`' normals of edges ``edges`` of (V, P) vertex columns: (nx, ny), (E, P) each (the same
+    subtractions: -(y[i + 1] - y[i]), x[i + 1] - x[i])."""
     v = xs.shape[0]
-    return -(ys[(i + 1) % v] - ys[i]), xs[(i + 1) % v] - xs[i]
+    i = torch.tensor(edges, device=xs.device)
+    j = (i + 1) % v
+    return -(ys.index_select(0, j) - ys.index_select(0, i)), xs.index_select(0, j) - xs.index_select(0, i)
 
 
-def _extent(
+def _extents(
     xs: torch.Tensor, ys: torch.Tensor, nx: torch.Tensor, ny: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`_project` of (V, P) vertex columns on one (P,) axis: min and max of ``x * nx + y * ny`` (P,) each."""
-    lo = hi = xs[0] * nx + ys[0] * ny
-    for i in range(1, xs.shape[0]):
-        p = xs[i] * nx + ys[i] * ny
-        lo, hi = torch.minimum(lo, p), torch.maximum(hi, p)
-    return lo, hi
+    """:func:`_project` of (V, P) vertex columns on (E, P) axes: min and max of ``x * nx + y * ny`` over the
+    vertices, (E, P) each (every projection is the same product and sum; min and max are exact)."""
+    p = xs[None] * nx[:, None] + ys[None] * ny[:, None]  # (E, V, P)
+    return p.amin(1), p.amax(1)
 
 
 def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -245,8 +245,9 @@ def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
     Each axis is projected with the same arithmetic as the dense test (``x * nx + y * ny``, exact min / max) and a
     pair is separated iff some axis of the full set separates it, so every answer is the dense test's bit for bit.
-    The polygons are held as (V, P) coordinate columns and every axis is one elementwise pass (reductions over the
-    4 vertices or 8 axes of tiny trailing dims cost several times more).
+    The polygons are held as (V, P) coordinate columns and a pass is a handful of ops over its (axes, vertices, P)
+    projections (reductions over tiny trailing dims cost several times more; one op per vertex and axis cost the
+    kernel launches).
 
     Args:
         a: (P, Va, 2), b: (P, Vb, 2) convex polygons (vertices in order).
@@ -260,20 +261,19 @@ def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     cols = [c.t().contiguous() for c in (a[..., 0], a[..., 1], b[..., 0], b[..., 1])]  # (V, P) each
     alive = torch.arange(a.shape[0], device=a.device)  # pairs no axis has separated yet
     na, nb = a.shape[1], b.shape[1]
-    for which, edges in ((0, (0, 1)), (1, (0, 1)), (0, range(2, na)), (1, range(2, nb))):
+    for which, edges in ((0, [0, 1]), (1, [0, 1]), (0, list(range(2, na))), (1, list(range(2, nb)))):
+        if not edges:
+            continue
         ax, ay, bx, by = cols
-        px, py = (ax, ay) if which == 0 else (bx, by)
-        sep = torch.zeros(ax.shape[1], dtype=torch.bool, device=ax.device)
-        for i in edges:
-            nx, ny = _edge_normal(px, py, i)
-            a_lo, a_hi = _extent(ax, ay, nx, ny)
-            b_lo, b_hi = _extent(bx, by, nx, ny)
-            sep |= ((a_hi < b_lo) | (b_hi < a_lo)) & ~((nx == 0) & (ny == 0))  # a zero axis never separates
+        nx, ny = _edge_normals(*((ax, ay) if which == 0 else (bx, by)), edges)  # (E, P)
+        a_lo, a_hi = _extents(ax, ay, nx, ny)
+        b_lo, b_hi = _extents(bx, by, nx, ny)
+        sep = (((a_hi < b_lo) | (b_hi < a_lo)) & ~((nx == 0) & (ny == 0))).any(0)  # a zero axis never separates
         keep = flat_nonzero(~sep)
         if len(keep) == 0:
             return out
         if len(keep) < len(alive):
-            alive, cols = alive[keep], [c[:, keep] for c in cols]
+            alive, cols = alive.index_select(0, keep), [c.index_select(1, keep) for c in cols]
     out[alive] = True
     return out
 
