@@ -35,17 +35,18 @@ def translate_lon_and_lat(centers: torch.Tensor, headings: torch.Tensor, lon: fl
     return centers + torch.stack([dx, dy], dim=-1)
 
 
-def ego_coords(states: torch.Tensor, vehicle: VehicleParameters) -> torch.Tensor:
+def ego_coords(states: torch.Tensor, vehicle: VehicleParameters, heading_cos_sin: tuple | None = None) -> torch.Tensor:
     """Ego box corners and centre from rear-axle states (navsim ``state_array_to_coords_array``).
 
     Args:
         states: (..., 11) state arrays (``StateIndex``); global frame.
+        heading_cos_sin: :func:`heading_cos_sin` of ``states`` if the caller has it.
 
     Returns:
         (..., 5, 2) FL, RL, RR, FR, centre [m].
     """
     h = states[..., StateIndex.HEADING]
-    c, s = torch.cos(h), torch.sin(h)
+    c, s = heading_cos_sin_of(states) if heading_cos_sin is None else heading_cos_sin
     r2c = vehicle.rear_axle_to_center
     centers = states[..., : StateIndex.HEADING] + torch.stack([r2c * c, r2c * s], dim=-1)
     hl, hw = vehicle.half_length, vehicle.half_width
@@ -56,6 +57,14 @@ def ego_coords(states: torch.Tensor, vehicle: VehicleParameters) -> torch.Tensor
     out[..., BBCoordsIndex.REAR_LEFT, :] = translate_lon_and_lat(centers, h, -hl, hw)
     out[..., BBCoordsIndex.REAR_RIGHT, :] = translate_lon_and_lat(centers, h, -hl, -hw)
     return out
+
+
+def heading_cos_sin_of(states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """cos and sin of the heading column of (..., 11) states, (...) each. The column is a strided view, which
+    torch's transcendental kernels take element by element (their vectorised path may round the last bit
+    differently), so every metric that needs them takes these (computed once per call) to keep one set of bits."""
+    h = states[..., StateIndex.HEADING]
+    return torch.cos(h), torch.sin(h)
 
 
 def _axes(poly: torch.Tensor) -> torch.Tensor:

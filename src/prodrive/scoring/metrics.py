@@ -19,6 +19,7 @@ from prodrive.scoring.geometry import (
     convex_intersects,
     corner_box,
     first_contacts,
+    heading_cos_sin_of,
     is_agent_ahead,
     is_agent_behind,
     project_on_linestring,
@@ -225,14 +226,23 @@ def ego_progress_raw(coords: torch.Tensor, centerline: torch.Tensor) -> torch.Te
 
 
 def time_to_collision(
-    coords, states, areas, in_intersection, batch: SceneBatch, config: PDMScorerConfig, interval: float
+    coords,
+    states,
+    areas,
+    in_intersection,
+    batch: SceneBatch,
+    config: PDMScorerConfig,
+    interval: float,
+    heading_cos_sin: tuple | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """TTC in {0, 1} per proposal, the first violating step and that object's index (-1 if none); (B, N) each."""
+    """TTC in {0, 1} per proposal, the first violating step and that object's index (-1 if none); (B, N) each.
+
+    ``heading_cos_sin``: :func:`~prodrive.scoring.geometry.heading_cos_sin_of` of ``states`` if the caller has it.
+    """
     b, n, t = coords.shape[:3]
     speed = torch.hypot(states[..., StateIndex.VELOCITY_X], states[..., StateIndex.VELOCITY_Y])  # (B, N, T)
-    dxy = torch.stack(
-        [torch.cos(states[..., StateIndex.HEADING]) * speed, torch.sin(states[..., StateIndex.HEADING]) * speed], -1
-    )
+    cos_h, sin_h = heading_cos_sin_of(states) if heading_cos_sin is None else heading_cos_sin
+    dxy = torch.stack([cos_h * speed, sin_h * speed], -1)
     ego = coords[..., :4, :]
     rear = states[..., :3]
     fault_area = areas[..., EgoAreaIndex.MULTIPLE_LANES] | areas[..., EgoAreaIndex.NON_DRIVABLE_AREA] | in_intersection
@@ -250,10 +260,9 @@ def time_to_collision(
         )
 
     frames = (torch.arange(t, device=coords.device)[:, None] + offs[None]).reshape(-1)  # (T*4,)
-    # bounds of the projected boxes = the ego bounds shifted (rounding is monotone, so this is exact)
+    # bounds of the projected boxes = the ego bounds shifted (rounding is monotone, so this is exact), (B, N, T, 4, 2)
     emin, emax = corner_box(ego)  # (B, N, T, 2)
-    shift = dxy[..., None, :] * dts[:, None]  # (B, N, T, 4 offsets, 2)
-    pmin, pmax = (e[..., None, :] + shift for e in (emin, emax))
+    pmin, pmax = (torch.stack([e + dxy * dt for dt in dts.tolist()], -2) for e in (emin, emax))
     # only steps where the ego moves can violate; (B, N, A) first contact at step index t * 4 + offset
     moving = (speed >= config.stopped_speed_threshold)[..., None].expand(b, n, t, n_off).reshape(b, n, t * n_off)
     has, first = first_contacts(

@@ -9,7 +9,7 @@ import torch
 from prodrive.datatypes.enums import PoseIndex  # noqa: F401  (documents the pose column order)
 from prodrive.scoring.comfort import COMFORT_TERMS, comfort_terms
 from prodrive.scoring.config import INTERVAL, PACIFICA, PDMScorerConfig, VehicleParameters
-from prodrive.scoring.geometry import ego_coords
+from prodrive.scoring.geometry import ego_coords, heading_cos_sin_of
 from prodrive.scoring.interpolate import reference_poses
 from prodrive.scoring.metrics import (
     drivable_area_compliance,
@@ -109,10 +109,11 @@ def proposal_metrics(
     states: torch.Tensor, batch: SceneBatch, config: PDMScorerConfig, vehicle: VehicleParameters
 ) -> ProposalMetrics:
     """All metrics of (B, N, 41, 11) simulated states in B scenes."""
-    coords = ego_coords(states, vehicle)  # (B, N, 41, 5, 2) global
+    cos_sin = heading_cos_sin_of(states)  # (B, N, 41) each
+    coords = ego_coords(states, vehicle, cos_sin)  # (B, N, 41, 5, 2) global
     areas, in_inter = ego_areas(coords, states, batch)
     nc, c_t, c_a = no_at_fault_collisions(coords, states, areas, batch)
-    ttc, t_t, t_a = time_to_collision(coords, states, areas, in_inter, batch, config, INTERVAL)
+    ttc, t_t, t_a = time_to_collision(coords, states, areas, in_inter, batch, config, INTERVAL, cos_sin)
     terms = comfort_terms(states)
     comfort = torch.stack([terms[k] for k in COMFORT_TERMS], -1).all(-1)
     return ProposalMetrics(
