@@ -418,11 +418,12 @@ def first_contacts(
     pi, ci = nonzero(swept)  # chunks ascend within a triple
     if len(pi) == 0:
         return has, first
-    bi, ki, ai = bi[pi], ki[pi], ai[pi]
+    bi, ki, ai = (x.index_select(0, pi) for x in (bi, ki, ai))
+    e_row, o_row = (x.index_select(0, pi) * n_chunks + ci for x in (e_row, o_row))  # (P1,) rows of the chunks
     # level 2: the per-step boxes of those chunks, (P1, chunk); padded steps never overlap
-    overlap = _row_overlap(e_steps, e_row[pi] * n_chunks + ci, o_steps, o_row[pi] * n_chunks + ci)
-    pi, si = nonzero(overlap)
-    bc, kc, tc, ac = bi[pi], ki[pi], ci[pi] * chunk + si, ai[pi]  # candidate pairs (P,)
+    pi, si = nonzero(_row_overlap(e_steps, e_row, o_steps, o_row))
+    bc, kc, ac = (x.index_select(0, pi) for x in (bi, ki, ai))
+    tc = ci.index_select(0, pi) * chunk + si  # candidate pairs (P,)
     if len(bc) == 0:
         return has, first
     # the candidates are in (triple, step) order already: triples come out of level 0 in (b, k, a) order, chunks
