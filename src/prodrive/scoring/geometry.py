@@ -27,12 +27,25 @@ def principal_value(angle: torch.Tensor) -> torch.Tensor:
     return torch.remainder(angle + math.pi, 2.0 * math.pi) - math.pi
 
 
-def translate_lon_and_lat(centers: torch.Tensor, headings: torch.Tensor, lon: float, lat: float) -> torch.Tensor:
-    """navsim ``translate_lon_and_lat`` (same operation order: lat * cos(h + pi/2) + lon * cos(h))."""
-    hp = headings + HALF_PI
-    dx = (lat * torch.cos(hp)) + (lon * torch.cos(headings))
-    dy = (lat * torch.sin(hp)) + (lon * torch.sin(headings))
+def translate_lon_and_lat(
+    centers: torch.Tensor, headings: torch.Tensor, lon: float, lat: float, trig: tuple | None = None
+) -> torch.Tensor:
+    """navsim ``translate_lon_and_lat`` (same operation order: lat * cos(h + pi/2) + lon * cos(h)).
+
+    ``trig``: :func:`_lon_lat_trig` of ``headings`` if the caller has it (several offsets from the same headings).
+    """
+    cos_hp, sin_hp, cos_h, sin_h = _lon_lat_trig(headings) if trig is None else trig
+    dx = (lat * cos_hp) + (lon * cos_h)
+    dy = (lat * sin_hp) + (lon * sin_h)
     return centers + torch.stack([dx, dy], dim=-1)
+
+
+def _lon_lat_trig(headings: torch.Tensor, cos_sin: tuple | None = None) -> tuple[torch.Tensor, ...]:
+    """cos(h + pi/2), sin(h + pi/2), cos(h), sin(h) as :func:`translate_lon_and_lat` takes them (``cos_sin``: cos(h)
+    and sin(h) of the same tensor, if the caller has them: the same inputs give the same bits)."""
+    hp = headings + HALF_PI
+    cos_h, sin_h = (torch.cos(headings), torch.sin(headings)) if cos_sin is None else cos_sin
+    return torch.cos(hp), torch.sin(hp), cos_h, sin_h
 
 
 def ego_coords(states: torch.Tensor, vehicle: VehicleParameters, heading_cos_sin: tuple | None = None) -> torch.Tensor:
@@ -50,12 +63,13 @@ def ego_coords(states: torch.Tensor, vehicle: VehicleParameters, heading_cos_sin
     r2c = vehicle.rear_axle_to_center
     centers = states[..., : StateIndex.HEADING] + torch.stack([r2c * c, r2c * s], dim=-1)
     hl, hw = vehicle.half_length, vehicle.half_width
+    trig = _lon_lat_trig(h, (c, s))  # the four corners' translations share their sines and cosines
     out = torch.empty(states.shape[:-1] + (5, 2), dtype=states.dtype, device=states.device)
     out[..., BBCoordsIndex.CENTER, :] = centers
-    out[..., BBCoordsIndex.FRONT_LEFT, :] = translate_lon_and_lat(centers, h, hl, hw)
-    out[..., BBCoordsIndex.FRONT_RIGHT, :] = translate_lon_and_lat(centers, h, hl, -hw)
-    out[..., BBCoordsIndex.REAR_LEFT, :] = translate_lon_and_lat(centers, h, -hl, hw)
-    out[..., BBCoordsIndex.REAR_RIGHT, :] = translate_lon_and_lat(centers, h, -hl, -hw)
+    out[..., BBCoordsIndex.FRONT_LEFT, :] = translate_lon_and_lat(centers, h, hl, hw, trig)
+    out[..., BBCoordsIndex.FRONT_RIGHT, :] = translate_lon_and_lat(centers, h, hl, -hw, trig)
+    out[..., BBCoordsIndex.REAR_LEFT, :] = translate_lon_and_lat(centers, h, -hl, hw, trig)
+    out[..., BBCoordsIndex.REAR_RIGHT, :] = translate_lon_and_lat(centers, h, -hl, -hw, trig)
     return out
 
 
