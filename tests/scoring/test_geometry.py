@@ -247,6 +247,8 @@ def test_a_grid_batch_of_several_scenes_answers_each_scene_as_its_own_slab_test(
     for s, shift in enumerate(((0.0, 0.0), (15.0, -10.0), (-40.0, 1e3))):  # the first two overlap
         polys = [shapely.Point(rng.uniform(-20, 20, 2)).buffer(rng.uniform(3, 12), 8) for _ in range(3 + 2 * s)]
         polys.append(shapely.box(-30, -6, 30, 6).difference(shapely.box(-2, -2, 2, 2)))
+        if s == 2:  # more than 127 polygons: that scene's tables are int16, the others' int8
+            polys += [shapely.box(x, y, x + 1.5, y + 1.5) for x in range(-24, 24, 4) for y in range(-24, 24, 4)]
         polys = [shapely.affinity.translate(p, *shift) for p in polys]
         edges = [np.concatenate([np.stack([r, np.roll(r, -1, 0)], 1) for r in _rings(p)]) for p in polys]
         scenes.append(PolygonIndex.build(edges))
@@ -254,6 +256,7 @@ def test_a_grid_batch_of_several_scenes_answers_each_scene_as_its_own_slab_test(
         p = np.concatenate([rng.uniform(-80, 80, (2900, 2)) + shift, verts])  # some beyond the 64 m window
         pts.append(torch.tensor(p))
     m = max(i.num_polygons for i in scenes)
+    assert m > 127
     masks = torch.tensor(rng.random((3, 3, m)) < 0.7)
     grids = GridBatch(scenes, [(0.0, 0.0), (15.0, -10.0), (-40.0, 1e3)], masks, (True, False, True))
     rows = [torch.arange(0, 3000, 2), torch.arange(1000), None]

@@ -106,10 +106,10 @@ class CellGrid:
         return table
 
     def sole_table(self, keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Two (4 nx ny + 1,) int16 per quadrant, for the polygons ``keep`` (M,) bool (cached per mask): the
-        polygons that hold the whole quadrant (-1 padded) where they are at most two and no other polygon's edge
-        comes near it; the first is -2 elsewhere (the entries and the exact test decide) and -3 at the last entry,
-        outside the window (:meth:`quadrant_keys`)."""
+        """Two (4 nx ny + 1,) int8 per quadrant (int16 for more than 127 polygons), for the polygons ``keep`` (M,)
+        bool (cached per mask): the polygons that hold the whole quadrant (-1 padded) where they are at most two and
+        no other polygon's edge comes near it; the first is -2 elsewhere (the entries and the exact test decide) and
+        -3 at the last entry, outside the window (:meth:`quadrant_keys`)."""
         key = b"sole" + keep.cpu().numpy().tobytes()
         table = self._subsets.get(key)
         if table is None:
@@ -127,9 +127,10 @@ class CellGrid:
             first = torch.where(undecided, -2, torch.where(count >= 1, lo, -1))
             second = torch.where(~undecided & (count == 2), hi, -1)
             outside = torch.tensor([-3], device=keep.device)
+            dtype = torch.int8 if len(keep) <= 127 else torch.int16  # polygon ids and the codes -1 .. -3
             table = self._subsets[key] = (
-                torch.cat([first, outside]).to(torch.int16),
-                torch.cat([second, outside * 0 - 1]).to(torch.int16),
+                torch.cat([first, outside]).to(dtype),
+                torch.cat([second, outside * 0 - 1]).to(dtype),
             )
         return table
 
@@ -189,6 +190,8 @@ class GridBatch:
                 g.any_table(masks[i, j, : idx.num_polygons]) if any_ else g.sole_table(masks[i, j, : idx.num_polygons])
                 for i, (g, idx) in enumerate(zip(grids, indices))
             ]
+            if not any_ and len({t[0].dtype for t in per}) > 1:  # int8 and int16 scenes: all as int16
+                per = [tuple(x.to(torch.int16) for x in t) for t in per]
             self.tables.append(_cat(per) if any_ else tuple(_cat(t) for t in zip(*per)))
         # the cells' entries of every scene, one table: cell id = cell_base[scene] + ix * ny + iy
         counts = [int(g.start[-1]) for g in grids]
