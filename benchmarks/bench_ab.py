@@ -8,13 +8,16 @@ drift hits both alike. Each row: the minimum and median over ``--calls`` calls o
 new / old ratio of the minima and the median over the pairs of adjacent calls of new / old (the steadiest figure
 when the host's speed changes from second to second).
 
-Usage: python benchmarks/bench_ab.py --old /tmp/old/src [--calls 15] [--json PATH]
+Usage: python benchmarks/bench_ab.py --old /tmp/old/src [--calls 15] [--fresh-batch] [--json PATH]
+(``--fresh-batch``: every call gets a new SceneBatch of the same prepared scenes, as each training or evaluation step
+collates its own, so nothing a batch caches carries over.)
 (``git worktree add /tmp/old <rev>`` makes the old checkout.)
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import json
 import re
@@ -73,6 +76,9 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=15)
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--rows", default="all", help="comma-separated scenes:BxK, e.g. dense:16x64 (default all)")
+    ap.add_argument(
+        "--fresh-batch", action="store_true", help="a new SceneBatch of the same scenes per call (no per-batch caches)"
+    )
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -95,6 +101,8 @@ def main() -> None:
         times: dict[str, list[float]] = {"old": [], "new": []}
         for _ in range(args.calls):
             for code, (props, batch, scoring, cfg) in versions.items():
+                if args.fresh_batch:  # the same (prepared) scenes, a new batch: what a training step collates
+                    batch = type(batch)(**{f.name: getattr(batch, f.name) for f in dataclasses.fields(batch)})
                 t0 = time.perf_counter()
                 scoring.score_proposals(props, batch, cfg)
                 times[code].append(1000 * (time.perf_counter() - t0) / (b * k))

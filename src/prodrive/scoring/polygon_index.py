@@ -155,6 +155,14 @@ class CellGrid:
         return ok, qi, self.polys.index_select(0, j).long(), state
 
 
+def _gather_rows(tables: list[torch.Tensor], keys: torch.Tensor) -> torch.Tensor:
+    """Scene b's ``keys[b]`` looked up in ``tables[b]``, flattened to (B * Q,) (int8 and int16 tables: int16)."""
+    dtype = torch.int16 if len({t.dtype for t in tables}) > 1 else tables[0].dtype
+    if len(tables) == 1:
+        return tables[0].index_select(0, keys[0])
+    return torch.stack([t.index_select(0, k).to(dtype) for t, k in zip(tables, keys)]).view(-1)
+
+
 def _cat(tensors: list[torch.Tensor]) -> torch.Tensor:
     """``torch.cat`` that hands a single tensor back as it is (no copy)."""
     return tensors[0] if len(tensors) == 1 else torch.cat(tensors)
@@ -178,30 +186,28 @@ class GridBatch:
         self.indices, self.any_sets = indices, any_sets
         self.masks = masks
         col = lambda v: torch.tensor(v, dtype=torch.long, device=dev)[:, None]  # noqa: E731  (B, 1)
-        n_q = [4 * g.nx * g.ny for g in grids]
-        q_base = np.cumsum([0] + [n + 1 for n in n_q])[:-1]  # each scene's tables, its sentinel last
         self.origin = torch.stack([g.origin for g in grids])  # (B, 2)
         self.half = 0.5 * grids[0].cell
         self.nx2, self.ny2 = col([2 * g.nx for g in grids]), col([2 * g.ny for g in grids])
-        self.q_base, self.sentinel = col(q_base), col(q_base + np.asarray(n_q))
-        self.tables = []
-        for j, any_ in enumerate(any_sets):
-            per = [
+        self.sentinel = col([4 * g.nx * g.ny for g in grids])  # each scene's tables end in "outside the window"
+        # per set, every scene's table (kept where the grid keeps it: gathered per scene, not copied per batch)
+        self.tables = [
+            [
                 g.any_table(masks[i, j, : idx.num_polygons]) if any_ else g.sole_table(masks[i, j, : idx.num_polygons])
                 for i, (g, idx) in enumerate(zip(grids, indices))
             ]
-            if not any_ and len({t[0].dtype for t in per}) > 1:  # int8 and int16 scenes: all as int16
-                per = [tuple(x.to(torch.int16) for x in t) for t in per]
-            self.tables.append(_cat(per) if any_ else tuple(_cat(t) for t in zip(*per)))
+            for j, any_ in enumerate(any_sets)
+        ]
         # the cells' entries of every scene, one table: cell id = cell_base[scene] + ix * ny + iy
         counts = [int(g.start[-1]) for g in grids]
         e_base = np.cumsum([0] + counts)
-        self.start = torch.cat(
-            [g.start[:-1].long() + int(e) for g, e in zip(grids, e_base[:-1])] + [col([e_base[-1]])[0]]
-        )
+        self.start = _cat(
+            [g.start[:-1] + int(e) for g, e in zip(grids, e_base[:-1])]
+            + [torch.tensor([e_base[-1]], dtype=torch.int32, device=dev)]
+        )  # int32 offsets
         self.cell_base = col(np.cumsum([0] + [g.nx * g.ny for g in grids])[:-1])[:, 0]
         self.nx, self.ny = col([g.nx for g in grids])[:, 0], col([g.ny for g in grids])[:, 0]
-        self.polys = _cat([g.polys for g in grids]).long()
+        self.polys = _cat([g.polys for g in grids])  # int16, scene-local ids
         self.quadrant_state = _cat([g.quadrant_state for g in grids]).view(-1)
         # every scene's polygons in one index for the exact test: scene b's polygon m is poly_base[b] + m
         self.stacked = PolygonIndex.stack(indices)
@@ -223,18 +229,18 @@ class GridBatch:
         sx = torch.floor((points[..., 0] - self.origin[:, :1]) / self.half).long()  # (B, Q) as CellGrid.quadrant_keys
         sy = torch.floor((points[..., 1] - self.origin[:, 1:]) / self.half).long()
         ok = (sx >= 0) & (sx < self.nx2) & (sy >= 0) & (sy < self.ny2)
-        key = torch.where(ok, sx * self.ny2 + sy + self.q_base, self.sentinel)  # (B, Q) into the stacked tables
+        key = torch.where(ok, sx * self.ny2 + sy, self.sentinel)  # (B, Q) into each scene's tables
         out, open_sets = [], []  # per set: its open (undecided or outside) points as flat (scene * Q_j + row) indices
         for j, (cols, any_) in enumerate(zip(rows, self.any_sets)):
-            kj = (key if cols is None else key.index_select(1, cols)).reshape(-1)  # (B * Q_j,)
+            kj = key if cols is None else key.index_select(1, cols)  # (B, Q_j)
             qj = q if cols is None else len(cols)
             if any_:
-                state = self.tables[j].index_select(0, kj)
+                state = _gather_rows(self.tables[j], kj)  # (B * Q_j,)
                 out.append((state == 1).view(b, qj))
                 open_ = flat_nonzero(state >= 2)
                 outside = state.index_select(0, open_) == 3
             else:
-                first, second = (t.index_select(0, kj) for t in self.tables[j])
+                first, second = (_gather_rows([t[c] for t in self.tables[j]], kj) for c in (0, 1))
                 q1, q2 = flat_nonzero(first >= 0), flat_nonzero(second >= 0)
                 hits = [(q1, first.index_select(0, q1).long()), (q2, second.index_select(0, q2).long())]
                 out.append(hits)
@@ -251,13 +257,13 @@ class GridBatch:
             px, py = sx[scene, col_], sy[scene, col_]
             ix, iy = torch.div(px, 2, rounding_mode="floor"), torch.div(py, 2, rounding_mode="floor")
             cell = self.cell_base[scene] + ix * self.ny[scene] + iy
-            lo = self.start[cell]
-            n = self.start[cell + 1] - lo
+            lo = self.start.index_select(0, cell).long()
+            n = self.start.index_select(0, cell + 1).long() - lo
             pi = torch.repeat_interleave(torch.arange(len(und), device=und.device), n)
             e = lo[pi] + torch.arange(len(pi), device=und.device) - (torch.cumsum(n, 0) - n)[pi]
             quad = ((px - 2 * ix) * 2 + (py - 2 * iy)).index_select(0, pi)
             state = self.quadrant_state.index_select(0, e * 4 + quad)
-            poly = self.polys.index_select(0, e)
+            poly = self.polys.index_select(0, e).long()
             keep = flat_nonzero(self.masks[scene[pi], j, poly] & (state != 0))
             pi, poly, state = pi[keep], poly[keep], state[keep]
             if not self.any_sets[j]:  # whole-quadrant entries are hits (an "any" set has none: its table said 1)
