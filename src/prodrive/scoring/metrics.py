@@ -68,7 +68,7 @@ def ego_areas(coords: torch.Tensor, states: torch.Tensor, batch: SceneBatch) -> 
     if on_grid:
         # the scenes whose cell grids answer: one pass over all of them through the per-quadrant tables ("some
         # drivable area holds the corner", "some on-route lane the centre", "some intersection the rear axle", the
-        # lanes holding each corner), one exact test per scene
+        # lanes holding each corner), one exact test for all of them
         grids = _grid_batch(batch, on_grid, torch.stack([drivable, lanes, on_route, is_inter], 1))
         rows = torch.arange(6 * s_all, device=dev).view(s_all, 6)
         corners = rows[:, :4].reshape(-1)  # (4 S,) state-major

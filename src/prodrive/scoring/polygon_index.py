@@ -11,7 +11,9 @@ grid over the polygons is classified once per scene, per (cell, polygon), as ins
 passes within ``GRID_MARGIN`` of the cell). Every point of an inside / outside cell is at least that far from every
 edge, where the float crossing-number test is provably right, so it gets its cell's answer. A boundary (cell,
 polygon) pair is classified once more on its 2 x 2 quadrants the same way; only points in boundary quadrants go
-through the slab test (about half as many as boundary cells held). Both paths give the same bits.
+through the slab test (about half as many as boundary cells held). Both paths give the same bits. Per polygon set,
+the grid also keeps what each quadrant decides alone (some polygon holds all of it; the at most two that do), and a
+:class:`GridBatch` answers the points of many scenes and sets in one pass, with one exact test for all of them.
 """
 
 from __future__ import annotations
@@ -70,14 +72,6 @@ class CellGrid:
             )
         return sub
 
-    def quadrant_keys(self, px: torch.Tensor, py: torch.Tensor) -> torch.Tensor:
-        """(Q,) points -> (Q,) quadrant ids ``sx * 2 ny + sy``, or ``4 nx ny`` (the tables' last entry) outside the
-        window; the quadrant is :meth:`lookup`'s (the same arithmetic)."""
-        sx = torch.floor((px - self.origin[0]) / (0.5 * self.cell)).long()
-        sy = torch.floor((py - self.origin[1]) / (0.5 * self.cell)).long()
-        ok = (sx >= 0) & (sx < 2 * self.nx) & (sy >= 0) & (sy < 2 * self.ny)
-        return torch.where(ok, sx * (2 * self.ny) + sy, 4 * self.nx * self.ny)
-
     def _quadrant_entries(self, keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The entries of the polygons ``keep`` per quadrant: quadrant id, polygon id and state, (4 E,) each."""
         sub = self.subset(keep)
@@ -93,7 +87,7 @@ class CellGrid:
     def any_table(self, keep: torch.Tensor) -> torch.Tensor:
         """(4 nx ny + 1,) int8 per quadrant, for the polygons ``keep`` (M,) bool (cached per mask): 1 where one of
         them holds the whole quadrant, 0 where none comes near it, 2 otherwise (the exact test decides); the last
-        entry, 3, is outside the window (:meth:`quadrant_keys`)."""
+        entry, 3, is outside the window."""
         key = b"any" + keep.cpu().numpy().tobytes()
         table = self._subsets.get(key)
         if table is None:
@@ -109,7 +103,7 @@ class CellGrid:
         """Two (4 nx ny + 1,) int8 per quadrant (int16 for more than 127 polygons), for the polygons ``keep`` (M,)
         bool (cached per mask): the polygons that hold the whole quadrant (-1 padded) where they are at most two and
         no other polygon's edge comes near it; the first is -2 elsewhere (the entries and the exact test decide) and
-        -3 at the last entry, outside the window (:meth:`quadrant_keys`)."""
+        -3 at the last entry, outside the window."""
         key = b"sole" + keep.cpu().numpy().tobytes()
         table = self._subsets.get(key)
         if table is None:
@@ -133,26 +127,6 @@ class CellGrid:
                 torch.cat([second, outside * 0 - 1]).to(dtype),
             )
         return table
-
-    def lookup(
-        self, px: torch.Tensor, py: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(Q,) points -> whether each lies in the window (Q,), and the entries of their cells as a sparse list:
-        point index, polygon id and state (0 outside, 1 inside, 2 boundary: the exact test decides), (E,) each."""
-        # quadrant indices first; the cell is their half (dividing by a power of two is exact, so both agree)
-        sx = torch.floor((px - self.origin[0]) / (0.5 * self.cell)).long()
-        sy = torch.floor((py - self.origin[1]) / (0.5 * self.cell)).long()
-        ix, iy = torch.div(sx, 2, rounding_mode="floor"), torch.div(sy, 2, rounding_mode="floor")
-        ok = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
-        cell = ix.clamp(0, self.nx - 1) * self.ny + iy.clamp(0, self.ny - 1)
-        lo = self.start[cell].long()
-        n = (self.start[cell + 1].long() - lo) * ok  # (Q,) entries of each point's cell, none outside the window
-        qi = torch.repeat_interleave(torch.arange(len(px), device=px.device), n)
-        first = torch.cumsum(n, 0) - n
-        j = lo[qi] + torch.arange(len(qi), device=px.device) - first[qi]
-        quad = (sx - 2 * ix) * 2 + (sy - 2 * iy)  # (Q,) each point's quadrant of its cell
-        state = self.quadrant_state.view(-1).index_select(0, j * 4 + quad.index_select(0, qi))
-        return ok, qi, self.polys.index_select(0, j).long(), state
 
 
 def _gather_rows(tables: list[torch.Tensor], keys: torch.Tensor) -> torch.Tensor:
@@ -226,7 +200,9 @@ class GridBatch:
             indexing the set's rows and the polygon the scene's own ids; in no particular order.
         """
         b, q = points.shape[:2]
-        sx = torch.floor((points[..., 0] - self.origin[:, :1]) / self.half).long()  # (B, Q) as CellGrid.quadrant_keys
+        # quadrant indices (B, Q); a point's cell is their half (dividing by a power of two is exact, so the grid's
+        # build and this lookup place every point alike)
+        sx = torch.floor((points[..., 0] - self.origin[:, :1]) / self.half).long()
         sy = torch.floor((points[..., 1] - self.origin[:, 1:]) / self.half).long()
         ok = (sx >= 0) & (sx < self.nx2) & (sy >= 0) & (sy < self.ny2)
         key = torch.where(ok, sx * self.ny2 + sy, self.sentinel)  # (B, Q) into each scene's tables
@@ -596,10 +572,9 @@ class PolygonIndex:
         rows: dict[bytes, list[int]] = {}
         for r in range(g):
             rows.setdefault((group_mask[r, :m] & keep).cpu().numpy().tobytes(), []).append(r)
+        dev = points.device
         ids = [
-            (torch.arange(0, q, g, device=points.device)[:, None] + torch.tensor(slots, device=points.device)).reshape(
-                -1
-            )
+            (torch.arange(0, q, g, device=dev)[:, None] + torch.tensor(slots, device=dev)).reshape(-1)
             for slots in rows.values()
         ]  # the points of each row set
         found = self.contains_many(
