@@ -277,3 +277,18 @@ def test_a_grid_batch_of_several_scenes_answers_each_scene_as_its_own_slab_test(
     local = torch.tensor(rng.integers(0, 3, len(q)))  # polygon 0..2 of the point's scene
     want = torch.cat([scenes[s]._exact_pairs(p[:, 0], p[:, 1], local[owner == s]) for s, p in enumerate(pts)])
     assert torch.equal(stacked._exact_pairs(q[:, 0], q[:, 1], base[owner] + local), want)
+
+
+def test_a_map_without_polygons_holds_no_point_on_either_path():
+    """A scene whose map lists no drivable polygon: every point is outside (navsim: nothing is drivable)."""
+    from prodrive.scoring.polygon_index import GridBatch
+
+    empty = PolygonIndex.build([])
+    square = np.array([[[0, 0], [4, 0]], [[4, 0], [4, 4]], [[4, 4], [0, 4]], [[0, 4], [0, 0]]], dtype=float)
+    box = PolygonIndex.build([square])
+    pts = torch.tensor([[1.0, 1.0], [2.0, 3.0], [9.0, 9.0]], dtype=torch.float64)
+    assert empty.contains(pts, use_grid=False).shape == (3, 0)
+    grids = GridBatch([empty, box], [(0.0, 0.0), (0.0, 0.0)], torch.ones((2, 2, 1), dtype=torch.bool), (True, False))
+    inside, (scene, point, poly) = grids.answer(torch.stack([pts, pts]), [None, None])
+    assert inside.tolist() == [[False, False, False], [True, True, False]]
+    assert scene.tolist() == [1, 1] and sorted(point.tolist()) == [0, 1] and poly.tolist() == [0, 0]

@@ -374,9 +374,9 @@ class PolygonIndex:
             slab_sets.append((rows, pos, offset + cols, counts))
             horiz.append((offset + h, h_y))
             offset += len(e)
-        L = max(1, max(len(s) for s in slabs))
+        L = max(1, max((len(s) for s in slabs), default=1))  # a map with no polygon gives an empty index
         S = max(1, max((int(c.max()) if len(c) else 0 for *_, c in slab_sets), default=1))
-        H = max(1, max(len(h[0]) for h in horiz))
+        H = max(1, max((len(h[0]) for h in horiz), default=1))
         slab_y = np.full((m, L), np.inf)
         slab_e = np.full((m, L, S), -1, dtype=np.int64)
         horiz_e = np.full((m, H), -1, dtype=np.int64)
