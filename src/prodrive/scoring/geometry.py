@@ -53,7 +53,7 @@ def ego_coords(states: torch.Tensor, vehicle: VehicleParameters, heading_cos_sin
 
     Args:
         states: (..., 11) state arrays (``StateIndex``); global frame.
-        heading_cos_sin: :func:`heading_cos_sin` of ``states`` if the caller has it.
+        heading_cos_sin: :func:`heading_cos_sin_of` of ``states`` if the caller has it.
 
     Returns:
         (..., 5, 2) FL, RL, RR, FR, centre [m].
@@ -392,11 +392,14 @@ def first_contacts(
         emin, emax = _empty_where_not(emin, emax, step_mask)
     n_frames = obj.shape[1]
     obj_flat = obj.reshape(-1, 8)  # (B * F * A, 8) object corners
+    ego_flat = None if callable(ego) else ego.reshape(-1, 8)  # (B * K * T, 8) ego corners
+
+    def object_rows(bi, ti, ai):  # rows of obj_flat of candidate (scene, step, object) pairs
+        return (bi * n_frames + (ti if frames is None else frames.index_select(0, ti))) * a_n + ai
 
     def exact(bi, ki, ti, ai):  # the separating-axis test of candidate (scene, proposal, step, object) pairs
-        polys = ego(bi, ki, ti) if callable(ego) else ego[bi, ki, ti]  # (P, 4, 2)
-        fr = ti if frames is None else frames[ti]
-        return sat_intersects(polys, obj_flat.index_select(0, (bi * n_frames + fr) * a_n + ai).view(-1, 4, 2))
+        polys = ego(bi, ki, ti) if callable(ego) else ego_flat.index_select(0, (bi * k + ki) * t + ti).view(-1, 4, 2)
+        return sat_intersects(polys, obj_flat.index_select(0, object_rows(bi, ti, ai)).view(-1, 4, 2))
 
     if b * k * a_n * t <= SMALL_CONTACT_TABLE:
         # few boxes (PDM-Closed's 15 proposals): the per-step box test as one dense table and every candidate exact;
@@ -446,9 +449,8 @@ def first_contacts(
     _, counts = torch.unique_consecutive(triple, return_counts=True)  # (R,) candidates per run (triple)
     run_start = torch.cumsum(counts, 0) - counts
     run_triple = triple.index_select(0, run_start)  # (R,)
-    o_rows = (bc * n_frames + (tc if frames is None else frames.index_select(0, tc))) * a_n + ac  # (P,) object rows
-    e_rows = None if callable(ego) else (bc * k + kc) * t + tc  # (P,) ego rows of a (B, K, T, 4, 2) tensor
-    ego_flat = None if callable(ego) else ego.reshape(-1, 8)
+    o_rows = object_rows(bc, tc, ac)  # (P,), once for the rounds
+    e_rows = None if callable(ego) else (bc * k + kc) * t + tc  # (P,) rows of ego_flat
     alive = torch.arange(len(counts), device=triple.device)  # runs whose triple has no contact yet
     run_done = torch.zeros(len(counts), dtype=torch.bool, device=triple.device)
     done = torch.zeros(b * k * a_n, dtype=torch.bool, device=emin.device)

@@ -144,9 +144,10 @@ def _cat(tensors: list[torch.Tensor]) -> torch.Tensor:
 
 class GridBatch:
     """The cell grids of B scenes' polygon indices side by side, with the per-quadrant tables of J polygon sets per
-    scene (:meth:`CellGrid.any_table` for an "any" set, :meth:`CellGrid.sole_table` otherwise), so that one pass of
-    tensor ops answers the points of every scene; only the exact slab test of the undecided quadrants' entries and of
-    the points outside a window runs per scene (each scene has its own index).
+    scene (:meth:`CellGrid.any_table` for an "any" set, :meth:`CellGrid.sole_table` otherwise; gathered from each
+    scene's grid, not copied), so that one pass of tensor ops answers the points of every scene, and the exact slab
+    test of the undecided quadrants' entries and of the points outside a window is one call through
+    :meth:`PolygonIndex.stack` of the scenes' indices.
 
     Args:
         indices: B :class:`PolygonIndex`. centers: their grid windows (:meth:`PolygonIndex.grid`).
