@@ -182,11 +182,30 @@ def test_staged_separating_axis_test_equals_the_dense_one():
     assert (sat_intersects(a, b) == convex_intersects_dense(a, b)).all()
 
 
-@pytest.mark.parametrize("table", [0, 10**9], ids=["levels_and_rounds", "one_dense_table"])
-def test_first_contacts_equal_the_brute_force_first_intersection_step(table, monkeypatch):
+def test_packed_box_overlap_is_the_two_sided_bounds_test_touching_included_empty_boxes_never():
+    from prodrive.scoring.geometry import _pack, _packed_overlap
+
+    rng = np.random.default_rng(4)
+    lo_a, lo_b = (torch.tensor(rng.integers(0, 6, (500, 2)).astype(float)) for _ in range(2))
+    hi_a, hi_b = lo_a + torch.tensor(rng.integers(0, 3, (500, 2))), lo_b + torch.tensor(rng.integers(0, 3, (500, 2)))
+    lo_a[:20], hi_a[:20] = torch.inf, -torch.inf  # empty boxes (absent objects, masked steps)
+    plain = ((hi_a >= lo_b) & (hi_b >= lo_a)).all(-1)
+    packed = _packed_overlap(_pack(lo_a, hi_a, ego=True), _pack(lo_b, hi_b, ego=False))
+    assert torch.equal(packed, plain) and plain.any() and (~plain).any() and not packed[:20].any()
+    touching = ((hi_a == lo_b) | (hi_b == lo_a)).any(-1) & plain
+    assert touching.any()
+
+
+@pytest.mark.parametrize(
+    "table, row_block",
+    [(0, 10**9), (0, 5), (10**9, 10**9)],
+    ids=["levels_and_rounds", "levels_in_row_blocks", "one_dense_table"],
+)
+def test_first_contacts_equal_the_brute_force_first_intersection_step(table, row_block, monkeypatch):
     import prodrive.scoring.geometry as geometry
 
     monkeypatch.setattr(geometry, "SMALL_CONTACT_TABLE", table)
+    monkeypatch.setattr(geometry, "ROW_BLOCK", row_block)
     rng = np.random.default_rng(3)
     bsz, k, t, f, n_obj = 2, 7, 21, 21, 9
     ego = torch.tensor(_random_boxes(rng, bsz * k * t, 15.0)).reshape(bsz, k, t, 4, 2)

@@ -301,32 +301,57 @@ def sat_intersects(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return out
 
 
-def _pad_steps(lo: torch.Tensor, hi: torch.Tensor, steps: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(R, T, 2) bounds padded with empty boxes (+inf, -inf) to ``steps`` >= T steps along axis 1."""
-    pad = steps - lo.shape[1]
+ROW_BLOCK = 2048  # (pair) rows per block of the box levels' gathers: ~1 MB per gathered block
+_ALL_FOUR = 0x01010101  # four true bools (bytes 1, 1, 1, 1) read as one int32
+
+
+def _packed_overlap(ego: torch.Tensor, obj: torch.Tensor) -> torch.Tensor:
+    """Whether axis-aligned boxes overlap, from packed bounds (..., 4): ego boxes as [hi_x, hi_y, -lo_x, -lo_y],
+    object boxes as [lo_x, lo_y, -hi_x, -hi_y] (broadcast against each other) -> (...) bool.
+
+    Two boxes overlap iff hi_e >= lo_o and hi_o >= lo_e per axis, i.e. iff every ego component is >= the object's
+    (negation is exact, so this is the same comparison). The four answers are read as one int32: a reduction over a
+    trailing dim of 4 costs several times more than the comparison itself.
+    """
+    return (ego >= obj).view(torch.int32).squeeze(-1) == _ALL_FOUR
+
+
+def _pack(lo: torch.Tensor, hi: torch.Tensor, ego: bool) -> torch.Tensor:
+    """(..., 2) bounds -> (..., 4) packed bounds of :func:`_packed_overlap` (ego: [hi, -lo]; object: [lo, -hi])."""
+    return torch.cat([hi, -lo], -1) if ego else torch.cat([lo, -hi], -1)
+
+
+def _fill_where_not(packed: torch.Tensor, keep: torch.Tensor, fill: float) -> torch.Tensor:
+    """(..., 4) packed bounds with the boxes where ``keep`` (...) is false set to ``fill`` (-inf for ego boxes, +inf
+    for object boxes: such a box overlaps nothing). The mask is expanded to the bounds' shape first: ``where`` with a
+    trailing broadcast dim is several times slower."""
+    return torch.where(keep[..., None].expand(packed.shape).contiguous(), packed, fill)
+
+
+def _pad_steps(packed: torch.Tensor, steps: int, fill: float) -> torch.Tensor:
+    """(R, T, 4) packed bounds padded with empty boxes (``fill``) to ``steps`` >= T steps along axis 1, contiguous."""
+    pad = steps - packed.shape[1]
     if pad == 0:
-        return lo.contiguous(), hi.contiguous()
-    shape = (lo.shape[0], pad, 2)
-    return (
-        torch.cat([lo, torch.full(shape, torch.inf, dtype=lo.dtype, device=lo.device)], 1),
-        torch.cat([hi, torch.full(shape, -torch.inf, dtype=hi.dtype, device=hi.device)], 1),
-    )
+        return packed.contiguous()
+    return torch.cat([packed, packed.new_full((packed.shape[0], pad, 4), fill)], 1)
 
 
-def _empty_where_not(lo: torch.Tensor, hi: torch.Tensor, keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(..., 2) box bounds with the boxes where ``keep`` (...) is false made empty (+inf, -inf). The mask is
-    expanded to the bounds' shape first: ``where`` with a trailing broadcast dim is several times slower."""
-    full = keep[..., None].expand(lo.shape).contiguous()
-    return torch.where(full, lo, torch.inf), torch.where(full, hi, -torch.inf)
+def _row_overlap(a: torch.Tensor, ia: torch.Tensor, b: torch.Tensor, ib: torch.Tensor) -> torch.Tensor:
+    """Whether boxes overlap, row against row: ``a`` (ego) / ``b`` (objects) are (R, W, 4) packed bounds; rows ``ia``
+    of ``a`` against rows ``ib`` of ``b`` -> (P, W) bool.
 
-
-def _row_overlap(a: tuple, ia: torch.Tensor, b: tuple, ib: torch.Tensor) -> torch.Tensor:
-    """Whether boxes overlap, row against row: ``a`` / ``b`` are (lo, hi) pairs of (R, W, 2) bounds; rows ``ia`` of
-    ``a`` against rows ``ib`` of ``b`` -> (P, W) bool. Whole rows are gathered (contiguous copies, faster than
-    gathering single coordinates)."""
-    a_lo, a_hi = (x.index_select(0, ia) for x in a)
-    b_lo, b_hi = (x.index_select(0, ib) for x in b)
-    return ((a_hi >= b_lo) & (b_hi >= a_lo)).all(-1)
+    Whole rows are gathered (contiguous copies, faster than gathering single coordinates), ``ROW_BLOCK`` pairs at a
+    time: the gathered blocks stay in cache and their memory is reused, where one gather of all pairs (tens of MB in
+    a dense call) costs more in fresh pages than in copying (the TTC search 20 % slower on the dense scenes).
+    """
+    n = len(ia)
+    if n <= ROW_BLOCK:
+        return _packed_overlap(a.index_select(0, ia), b.index_select(0, ib))
+    out = torch.empty((n, a.shape[1]), dtype=torch.bool, device=a.device)
+    for s in range(0, n, ROW_BLOCK):
+        e = s + ROW_BLOCK
+        out[s:e] = _packed_overlap(a.index_select(0, ia[s:e]), b.index_select(0, ib[s:e]))
+    return out
 
 
 def _earliest(key: torch.Tensor, step: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -380,16 +405,14 @@ def first_contacts(
     if a_n == 0 or k == 0:
         return has, first
     omin, omax = corner_box(obj) if obj_box is None else obj_box  # (B, F, A, 2)
-    # an absent object (and a masked ego step) has an empty box, so no box test below can pass for it
-    # object-major (B, A, F, 2), then the frames each step meets: (B, A, T, 2), contiguous per object (only the
-    # bounds are gathered per step; the polygons of the few candidate pairs below)
-    omin, omax = (x.transpose(1, 2) for x in _empty_where_not(omin, omax, valid))
-    if frames is None:
-        omin, omax = omin[:, :, :t].contiguous(), omax[:, :, :t].contiguous()
-    else:
-        omin, omax = omin.index_select(2, frames), omax.index_select(2, frames)
+    # packed bounds (:func:`_packed_overlap`); an absent object (and a masked ego step) is an empty box, so no box
+    # test below can pass for it. Objects object-major (B, A, F, 4), then the frames each step meets: (B, A, T, 4)
+    # (only the bounds are gathered per step; the polygons of the few candidate pairs below)
+    o_pk = _fill_where_not(_pack(omin, omax, ego=False), valid, torch.inf).transpose(1, 2)
+    o_pk = o_pk[:, :, :t] if frames is None else o_pk.index_select(2, frames)
+    e_pk = _pack(emin, emax, ego=True)  # (B, K, T, 4)
     if step_mask is not None:
-        emin, emax = _empty_where_not(emin, emax, step_mask)
+        e_pk = _fill_where_not(e_pk, step_mask, -torch.inf)
     n_frames = obj.shape[1]
     obj_flat = obj.reshape(-1, 8)  # (B * F * A, 8) object corners
     ego_flat = None if callable(ego) else ego.reshape(-1, 8)  # (B * K * T, 8) ego corners
@@ -404,7 +427,7 @@ def first_contacts(
     if b * k * a_n * t <= SMALL_CONTACT_TABLE:
         # few boxes (PDM-Closed's 15 proposals): the per-step box test as one dense table and every candidate exact;
         # the levels and rounds below only skip work, so both give the same first contacts
-        overlap = ((emax[:, :, None] >= omin[:, None]) & (omax[:, None] >= emin[:, :, None])).all(-1)  # (B, K, A, T)
+        overlap = _packed_overlap(e_pk[:, :, None], o_pk[:, None])  # (B, K, A, T)
         bc, kc, ac, tc = nonzero(overlap)
         if len(bc):
             hit = exact(bc, kc, tc, ac)
@@ -413,26 +436,21 @@ def first_contacts(
             first = torch.where(has, win.view(b, k, a_n), first)
         return has, first
     # the step axis padded to whole chunks with empty boxes and made contiguous per ego proposal and per object, so a
-    # chunk of steps is one row: ego (B * K, C, chunk, 2), objects (B * A, C, chunk, 2)
+    # chunk of steps is one row: ego (B * K * C, chunk, 4), objects (B * A * C, chunk, 4)
     n_chunks = -(-t // chunk)
-    e_lo, e_hi = _pad_steps(emin.reshape(b * k, t, 2), emax.reshape(b * k, t, 2), n_chunks * chunk)
-    o_lo, o_hi = _pad_steps(omin.reshape(b * a_n, t, 2), omax.reshape(b * a_n, t, 2), n_chunks * chunk)
-    e_steps = tuple(x.view(b * k * n_chunks, chunk, 2) for x in (e_lo, e_hi))
-    o_steps = tuple(x.view(b * a_n * n_chunks, chunk, 2) for x in (o_lo, o_hi))
-    # the boxes swept per chunk of steps (B * K, C, 2) / (B * A, C, 2), and over the whole horizon, from those
-    e_chunks = (e_steps[0].amin(1).view(b * k, n_chunks, 2), e_steps[1].amax(1).view(b * k, n_chunks, 2))
-    o_chunks = (o_steps[0].amin(1).view(b * a_n, n_chunks, 2), o_steps[1].amax(1).view(b * a_n, n_chunks, 2))
-    e_whole = (e_chunks[0].amin(1).view(b, k, 2), e_chunks[1].amax(1).view(b, k, 2))
-    o_whole = (o_chunks[0].amin(1).view(b, a_n, 2), o_chunks[1].amax(1).view(b, a_n, 2))
+    e_steps = _pad_steps(e_pk.reshape(b * k, t, 4), n_chunks * chunk, -torch.inf).view(-1, chunk, 4)
+    o_steps = _pad_steps(o_pk.reshape(b * a_n, t, 4), n_chunks * chunk, torch.inf).view(-1, chunk, 4)
+    # the boxes swept per chunk of steps (B * K, C, 4) / (B * A, C, 4), and over the whole horizon, from those: every
+    # ego component is an upper bound (max), every object component a lower bound (min)
+    e_chunks, o_chunks = e_steps.amax(1).view(b * k, n_chunks, 4), o_steps.amin(1).view(b * a_n, n_chunks, 4)
+    e_whole, o_whole = e_chunks.amax(1).view(b, k, 4), o_chunks.amin(1).view(b, a_n, 4)
     # level 0: the whole horizon, (B, K, A); in dense scenes ~15 % of the triples survive
-    whole = ((e_whole[1][:, :, None] >= o_whole[0][:, None]) & (o_whole[1][:, None] >= e_whole[0][:, :, None])).all(-1)
-    bi, ki, ai = nonzero(whole)  # (P0,) each
+    bi, ki, ai = nonzero(_packed_overlap(e_whole[:, :, None], o_whole[:, None]))  # (P0,) each
     if len(bi) == 0:
         return has, first
     # level 1: the chunks, for the surviving triples only; (P0, C)
     e_row, o_row = bi * k + ki, bi * a_n + ai  # (P0,)
-    swept = _row_overlap(e_chunks, e_row, o_chunks, o_row)
-    pi, ci = nonzero(swept)  # chunks ascend within a triple
+    pi, ci = nonzero(_row_overlap(e_chunks, e_row, o_chunks, o_row))  # chunks ascend within a triple
     if len(pi) == 0:
         return has, first
     bi, ki, ai = (x.index_select(0, pi) for x in (bi, ki, ai))
