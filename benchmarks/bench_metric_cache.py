@@ -2,12 +2,14 @@
 writes) per scene, one process.
 
 Usage: python benchmarks/bench_metric_cache.py --data DIR [--split synthetic_test] [--scenes 100] [--passes 1]
-    [--old SRC] [--json FILE]
-With ``--passes P`` every scene is built P times (in P passes over all scenes, the inputs loaded once) and its fastest
-build counts: on a host whose speed drifts this is the steadier figure for an A/B. With ``--old SRC`` (the ``src/`` of
-another checkout, e.g. a ``git worktree``) that checkout's package builds every scene too, alternating with this one
-scene by scene in the same process (``bench_ab.py``), and both results are printed with the median of the per-scene
-new / old ratios.
+    [--batch 16] [--old SRC] [--json FILE]
+Scenes are built ``--batch`` at a time (``metric_cache_blocks``, as ``prodrive cache-metrics`` does: their PDM-Closed
+proposals simulated and scored in one call; 1: scene by scene), and each scene of a batch is charged the batch's
+time over its size. With ``--passes P`` every batch is built P times (in P passes, the inputs loaded once) and its
+fastest build counts: on a host whose speed drifts this is the steadier figure for an A/B. With ``--old SRC`` (the
+``src/`` of another checkout, e.g. a ``git worktree``) that checkout's package builds every scene too (in the same
+batches if it has ``metric_cache_blocks``, else scene by scene), alternating with this one batch by batch in the same
+process (``bench_ab.py``), and both results are printed with the median of the per-scene new / old ratios.
 navsim v1.1's MetricCacheProcessor takes 0.22-0.30 s per scene on this machine kind (0.7-0.9 s with 80 objects),
 docs/scoring.md; navsim is not installed here, so that is a recorded reference, not a same-run baseline.
 """
@@ -27,7 +29,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from prodrive.scoring.metric_cache import metric_cache_block
+from prodrive.scoring.metric_cache import metric_cache_blocks
 
 
 def _inputs(pkg: str, data: str, split: str, scenes: int) -> tuple[list, list, list]:
@@ -58,34 +60,42 @@ def main() -> None:
     ap.add_argument("--split", default="synthetic_test")
     ap.add_argument("--scenes", type=int, default=100)
     ap.add_argument("--passes", type=int, default=1, help="builds per scene; its fastest counts")
+    ap.add_argument("--batch", type=int, default=16, help="scenes per metric_cache_blocks call (1: one by one)")
     ap.add_argument("--old", default=None, help="src/ of another checkout, built alternately in this process")
     ap.add_argument("--json", default="benchmarks/results/metric_cache.json")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    versions = {"new": ("prodrive", metric_cache_block)}
+    versions = {"new": ("prodrive", metric_cache_blocks)}
     if args.old:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from bench_ab import import_renamed
 
         import_renamed(args.old)
-        versions = {
-            "old": ("prodrive_old", importlib.import_module("prodrive_old.scoring.metric_cache").metric_cache_block),
-            **versions,
-        }
+        old = importlib.import_module("prodrive_old.scoring.metric_cache")
+        if hasattr(old, "metric_cache_blocks"):
+            blocks = old.metric_cache_blocks
+        else:  # a checkout before batching: scene by scene
+
+            def blocks(scenes, block=old.metric_cache_block):
+                return [block(*inputs) for inputs in scenes]
+
+        versions = {"old": ("prodrive_old", blocks), **versions}
     prepared = {code: _inputs(pkg, args.data, args.split, args.scenes) for code, (pkg, _) in versions.items()}
     _, t_load, n_obj = prepared["new"]
     n = len(n_obj)
     builds = {code: np.full((max(1, args.passes), n), np.inf) for code in versions}
     for p in tqdm(range(max(1, args.passes)), desc="passes", disable=args.passes <= 1):
-        for i in range(n):
+        for i in range(0, n, max(1, args.batch)):
+            j = min(n, i + max(1, args.batch))
             for code, (_, build) in versions.items():
                 t1 = time.perf_counter()
-                build(*prepared[code][0][i])
-                builds[code][p, i] = time.perf_counter() - t1
+                build(prepared[code][0][i:j])
+                builds[code][p, i:j] = (time.perf_counter() - t1) / (j - i)
     t_cache = builds["new"].min(0)
     res = {
         "scenes": n,
         "passes": max(1, args.passes),
+        "batch": max(1, args.batch),
         "median_s_per_scene": float(np.median(t_cache)),
         "p90_s_per_scene": float(np.percentile(t_cache, 90)),
         "median_scene_load_s": float(np.median(t_load)),
@@ -95,7 +105,8 @@ def main() -> None:
         "navsim_reference_s_per_scene": [0.22, 0.30],
     }
     print(
-        f"metric cache: median {res['median_s_per_scene']:.3f} s/scene (p90 {res['p90_s_per_scene']:.3f}), "
+        f"metric cache (batches of {res['batch']}): median {res['median_s_per_scene']:.3f} s/scene "
+        f"(p90 {res['p90_s_per_scene']:.3f}), "
         f"{res['median_objects']:.0f} objects median; navsim reference 0.22-0.30 s/scene; max RSS "
         f"{res['max_rss_mb']:.0f} MB"
     )

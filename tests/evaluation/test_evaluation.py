@@ -30,6 +30,26 @@ def test_cache_covers_every_scene_and_is_resumable(test_cache):
     assert len(block["observation_10hz"]) == 51 and len(block["pdm_closed_states_10hz"]) == 41
 
 
+def test_a_scene_failing_inside_a_batch_is_recorded_by_name_and_the_others_are_cached(
+    test_cache, tmp_path, monkeypatch
+):
+    import prodrive.scoring.navsim_inputs as navsim_inputs
+
+    paths, sf, out, manifest = test_cache
+    bad = sorted(manifest["files"])[3]
+    real = navsim_inputs.metric_cache_inputs
+
+    def broken(scene):  # one scene's inputs lose their future frames: it fails in the batched build
+        ego, frames, *rest = real(scene)
+        return (ego, frames[:4], *rest) if scene.scene_metadata.initial_token == bad else (ego, frames, *rest)
+
+    monkeypatch.setattr(navsim_inputs, "metric_cache_inputs", broken)
+    again = cache_metrics(CacheJob(paths, sf, tmp_path / "cache"), workers=1, progress=False)
+    assert again["counts"]["failed"] == 1 and again["counts"]["ok"] == manifest["expected"] - 1
+    assert [f["token"] for f in again["failed"]] == [bad] and "10 future frames" in again["failed"][0]["error"]
+    assert {t: h for t, h in again["files"].items()} == {t: h for t, h in manifest["files"].items() if t != bad}
+
+
 def test_human_scores_high_and_beats_constant_velocity(test_cache, tmp_path):
     paths, sf, out, _ = test_cache
     human = evaluate_agent(HumanAgent(), EvalJob(paths, sf, out, tmp_path), progress=False)

@@ -103,3 +103,15 @@ def test_tracks_sighted_at_the_same_times_interpolate_as_each_alone():
         alone = interpolate_gt([[ob for ob in fr if ob.token == f"t{i}"] for fr in frames])
         mine = [[o for o in fr if o["token"] == f"t{i}"] for fr in together]
         assert json.dumps(mine) == json.dumps(alone)
+
+
+def test_a_batch_of_scenes_gives_each_scene_the_block_it_has_alone(golden_dir):
+    from prodrive.scoring.metric_cache import metric_cache_block, metric_cache_blocks
+
+    inputs = [
+        golden_scene_inputs(json.loads((golden_dir / "scenes" / f"{name}.json").read_text()))
+        for name in golden_scenes()
+    ]
+    alone = [json.dumps(metric_cache_block(*x)) for x in inputs]
+    assert [json.dumps(b) for b in metric_cache_blocks(inputs)] == alone
+    assert [json.dumps(b) for b in metric_cache_blocks(inputs[::-1])] == alone[::-1]

@@ -225,3 +225,19 @@ def test_multiple_lanes_from_sparse_hits_matches_the_dense_lane_count():
         expected = (table.any(1).sum(-1) > 1) & ~table.all(1).any(-1)
         got = _multiple_lanes(s[order], c[order], lane[order], states, lanes)
         assert torch.equal(got, expected)
+
+
+def test_a_batch_of_row_groups_tracks_each_group_bit_for_bit_as_its_own_call():
+    from prodrive.scoring.simulate import simulate
+
+    g = torch.Generator().manual_seed(1)
+    groups, rows = 12, 15  # e.g. 12 scenes' 15 PDM-Closed proposals
+    ref = torch.cumsum(
+        torch.rand(groups * rows, 41, 3, dtype=torch.float64, generator=g) * torch.tensor([1.0, 0.4, 0.08]), 1
+    )
+    init = torch.zeros(groups * rows, 11, dtype=torch.float64)
+    init[:, 3] = torch.rand(groups * rows, dtype=torch.float64, generator=g) * 12.0
+    init[:, 2] = ref[:, 0, 2] + 0.1
+    alone = torch.cat([simulate(ref[i : i + rows], init[i : i + rows]) for i in range(0, groups * rows, rows)])
+    for fused in (True, False):
+        assert torch.equal(simulate(ref, init, fused=fused, row_group=rows), alone)

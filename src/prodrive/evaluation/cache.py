@@ -34,12 +34,26 @@ class CacheJob:
     out: Path
 
 
+BATCH_SCENES = 16  # scenes whose PDM-Closed proposals are simulated and scored in one call (the blocks do not change)
+
+
+def _failed(tok: str, log_name: str, e: Exception, seconds: float) -> dict:
+    return {
+        "token": tok,
+        "log_name": log_name,
+        "status": "failed",
+        "error": f"{type(e).__name__}: {e}",
+        "traceback": traceback.format_exc(limit=3),
+        "seconds": seconds,
+    }
+
+
 def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
-    """Worker: cache every scene of one log; returns one status row per token."""
+    """Worker: cache every scene of one log, ``BATCH_SCENES`` at a time; returns one status row per token."""
     import torch
 
     torch.set_num_threads(1)
-    from prodrive.scoring.metric_cache import metric_cache_block
+    from prodrive.scoring.metric_cache import metric_cache_blocks
     from prodrive.scoring.navsim_inputs import metric_cache_inputs
 
     job, log_name, tokens = args
@@ -54,37 +68,48 @@ def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:
     loader = SceneLoader(job.paths.navsim_logs, job.paths.sensor_blobs, sf, maps_root=job.paths.maps_root)
     rows = []
     frozen = False
+    todo = []
     for tok in tokens:
-        if not frozen and rows and rows[-1]["status"] != "cached":
-            # after one scene the log, the map and its road graph are loaded, and they live as long as the worker:
-            # keep them out of the cyclic GC's full passes (~15 % of the mean time per scene)
+        if cache_file(job.out, log_name, tok).is_file():
+            rows.append({"token": tok, "log_name": log_name, "status": "cached", "seconds": 0.0})
+        else:
+            todo.append(tok)
+    for start in range(0, len(todo), BATCH_SCENES):
+        batch, inputs, seconds = [], [], []
+        for tok in todo[start : start + BATCH_SCENES]:
+            t0 = time.perf_counter()
+            try:
+                inputs.append(metric_cache_inputs(loader.get_scene_from_token(tok)))
+                batch.append(tok)
+                seconds.append(time.perf_counter() - t0)
+            except Exception as e:  # recorded per scene, never silently dropped
+                rows.append(_failed(tok, log_name, e, time.perf_counter() - t0))
+        if not frozen and batch:
+            # once scenes are loaded, the log, the map and its road graph are too, and they live as long as the
+            # worker: keep them out of the cyclic GC's full passes (~15 % of the mean time per scene)
             gc.freeze()
             frozen = True
-        path = cache_file(job.out, log_name, tok)
-        if path.is_file():
-            rows.append({"token": tok, "log_name": log_name, "status": "cached", "seconds": 0.0})
-            continue
         t0 = time.perf_counter()
         try:
-            scene = loader.get_scene_from_token(tok)
-            block = metric_cache_block(*metric_cache_inputs(scene))
+            blocks = metric_cache_blocks(inputs)
+            share = (time.perf_counter() - t0) / max(1, len(batch))
+            done = [(tok, block, s + share) for tok, block, s in zip(batch, blocks, seconds)]
+        except Exception:  # some scene of the batch fails: each on its own, so that the error names its scene
+            done = []
+            for tok, one, s in zip(batch, inputs, seconds):
+                t1 = time.perf_counter()
+                try:
+                    done.append((tok, metric_cache_blocks([one])[0], s + time.perf_counter() - t1))
+                except Exception as e:
+                    rows.append(_failed(tok, log_name, e, s + time.perf_counter() - t1))
+        for tok, block, sec in done:
             block["token"], block["log_name"] = tok, log_name
-            write_cache(path, block)
-            rows.append({"token": tok, "log_name": log_name, "status": "ok", "seconds": time.perf_counter() - t0})
-        except Exception as e:  # recorded per scene, never silently dropped
-            rows.append(
-                {
-                    "token": tok,
-                    "log_name": log_name,
-                    "status": "failed",
-                    "error": f"{type(e).__name__}: {e}",
-                    "traceback": traceback.format_exc(limit=3),
-                    "seconds": time.perf_counter() - t0,
-                }
-            )
+            write_cache(cache_file(job.out, log_name, tok), block)
+            rows.append({"token": tok, "log_name": log_name, "status": "ok", "seconds": sec})
     if frozen:
         gc.unfreeze()
-    return rows
+    order = {tok: i for i, tok in enumerate(tokens)}
+    return sorted(rows, key=lambda r: order[r["token"]])
 
 
 def _hash_files(out: Path, rows: list[dict]) -> tuple[str, dict[str, str]]:

@@ -23,7 +23,7 @@ from prodrive.scoring.pdm_closed import (
     extend_best,
     footprint,
     red_light_polygons,
-    select_proposal,
+    select_proposals,
     unroll_proposals,
 )
 from prodrive.scoring.road_graph import RoadGraph
@@ -116,73 +116,121 @@ def metric_cache_block(
         frames: objects of the current frame and the 10 future frames (11 lists), global.
         traffic_lights: (lane connector id, is_red) of the current frame.
     """
-    return _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config)[0]
+    return metric_cache_blocks([(ego, frames, graph, route_roadblock_ids, traffic_lights)], config)[0]
+
+
+def metric_cache_blocks(scenes: list[tuple], config: PDMScorerConfig = PDMScorerConfig()) -> list[dict]:
+    """:func:`metric_cache_block` of several scenes (each an ``(ego, frames, graph, route ids, traffic lights)``
+    tuple), their PDM-Closed proposals simulated and scored in one batch.
+
+    Every block is bit for bit the block of its scene alone: the batch only shares the calls (the tracker and the
+    scorer are elementwise per proposal and per scene; the tracker's one position-dependent operation, atan2, is
+    computed per scene, :func:`~prodrive.scoring.simulate.atan2_rows`). An error in any scene raises (callers that
+    must attribute it run the scenes one by one).
+    """
+    return [block for block, _ in _metric_caches(scenes, config)]
 
 
 def build_metric_cache(*inputs, config: PDMScorerConfig = PDMScorerConfig()) -> tuple[ScoringScene, dict]:
     """(scene for the scorer, interchange block) of one scene; ``inputs`` as :func:`metric_cache_block`'s."""
-    block, scene_args = _metric_cache(*inputs, config)
+    [(block, scene_args)] = _metric_caches([inputs], config)
     return ScoringScene.build(**scene_args), block
 
 
-def _metric_cache(ego, frames, graph, route_roadblock_ids, traffic_lights, config) -> tuple[dict, dict]:
-    """(interchange block, :meth:`ScoringScene.build` arguments) of one scene."""
-    with _cyclic_gc_paused():
-        if len(frames) != 11:
-            raise ValueError(f"metric caching needs the current and 10 future frames, got {len(frames)}")
-        rear = np.array([ego.x, ego.y, ego.heading])
-        route_ids = correct_route(rear, graph, [str(r) for r in route_roadblock_ids])
-        lanes = route_lane_dict(graph, route_ids)
-        if not lanes:
-            raise ValueError("the route has no lanes (route roadblock ids not on the map?)")
-        drivable = drivable_area(graph, ego.center, 100.0)
-        polygons = [
-            (tok, typ, [np.asarray(p.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in p.interiors])
-            for tok, typ, p in drivable
-        ]
-        ego_poly = footprint(rear)
-        lane = starting_lane(rear, ego.center, ego_poly, lanes, tokens_intersecting(drivable, rear))
-        cl_states = centerline_points(lane, graph, route_ids, lanes)
-        centerline = DiscretePath(cl_states)
-        objects_t0 = forecast_objects(frames[0], ego.center)
-        world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
-        states, _, ctx = unroll_proposals(rear, ego.vx, centerline, lane.speed_limit, world)
-        fscene = _forecast_scene(world, polygons, list(lanes), centerline.states[:, :2], ego)
-        from prodrive.scoring.scene import SceneBatch
+@dataclass
+class _Planned:
+    """One scene after route correction and the 15 IDM unrolls (what the simulation and the selection need)."""
 
-        ref = torch.as_tensor(states[:, :41, :3], dtype=torch.float64)
-        sim = simulate(
-            ref, torch.as_tensor(ego.state_array, dtype=torch.float64)[None], config.mode, PACIFICA, config.lstsq_solver
-        )
-        best, _ = select_proposal(sim, SceneBatch.collate([fscene]), config)
-        traj = extend_best(ctx, world, best)  # (51, 11) path poses, velocities 0
-        knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
-        pdm_ref = resample_states(torch.as_tensor(traj[:, :3], dtype=torch.float64), knots, ego.time_us).numpy()
-        pdm_states = np.zeros((41, 11))
-        pdm_states[:, :3] = pdm_ref
-        observation = interpolate_gt(frames)
-        block = {
-            "time_us": int(ego.time_us),
-            "ego_state_array": ego.state_array.tolist(),
-            "pdm_closed_states_10hz": pdm_states.tolist(),
-            "centerline": centerline.states.tolist(),
-            "route_lane_ids": list(lanes),
-            "drivable_area_map": [
-                {"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in polygons
-            ],
-            "observation_10hz": observation,
-            "pdm_closed": {"proposal": int(best), "route_roadblock_ids": route_ids, "starting_lane": lane.id},
-        }
-        scene_args = dict(
-            ego_state=ego.state_array,
-            time_us=ego.time_us,
-            pdm_closed_reference=pdm_ref,
-            centerline=centerline.states[:, :2],
-            polygons=polygons,
-            route_lane_ids=list(lanes),
-            observation=observation,
-        )
-        return block, scene_args
+    ego: EgoInput
+    frames: list[list[TrackedBox]]
+    route_ids: list[str]
+    lanes: dict
+    polygons: list
+    lane_id: str
+    centerline: DiscretePath
+    world: ForecastWorld
+    states: np.ndarray  # (15, 51, 11) unrolled proposals, global
+    ctx: dict
+
+
+def _plan(ego, frames, graph, route_roadblock_ids, traffic_lights) -> _Planned:
+    if len(frames) != 11:
+        raise ValueError(f"metric caching needs the current and 10 future frames, got {len(frames)}")
+    rear = np.array([ego.x, ego.y, ego.heading])
+    route_ids = correct_route(rear, graph, [str(r) for r in route_roadblock_ids])
+    lanes = route_lane_dict(graph, route_ids)
+    if not lanes:
+        raise ValueError("the route has no lanes (route roadblock ids not on the map?)")
+    drivable = drivable_area(graph, ego.center, 100.0)
+    polygons = [
+        (tok, typ, [np.asarray(p.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in p.interiors])
+        for tok, typ, p in drivable
+    ]
+    ego_poly = footprint(rear)
+    lane = starting_lane(rear, ego.center, ego_poly, lanes, tokens_intersecting(drivable, rear))
+    centerline = DiscretePath(centerline_points(lane, graph, route_ids, lanes))
+    objects_t0 = forecast_objects(frames[0], ego.center)
+    world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
+    states, _, ctx = unroll_proposals(rear, ego.vx, centerline, lane.speed_limit, world)
+    return _Planned(ego, frames, route_ids, lanes, polygons, lane.id, centerline, world, states, ctx)
+
+
+def _select(planned: list[_Planned], config: PDMScorerConfig) -> list[int]:
+    """Each scene's best proposal: all scenes' proposals tracked in one simulation and scored in one call."""
+    from prodrive.scoring.scene import SceneBatch
+
+    n = planned[0].states.shape[0]
+    if any(p.states.shape[0] != n for p in planned):
+        raise ValueError("scenes of one metric-caching batch must have the same number of proposals")
+    ref = torch.as_tensor(np.concatenate([p.states[:, :41, :3] for p in planned]), dtype=torch.float64)
+    init = torch.as_tensor(np.repeat(np.stack([p.ego.state_array for p in planned]), n, axis=0), dtype=torch.float64)
+    sim = simulate(ref, init, config.mode, PACIFICA, config.lstsq_solver, row_group=n)  # (S * 15, 41, 11)
+    fscenes = [_forecast_scene(p.world, p.polygons, list(p.lanes), p.centerline.states[:, :2], p.ego) for p in planned]
+    best, _ = select_proposals(sim.view(len(planned), n, *sim.shape[1:]), SceneBatch.collate(fscenes), config)
+    return best.tolist()
+
+
+def _finish(p: _Planned, best: int) -> tuple[dict, dict]:
+    """(interchange block, :meth:`ScoringScene.build` arguments) of a planned scene and its chosen proposal."""
+    ego = p.ego
+    traj = extend_best(p.ctx, p.world, best)  # (51, 11) path poses, velocities 0
+    knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
+    pdm_ref = resample_states(torch.as_tensor(traj[:, :3], dtype=torch.float64), knots, ego.time_us).numpy()
+    pdm_states = np.zeros((41, 11))
+    pdm_states[:, :3] = pdm_ref
+    observation = interpolate_gt(p.frames)
+    block = {
+        "time_us": int(ego.time_us),
+        "ego_state_array": ego.state_array.tolist(),
+        "pdm_closed_states_10hz": pdm_states.tolist(),
+        "centerline": p.centerline.states.tolist(),
+        "route_lane_ids": list(p.lanes),
+        "drivable_area_map": [
+            {"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in p.polygons
+        ],
+        "observation_10hz": observation,
+        "pdm_closed": {"proposal": int(best), "route_roadblock_ids": p.route_ids, "starting_lane": p.lane_id},
+    }
+    scene_args = dict(
+        ego_state=ego.state_array,
+        time_us=ego.time_us,
+        pdm_closed_reference=pdm_ref,
+        centerline=p.centerline.states[:, :2],
+        polygons=p.polygons,
+        route_lane_ids=list(p.lanes),
+        observation=observation,
+    )
+    return block, scene_args
+
+
+def _metric_caches(scenes: list[tuple], config: PDMScorerConfig) -> list[tuple[dict, dict]]:
+    """(interchange block, :meth:`ScoringScene.build` arguments) of each scene."""
+    if not scenes:
+        return []
+    with _cyclic_gc_paused():
+        planned = [_plan(*inputs) for inputs in scenes]
+        best = _select(planned, config)
+        return [_finish(p, b) for p, b in zip(planned, best)]
 
 
 def golden_scene_inputs(

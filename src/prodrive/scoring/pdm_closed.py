@@ -323,18 +323,24 @@ def extend_best(ctx, world: ForecastWorld, best: int) -> np.ndarray:
     return ctx["state"][best]
 
 
-def select_proposal(states_sim: torch.Tensor, batch, config: PDMScorerConfig) -> tuple[int, torch.Tensor]:
-    """navsim ``PDMScorer.score_proposals`` over all proposals (EP normalised by the best of them) and argmax.
+def select_proposals(states_sim: torch.Tensor, batch, config: PDMScorerConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """navsim ``PDMScorer.score_proposals`` over each scene's proposals (EP normalised by the best of that scene's
+    set) and the argmax per scene.
 
     Args:
-        states_sim: (K, 41, 11) simulated proposals. batch: a one-scene :class:`~prodrive.scoring.scene.SceneBatch`.
+        states_sim: (B, K, 41, 11) simulated proposals of B scenes. batch: their
+            :class:`~prodrive.scoring.scene.SceneBatch`.
+
+    Returns:
+        best (B,) long proposal index, scores (B, K).
     """
     from prodrive.scoring.score import normalised_progress, proposal_metrics, weighted_score
 
-    m = proposal_metrics(states_sim[None], batch, config, PACIFICA)  # (1, K)
-    best = (m.progress_raw * m.multiplicative).max()  # the whole set is scored together: EP relative to its best
-    scores = weighted_score(m, normalised_progress(m, best, config), config)[0]
-    return int(torch.argmax(scores)), scores
+    m = proposal_metrics(states_sim, batch, config, PACIFICA)  # (B, K)
+    # each scene's set is scored together: EP relative to the best of it
+    best = (m.progress_raw * m.multiplicative).amax(-1, keepdim=True)  # (B, 1)
+    scores = weighted_score(m, normalised_progress(m, best, config), config)
+    return torch.argmax(scores, -1), scores
 
 
 def red_light_polygons(
@@ -353,6 +359,6 @@ __all__ = [
     "extend_best",
     "footprint",
     "red_light_polygons",
-    "select_proposal",
+    "select_proposals",
     "unroll_proposals",
 ]

@@ -74,6 +74,26 @@ def step_constants(vehicle: VehicleParameters = PACIFICA) -> StepConstants:
     )
 
 
+def atan2_rows(y: torch.Tensor, x: torch.Tensor, group: int) -> torch.Tensor:
+    """``torch.atan2`` of (N,) tensors with the bits of separate calls on consecutive groups of ``group`` elements
+    (``group`` <= 0: one call).
+
+    torch's CPU kernel computes a contiguous tensor in SIMD blocks and its last few elements (N mod the block) with
+    the scalar libm function, which differs from the SIMD one in the last bit for ~2 % of inputs: an element's bits
+    depend on its position in the call. Copied into the rows of a padded (N / group, group + 1) buffer, each group is
+    a separate inner loop of ``group`` elements, i.e. computed as a call on that group alone would compute it. The
+    other operations of the step are exact (+, -, *, /) or position-independent (sin, cos, tan, remainder).
+    """
+    n = y.shape[0]
+    if group <= 0 or n <= group:
+        return torch.atan2(y, x)
+    rows = n // group
+    buf = torch.zeros((2, rows, group + 1), dtype=y.dtype, device=y.device)
+    buf[0, :, :group] = y.view(rows, group)
+    buf[1, :, :group] = x.view(rows, group)
+    return torch.atan2(buf[0, :, :group], buf[1, :, :group]).reshape(n)
+
+
 def tracker_bicycle_step(
     x: torch.Tensor,
     y: torch.Tensor,
@@ -95,6 +115,7 @@ def tracker_bicycle_step(
     b2_before: torch.Tensor,
     zeros3: torch.Tensor,
     c: StepConstants,
+    row_group: int = 0,
 ) -> tuple[
     torch.Tensor,
     torch.Tensor,
@@ -116,6 +137,8 @@ def tracker_bicycle_step(
             reference speed at the end of the horizon, v_ref_stopped: (N,) bool v_ref <= the stopping speed.
             kappa: (N, horizon) reference curvatures. shift: (horizon,) [0, 1, ..., 1]. b2_before: (horizon,) k * dt
             (the steering-input column of the horizon's composed dynamics before step k). zeros3: (3, N, 1) zeros.
+        row_group: the rows are independent calls of ``row_group`` rows each, whose bits to keep (:func:`atan2_rows`;
+            0: one call).
 
     Returns:
         x, y, h, v, acceleration, steering angle, its tangent, steering rate, yaw rate, yaw acceleration after the
@@ -131,7 +154,7 @@ def tracker_bicycle_step(
     gain = -1.0 / (B * c.q_lon * B + c.r_lon) * B * c.q_lon
     lat_err = -(x - ref_x) * sin_ref_h + (y - ref_y) * cos_ref_h
     dh = h - ref_h
-    head_err = torch.atan2(torch.sin(dh), torch.cos(dh))
+    head_err = atan2_rows(torch.sin(dh), torch.cos(dh), row_group)
     stop = v_ref_stopped & (v <= c.stop_v)
     accel = torch.where(stop, -c.stop_gain * (v - v_ref), gain * ((v + 0.0) - v_ref))
     # --- lateral LQR over the horizon: the 10 steps e_{k+1} = S_k e_k + [0, 0, dt] u + [0, c_k, 0] with
@@ -152,8 +175,8 @@ def tracker_bicycle_step(
     e0 = lat_err + A01 * head_err + A02 * steer + g0
     e1 = head_err + A12 * steer + g1
     e2 = steer + 0.0
-    e1 = torch.atan2(torch.sin(e1), torch.cos(e1))
-    e2 = torch.atan2(torch.sin(e2), torch.cos(e2))
+    e1 = atan2_rows(torch.sin(e1), torch.cos(e1), row_group)
+    e2 = atan2_rows(torch.sin(e2), torch.cos(e2), row_group)
     bq0, bq1, bq2 = B0 * c.q0, B1 * c.q1, B2 * c.q2
     inv = -1.0 / ((bq0 * B0 + bq1 * B1 + bq2 * B2) + c.r_lat)
     rate = inv * (bq0 * e0 + bq1 * e1 + bq2 * e2)
@@ -181,6 +204,7 @@ def _rollout_py(
     kappa_all: torch.Tensor,
     b2_before: torch.Tensor,
     c: StepConstants,
+    row_group: int = 0,
 ) -> torch.Tensor:
     """All steps of :func:`tracker_bicycle_step`; the state is kept as separate (N,) tensors so a step costs few
     kernels. Returns (N, steps + 1, 11) states (``StateIndex`` columns; vy = ay = 0 by construction)."""
@@ -222,6 +246,7 @@ def _rollout_py(
             b2_before,
             zeros3,
             c,
+            row_group,
         )
         for j, val in ((0, x), (1, y), (2, h), (3, v), (4, zeros), (5, ax), (6, zeros), (7, steer)):
             cols[j].append(val)
@@ -242,12 +267,16 @@ def simulate(
     vehicle: VehicleParameters = PACIFICA,
     solver: str = "cholesky",
     fused: bool = True,
+    row_group: int = 0,
 ) -> torch.Tensor:
     """Track reference poses with the batch LQR + kinematic bicycle for 40 steps of 0.1 s.
 
     Args:
         reference: (..., 41, 3) reference rear-axle poses, global. initial_state: (..., 11) state at t = 0.
         fused: run the TorchScript-compiled loop (default) or the same Python function eagerly.
+        row_group: the flattened batch is consecutive groups of ``row_group`` trajectories (e.g. several scenes' 15
+            PDM-Closed proposals) whose states must be those of one call per group, bit for bit (:func:`atan2_rows`);
+            0: one call.
 
     Returns:
         (..., 41, 11) simulated states (index 0 = the initial state).
@@ -264,5 +293,5 @@ def simulate(
     v_ref_all = velocity[:, ref_idx]  # (N, 40)
     b2_before = torch.arange(TRACKING_HORIZON, dtype=ref.dtype, device=ref.device) * INTERVAL
     run = _rollout if fused else _rollout_py
-    states = run(init, ref[:, : NUM_POSES + 1], v_ref_all, kappa_all, b2_before, step_constants(vehicle))
+    states = run(init, ref[:, : NUM_POSES + 1], v_ref_all, kappa_all, b2_before, step_constants(vehicle), row_group)
     return states.reshape(batch + (NUM_POSES + 1, initial_state.shape[-1]))
