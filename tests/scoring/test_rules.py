@@ -201,10 +201,12 @@ def test_a_path_stack_interpolates_each_proposal_as_its_own_path():
     rng = np.random.default_rng(1)
     s = np.linspace(0, 60, 40)
     centre = DiscretePath(np.stack([s, 0.02 * s**2, np.arctan(0.04 * s)], 1))
-    paths = [centre, centre.parallel(-1.0), centre.parallel(1.0)]
+    s2 = np.linspace(0, 25, 11)  # another scene's, shorter path: padded in the stack
+    other = DiscretePath(np.stack([100.0 - s2, 5.0 + 0.1 * s2, np.full_like(s2, np.pi - 0.1)], 1))
+    paths = [centre, centre.parallel(-1.0), centre.parallel(1.0), other, other.parallel(1.0)]
     stack = PathStack(paths)
-    rows = np.repeat(np.arange(3), 6)
-    d = np.concatenate([[-1.0, 0.0, 1e-6, 30.0, paths[r].length, paths[r].length + 5] for r in range(3)])
+    rows = np.repeat(np.arange(len(paths)), 6)
+    d = np.concatenate([[-1.0, 0.0, 1e-6, 20.0, paths[r].length, paths[r].length + 5] for r in range(len(paths))])
     d = d + np.where(rng.random(len(d)) < 0.5, 0.0, rng.uniform(0, 1e-3, len(d)))
     got = stack.interpolate(rows, d)
     for k in range(len(d)):

@@ -18,8 +18,11 @@ from prodrive.scoring.config import PACIFICA, PDMScorerConfig
 from prodrive.scoring.interpolate import resample_states
 from prodrive.scoring.observation import TrackedBox, forecast_objects, interpolate_gt
 from prodrive.scoring.pdm_closed import (
+    PROPOSALS_PER_SCENE,
     DiscretePath,
     ForecastWorld,
+    Unroll,
+    UnrollScene,
     extend_best,
     footprint,
     red_light_polygons,
@@ -139,7 +142,7 @@ def build_metric_cache(*inputs, config: PDMScorerConfig = PDMScorerConfig()) -> 
 
 @dataclass
 class _Planned:
-    """One scene after route correction and the 15 IDM unrolls (what the simulation and the selection need)."""
+    """One scene after route correction, its centreline and forecast world built (what the unroll needs)."""
 
     ego: EgoInput
     frames: list[list[TrackedBox]]
@@ -149,8 +152,7 @@ class _Planned:
     lane_id: str
     centerline: DiscretePath
     world: ForecastWorld
-    states: np.ndarray  # (15, 51, 11) unrolled proposals, global
-    ctx: dict
+    speed_limit: float | None
 
 
 def _plan(ego, frames, graph, route_roadblock_ids, traffic_lights) -> _Planned:
@@ -171,18 +173,15 @@ def _plan(ego, frames, graph, route_roadblock_ids, traffic_lights) -> _Planned:
     centerline = DiscretePath(centerline_points(lane, graph, route_ids, lanes))
     objects_t0 = forecast_objects(frames[0], ego.center)
     world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
-    states, _, ctx = unroll_proposals(rear, ego.vx, centerline, lane.speed_limit, world)
-    return _Planned(ego, frames, route_ids, lanes, polygons, lane.id, centerline, world, states, ctx)
+    return _Planned(ego, frames, route_ids, lanes, polygons, lane.id, centerline, world, lane.speed_limit)
 
 
-def _select(planned: list[_Planned], config: PDMScorerConfig) -> list[int]:
+def _select(planned: list[_Planned], unroll: Unroll, config: PDMScorerConfig) -> list[int]:
     """Each scene's best proposal: all scenes' proposals tracked in one simulation and scored in one call."""
     from prodrive.scoring.scene import SceneBatch
 
-    n = planned[0].states.shape[0]
-    if any(p.states.shape[0] != n for p in planned):
-        raise ValueError("scenes of one metric-caching batch must have the same number of proposals")
-    ref = torch.as_tensor(np.concatenate([p.states[:, :41, :3] for p in planned]), dtype=torch.float64)
+    n = PROPOSALS_PER_SCENE
+    ref = torch.as_tensor(unroll.state[:, :41, :3], dtype=torch.float64)  # (S * 15, 41, 3)
     init = torch.as_tensor(np.repeat(np.stack([p.ego.state_array for p in planned]), n, axis=0), dtype=torch.float64)
     sim = simulate(ref, init, config.mode, PACIFICA, config.lstsq_solver, row_group=n)  # (S * 15, 41, 11)
     fscenes = [_forecast_scene(p.world, p.polygons, list(p.lanes), p.centerline.states[:, :2], p.ego) for p in planned]
@@ -190,10 +189,10 @@ def _select(planned: list[_Planned], config: PDMScorerConfig) -> list[int]:
     return best.tolist()
 
 
-def _finish(p: _Planned, best: int) -> tuple[dict, dict]:
-    """(interchange block, :meth:`ScoringScene.build` arguments) of a planned scene and its chosen proposal."""
+def _finish(p: _Planned, best: int, traj: np.ndarray) -> tuple[dict, dict]:
+    """(interchange block, :meth:`ScoringScene.build` arguments) of a planned scene, its chosen proposal and that
+    proposal's (51, 11) unrolled states (path poses, velocities 0)."""
     ego = p.ego
-    traj = extend_best(p.ctx, p.world, best)  # (51, 11) path poses, velocities 0
     knots = ego.time_us + 100_000 * np.arange(51, dtype=np.int64)
     pdm_ref = resample_states(torch.as_tensor(traj[:, :3], dtype=torch.float64), knots, ego.time_us).numpy()
     pdm_states = np.zeros((41, 11))
@@ -229,8 +228,14 @@ def _metric_caches(scenes: list[tuple], config: PDMScorerConfig) -> list[tuple[d
         return []
     with _cyclic_gc_paused():
         planned = [_plan(*inputs) for inputs in scenes]
-        best = _select(planned, config)
-        return [_finish(p, b) for p, b in zip(planned, best)]
+        unroll = unroll_proposals(
+            [
+                UnrollScene(np.array([p.ego.x, p.ego.y, p.ego.heading]), p.ego.vx, p.centerline, p.speed_limit, p.world)
+                for p in planned
+            ]
+        )
+        best = _select(planned, unroll, config)
+        return [_finish(p, b, traj) for p, b, traj in zip(planned, best, extend_best(unroll, best))]
 
 
 def golden_scene_inputs(

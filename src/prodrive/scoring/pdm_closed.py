@@ -84,19 +84,26 @@ def _lerp_poses(s_lo: np.ndarray, s_hi: np.ndarray, x_lo: np.ndarray, x_hi: np.n
 
 
 class PathStack:
-    """Paths of equal vertex count (the centreline and its parallels) stacked, so one call interpolates a distance
-    along each proposal's own path; every element gets the bits of :meth:`DiscretePath.interpolate`."""
+    """Paths (the centrelines of several scenes and their parallels) stacked, so one call interpolates a distance
+    along each proposal's own path; every element gets the bits of :meth:`DiscretePath.interpolate`.
+
+    Shorter paths are padded to the longest: their last state repeated, progress +inf, so that no distance within a
+    path (distances are clipped to its length) selects a padded vertex."""
 
     def __init__(self, paths: list[DiscretePath]):
-        self.states = np.stack([p.states for p in paths])  # (R, N, 3) unwrapped headings
-        self.progress = np.stack([p.progress for p in paths])  # (R, N) [m]
-        self.length = self.progress[:, -1]
+        n = max(len(p.progress) for p in paths)
+        self.states = np.stack(
+            [np.concatenate([p.states, np.repeat(p.states[-1:], n - len(p.states), 0)]) for p in paths]
+        )
+        self.progress = np.stack([np.concatenate([p.progress, np.full(n - len(p.progress), np.inf)]) for p in paths])
+        self.length = np.array([p.length for p in paths])  # (R,) [m]
 
     def interpolate(self, rows: np.ndarray, distances: np.ndarray) -> np.ndarray:
         """(P,) path index and distance [m] per proposal -> (P, 3) poses."""
         d = np.minimum(np.maximum(np.asarray(distances, dtype=np.float64), 1e-5), self.length[rows])
         x = self.progress[rows]  # (P, N), non-decreasing
-        # searchsorted(side="left") per row: the count of progress values below d
+        # searchsorted(side="left") per row: the count of progress values below d (at most the path's vertices - 1,
+        # as d <= its length, so the clamp of the path's own last vertex never binds and padding is never reached)
         idx = np.minimum(np.maximum((x < d[:, None]).sum(1), 1), x.shape[1] - 1)
         lo = idx - 1
         return _lerp_poses(
@@ -178,88 +185,131 @@ def _leading_velocities(ego_heading: np.ndarray, obs: list[ForecastObject | None
     return out
 
 
-def unroll_proposals(
-    rear: np.ndarray, vx: float, centerline: DiscretePath, speed_limit: float | None, world: ForecastWorld
-) -> tuple[np.ndarray, list[DiscretePath], dict]:
-    """IDM unrolling of the 15 proposals to 4 s. Returns states (15, 51, 11) (x, y, heading filled up to t = 40).
+PATHS_PER_SCENE = len(LATERAL_OFFSETS) + 1
+LONGITUDINAL_POLICIES = len(SPEED_LIMIT_FRACTIONS)
+PROPOSALS_PER_SCENE = PATHS_PER_SCENE * LONGITUDINAL_POLICIES  # 15
 
-    The three paths' proposals are independent of each other, so every step advances all 15 at once (navsim's
-    ``BatchIDMPolicy`` does the same); each path keeps its own leading-agent search and pose interpolation.
+
+@dataclass
+class UnrollScene:
+    """What one scene's IDM unroll needs: rear-axle pose (x, y, heading; global), speed [m/s], the route centreline,
+    the starting lane's speed limit [m/s] (None: the fallback) and the forecast world."""
+
+    rear: np.ndarray
+    vx: float
+    centerline: DiscretePath
+    speed_limit: float | None
+    world: ForecastWorld
+
+
+@dataclass
+class Unroll:
+    """The IDM unrolls of several scenes' proposals (navsim ``PDMGenerator``), scene-major: scene s owns paths
+    [3 s, 3 s + 3) (its centreline, then the -1 / +1 m parallels) and proposals [15 s, 15 s + 15), path p the
+    proposals [5 p, 5 p + 5) (its five IDM policies)."""
+
+    worlds: list[ForecastWorld]  # per scene
+    paths: list[DiscretePath]  # (3 S,)
+    stack: PathStack
+    target: np.ndarray  # (15 S,) IDM target speed [m/s]
+    state: np.ndarray  # (15 S, 51, 11) x, y, heading filled; global
+    idm: np.ndarray  # (15 S, 51, 2) progress along the own path [m], speed [m/s]
+    lead: np.ndarray  # (15 S, 51, 3) leading agent: progress [m], speed [m/s], length / 2 [m]
+    corridors: dict[int, Polygon]  # per path, built at its first leading-agent search
+
+    def corridor(self, path: int) -> Polygon:
+        """The path's corridor (ego width) from the start progress over the scene's longest reach in 5 s."""
+        if path not in self.corridors:
+            first = path * LONGITUDINAL_POLICIES
+            start = self.idm[first, 0, 0]
+            end = (
+                start
+                + abs(float(np.max(self.target[first : first + LONGITUDINAL_POLICIES]))) * TRAJECTORY_POSES * INTERVAL
+            )
+            line = self.paths[path].substring(start, end)
+            self.corridors[path] = line.buffer(PACIFICA.width / 2, cap_style="square")
+        return self.corridors[path]
+
+
+def unroll_proposals(scenes: list[UnrollScene]) -> Unroll:
+    """IDM unrolling of every scene's 15 proposals to 4 s: :class:`Unroll` (states up to t = 40 filled).
+
+    Proposals are independent of each other, so every step advances all scenes' proposals at once (navsim's
+    ``BatchIDMPolicy`` does so within a scene); each path keeps its own leading-agent search and pose interpolation,
+    and every operation is elementwise per proposal or per (proposal, object) pair, so each proposal gets the bits of
+    an unroll of its scene alone.
     """
-    paths = [centerline] + [centerline.parallel(o) for o in LATERAL_OFFSETS]
+    paths, target = [], []
     fr = np.asarray(SPEED_LIMIT_FRACTIONS)
-    target = fr * (speed_limit if speed_limit is not None else FALLBACK_TARGET_VELOCITY)
-    n_lon = len(fr)
-    n = len(paths) * n_lon
-    state = np.zeros((n, TRAJECTORY_POSES + 1, 11))
-    idm = np.zeros((n, TRAJECTORY_POSES + 1, 2))
-    lead = np.zeros((n, TRAJECTORY_POSES + 1, 3))
-    ctx = {
-        "paths": paths,
-        "stack": PathStack(paths),
-        "target": target,
-        "state": state,
-        "idm": idm,
-        "lead": lead,
-        "corridor": {},
-        "n_lon": n_lon,
-    }
+    for sc in scenes:
+        paths += [sc.centerline] + [sc.centerline.parallel(o) for o in LATERAL_OFFSETS]
+        limit = fr * (sc.speed_limit if sc.speed_limit is not None else FALLBACK_TARGET_VELOCITY)
+        target.append(np.tile(limit, PATHS_PER_SCENE))
+    n = len(paths) * LONGITUDINAL_POLICIES
+    u = Unroll(
+        worlds=[sc.world for sc in scenes],
+        paths=paths,
+        stack=PathStack(paths),
+        target=np.concatenate(target),
+        state=np.zeros((n, TRAJECTORY_POSES + 1, 11)),
+        idm=np.zeros((n, TRAJECTORY_POSES + 1, 2)),
+        lead=np.zeros((n, TRAJECTORY_POSES + 1, 3)),
+        corridors={},
+    )
     groups = []
-    for lat, path in enumerate(paths):
-        idcs = np.arange(lat * n_lon, (lat + 1) * n_lon)
-        prog = path.project(Point(rear[0], rear[1]))
-        idm[idcs, 0, 0] = prog
-        idm[idcs, 0, 1] = vx
-        state[idcs, 0, :3] = path.interpolate([prog])[0]
-        groups.append((lat, idcs))
+    for p, path in enumerate(paths):
+        sc = scenes[p // PATHS_PER_SCENE]
+        idcs = np.arange(p * LONGITUDINAL_POLICIES, (p + 1) * LONGITUDINAL_POLICIES)
+        prog = path.project(Point(sc.rear[0], sc.rear[1]))
+        u.idm[idcs, 0, 0] = prog
+        u.idm[idcs, 0, 1] = sc.vx
+        u.state[idcs, 0, :3] = path.interpolate([prog])[0]
+        groups.append((p, idcs))
     for t in range(1, PROPOSAL_POSES + 1):
-        _step(ctx, world, groups, t)
-    return state, paths, ctx
+        _step(u, groups, t)
+    return u
 
 
-def _corridor(ctx, lat: int, first_idx: int) -> Polygon:
-    if lat not in ctx["corridor"]:
-        start = ctx["idm"][first_idx, 0, 0]
-        end = start + abs(float(np.max(ctx["target"]))) * TRAJECTORY_POSES * INTERVAL
-        line = ctx["paths"][lat].substring(start, end)
-        ctx["corridor"][lat] = line.buffer(PACIFICA.width / 2, cap_style="square")
-    return ctx["corridor"][lat]
-
-
-def _leading(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: int) -> None:
+def _leading(u: Unroll, groups: list[tuple[int, np.ndarray]], t: int) -> None:
     """Leading agents of every path's proposals at an even step t: ``lead[idcs, t]`` (progress, velocity, length / 2).
 
-    Each path has its own search (its corridor, its objects ahead); the GEOS calls of all paths run together
-    (one tree query, one centroid per object, one projection and one distance call over all pairs; each is
-    elementwise, so every pair gets the bits of a per-path call). navsim's quirk kept: one vector is shared by a
-    path's proposals, filled in turn, so a proposal inherits the velocity (or the end-of-path half length) an earlier
-    proposal of its path wrote and it did not overwrite.
+    Each path has its own search (its corridor, its objects ahead, in its scene's forecast); one tree query per
+    scene, then the GEOS calls of all paths together (one centroid per hit, one projection and one distance call over
+    all pairs; each is elementwise, so every pair gets the bits of a per-path call). navsim's quirk kept: one vector
+    is shared by a path's proposals, filled in turn, so a proposal inherits the velocity (or the end-of-path half
+    length) an earlier proposal of its path wrote and it did not overwrite.
     """
-    state, idm, lead, paths = ctx["state"], ctx["idm"], ctx["lead"], ctx["paths"]
-    corridors = np.array([_corridor(ctx, lat, g[0]) for lat, g in groups], dtype=object)
-    q_in, q_obj = world.trees[t // 2].query(corridors, predicate="intersects")  # grouped by corridor, tree order
-    tokens, collided, polys_t = world.tokens, set(world.collided), world.polygons[t // 2]
-    hits: list[list[int]] = [[] for _ in groups]  # per path: the objects its corridor touches, tree order
-    for gi, oi in zip(q_in.tolist(), q_obj.tolist()):
-        if tokens[oi] not in collided:
-            hits[gi].append(oi)
-    props = np.concatenate([g for _, g in groups])  # (P,) every path's proposals
-    objs = sorted({o for h in hits for o in h})
+    state, idm, lead, paths = u.state, u.idm, u.lead, u.paths
+    k = t // 2
+    hits: list[list[int]] = [[] for _ in groups]  # per group: the objects its corridor touches, tree order
+    by_scene: dict[int, list[int]] = {}
+    for gi, (p, _) in enumerate(groups):
+        by_scene.setdefault(p // PATHS_PER_SCENE, []).append(gi)
+    for s, members in by_scene.items():
+        world = u.worlds[s]
+        corridors = np.array([u.corridor(groups[gi][0]) for gi in members], dtype=object)
+        q_in, q_obj = world.trees[k].query(corridors, predicate="intersects")  # grouped by corridor, tree order
+        tokens, collided = world.tokens, set(world.collided)
+        for ci, oi in zip(q_in.tolist(), q_obj.tolist()):
+            if tokens[oi] not in collided:
+                hits[members[ci]].append(oi)
+    polys = [u.worlds[p // PATHS_PER_SCENE].polygons[k] for p, _ in groups]  # each group's scene's map k
+    pair_polys = [polys[gi][o] for gi, h in enumerate(hits) for o in h]
     progress = np.zeros(0)
-    if objs:
-        cent = dict(zip(objs, shapely.centroid(np.array([polys_t[o] for o in objs], dtype=object))))
-        lines = [paths[lat].linestring for (lat, _), h in zip(groups, hits) for _ in h]
+    if pair_polys:  # each hit object's progress along its path
+        lines = [paths[p].linestring for (p, _), h in zip(groups, hits) for _ in h]
         progress = shapely.line_locate_point(
-            np.array(lines, dtype=object), np.array([cent[o] for h in hits for o in h], dtype=object)
-        )  # (sum H,) each object's progress along its path
+            np.array(lines, dtype=object), shapely.centroid(np.array(pair_polys, dtype=object))
+        )
     # the (proposal, object ahead) pairs of every path, measured in one distance call
+    props = np.concatenate([g for _, g in groups])  # (P,) every group's proposals
     pairs, pair_feet, pair_objs, start, first = [], [], [], 0, 0
-    for (_, g), h in zip(groups, hits):
+    for gi, ((_, g), h) in enumerate(zip(groups, hits)):
         ahead = progress[start : start + len(h)][None, :] > idm[g, t - 1, 0][:, None]  # (P, H)
         rows, cols = np.nonzero(ahead)
         pairs.append((ahead, rows, cols))
         pair_feet.append(first + rows)
-        pair_objs += [polys_t[h[c]] for c in cols.tolist()]
+        pair_objs += [polys[gi][h[c]] for c in cols.tolist()]
         start, first = start + len(h), first + len(g)
     dist = []
     if pair_objs:  # footprints of the proposals with an object ahead only (elementwise: each has its own bits)
@@ -267,43 +317,54 @@ def _leading(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t:
         feet = footprints(state[props[need], t - 1, :3])
         dist = shapely.distance(feet[which], np.array(pair_objs, dtype=object))
     used = 0
-    for (lat, g), h, (ahead, rows, cols) in zip(groups, hits, pairs):
+    chosen: list[tuple[np.ndarray, np.ndarray, list]] = []  # per group: nearest object, distances, tokens
+    for (p, g), h, (ahead, rows, cols) in zip(groups, hits, pairs):
         dists = np.full(ahead.shape, np.inf)
         dists[rows, cols] = dist[used : used + len(rows)]
         used += len(rows)
         # the first of equal distances, as argmin over the objects ahead
         nearest = np.argmin(dists, axis=1) if h else np.zeros(len(g), dtype=np.int64)
-        any_ahead = ahead.any(axis=1)
+        world = u.worlds[p // PATHS_PER_SCENE]
+        toks = [world.tokens[h[j]] if a else None for j, a in zip(nearest.tolist(), ahead.any(axis=1).tolist())]
+        chosen.append((nearest, dists, toks))
+    # every proposal's leading-object speed in one elementwise call
+    objects = [
+        u.worlds[p // PATHS_PER_SCENE].objects.get(tk) if tk else None
+        for (p, _), c in zip(groups, chosen)
+        for tk in c[2]
+    ]
+    speeds = _leading_velocities(state[props, t - 1, 2], objects)
+    first = 0
+    for (p, g), (nearest, dists, toks) in zip(groups, chosen):
         cur = idm[g, t - 1, 0]
-        toks = [tokens[h[j]] if a else None for j, a in zip(nearest.tolist(), any_ahead.tolist())]
-        speed = _leading_velocities(state[g, t - 1, 2], [world.objects.get(k) if k else None for k in toks])
         vec = np.zeros(3)
-        for n, p in enumerate(g.tolist()):
+        for n, q in enumerate(g.tolist()):
             if toks[n] is not None:
                 vec[0] = cur[n] + dists[n, nearest[n]]
                 if RED_LIGHT not in toks[n]:
-                    vec[1] = speed[n]
+                    vec[1] = speeds[first + n]
             else:
-                vec[0] = paths[lat].linestring.length
+                vec[0] = paths[p].linestring.length
                 vec[2] = PACIFICA.length / 2
-            lead[p, t] = vec
+            lead[q, t] = vec
+        first += len(g)
 
 
-def _step(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: int) -> None:
+def _step(u: Unroll, groups: list[tuple[int, np.ndarray]], t: int) -> None:
     """One 0.1 s step of the proposals in ``groups`` ((path index, proposal indices) per path)."""
-    state, idm, lead = ctx["state"], ctx["idm"], ctx["lead"]
+    state, idm, lead = u.state, u.idm, u.lead
     idcs = np.concatenate([g for _, g in groups])
-    # the proposals as a slice where they are contiguous (all 15, or the one extended): views instead of gathers
+    # the proposals as a slice where they are contiguous (all of them, or one extended): views instead of gathers
     sel = slice(int(idcs[0]), int(idcs[-1]) + 1) if np.array_equal(idcs, np.arange(idcs[0], idcs[-1] + 1)) else idcs
     # 1. leading agents (refreshed on even steps, per path)
     if t % 2 != 0:
         lead[sel, t] = lead[sel, t - 1]
     else:
-        _leading(ctx, world, groups, t)
+        _leading(u, groups, t)
     # 2. IDM (exponent 10), explicit Euler; elementwise, so all paths at once give each proposal's bits
     x, v = idm[sel, t - 1, 0], idm[sel, t - 1, 1]
     x_lead, v_lead, l_r = lead[sel, t, 0], lead[sel, t, 1], lead[sel, t, 2]
-    v0 = ctx["target"][idcs % ctx["n_lon"]]
+    v0 = u.target[sel]
     s_star = MIN_GAP + v * HEADWAY + (v * (v - v_lead)) / _IDM_BRAKE
     s_alpha = np.maximum(x_lead - x - l_r, MIN_GAP)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -312,15 +373,17 @@ def _step(ctx, world: ForecastWorld, groups: list[tuple[int, np.ndarray]], t: in
     idm[sel, t, 0] = x + INTERVAL * v
     idm[sel, t, 1] = v + INTERVAL * v_dot
     # 3. poses on each proposal's own path
-    state[sel, t, :3] = ctx["stack"].interpolate(idcs // ctx["n_lon"], idm[sel, t, 0])
+    state[sel, t, :3] = u.stack.interpolate(idcs // LONGITUDINAL_POLICIES, idm[sel, t, 0])
 
 
-def extend_best(ctx, world: ForecastWorld, best: int) -> np.ndarray:
-    """Unroll the chosen proposal from 4 s to 5 s; returns its (51, 11) states."""
-    group = [(best // ctx["n_lon"], np.array([best]))]
+def extend_best(u: Unroll, best: list[int]) -> np.ndarray:
+    """Unroll each scene's chosen proposal (index within the scene) from 4 s to 5 s; returns their (S, 51, 11)
+    states."""
+    rows = [s * PROPOSALS_PER_SCENE + b for s, b in enumerate(best)]
+    groups = [(r // LONGITUDINAL_POLICIES, np.array([r])) for r in rows]
     for t in range(PROPOSAL_POSES + 1, TRAJECTORY_POSES + 1):
-        _step(ctx, world, group, t)
-    return ctx["state"][best]
+        _step(u, groups, t)
+    return u.state[rows]
 
 
 def select_proposals(states_sim: torch.Tensor, batch, config: PDMScorerConfig) -> tuple[torch.Tensor, torch.Tensor]:
@@ -360,5 +423,7 @@ __all__ = [
     "footprint",
     "red_light_polygons",
     "select_proposals",
+    "Unroll",
+    "UnrollScene",
     "unroll_proposals",
 ]
