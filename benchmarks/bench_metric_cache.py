@@ -1,8 +1,10 @@
 """Benchmark: metric-cache building (prodrive's PDM-Closed + GT interpolation: the block ``prodrive cache-metrics``
 writes) per scene, one process.
 
-Usage: python benchmarks/bench_metric_cache.py --data DIR [--split synthetic_test] [--scenes 100] [--passes 1]
-    [--batch 16] [--old SRC] [--json FILE]
+Usage: python benchmarks/bench_metric_cache.py (--data DIR [--split synthetic_test] [--scenes 100] | --dense N)
+    [--passes 1] [--batch 16] [--old SRC] [--json FILE]
+``--dense N`` times the N dense scenes of ``dense_scenes.py`` (>= 50 objects, junction maps) instead of a world's
+split: the hard case.
 Scenes are built ``--batch`` at a time (``metric_cache_blocks``, as ``prodrive cache-metrics`` does: their PDM-Closed
 proposals simulated and scored in one call; 1: scene by scene), and each scene of a batch is charged the batch's
 time over its size. With ``--passes P`` every batch is built P times (in P passes, the inputs loaded once) and its
@@ -56,7 +58,8 @@ def _inputs(pkg: str, data: str, split: str, scenes: int) -> tuple[list, list, l
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--data", required=True)
+    ap.add_argument("--data", help="a generated world (its --split); or --dense")
+    ap.add_argument("--dense", type=int, default=0, help="N dense scenes of dense_scenes.py instead (>= 50 objects)")
     ap.add_argument("--split", default="synthetic_test")
     ap.add_argument("--scenes", type=int, default=100)
     ap.add_argument("--passes", type=int, default=1, help="builds per scene; its fastest counts")
@@ -80,7 +83,16 @@ def main() -> None:
                 return [block(*inputs) for inputs in scenes]
 
         versions = {"old": ("prodrive_old", blocks), **versions}
-    prepared = {code: _inputs(pkg, args.data, args.split, args.scenes) for code, (pkg, _) in versions.items()}
+    if args.dense:  # the hard case: dense traffic, junction maps (the same input objects for both checkouts)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from dense_scenes import dense_cache_inputs
+
+        dense = [x[:5] for x in dense_cache_inputs(args.dense)]
+        prepared = {code: (dense, [float("nan")] * len(dense), [len(x[1][0]) for x in dense]) for code in versions}
+    elif args.data:
+        prepared = {code: _inputs(pkg, args.data, args.split, args.scenes) for code, (pkg, _) in versions.items()}
+    else:
+        ap.error("give --data DIR or --dense N")
     _, t_load, n_obj = prepared["new"]
     n = len(n_obj)
     builds = {code: np.full((max(1, args.passes), n), np.inf) for code in versions}
@@ -94,6 +106,7 @@ def main() -> None:
     t_cache = builds["new"].min(0)
     res = {
         "scenes": n,
+        "source": f"{args.dense} dense scenes" if args.dense else f"{args.data} {args.split}",
         "passes": max(1, args.passes),
         "batch": max(1, args.batch),
         "median_s_per_scene": float(np.median(t_cache)),

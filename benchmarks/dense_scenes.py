@@ -6,7 +6,9 @@ with extra objects placed on the map's drivable area near the ego until every fr
 parked and queued vehicles (stopped), moving vehicles along their heading, pedestrians and static objects. So the
 scenes carry what makes navtest's dense Las Vegas / Boston scenes expensive: many objects and junction maps with many
 polygons. The scenes are cached as metric-cache interchange JSON under ``--cache`` (default
-``~/.cache/prodrive/dense_scenes``), so the benchmarks rebuild them only once per machine.
+``~/.cache/prodrive/dense_scenes``), keyed by a fingerprint of the code that generates them (this file and the
+packages ``world``, ``maps`` and ``data``), so the benchmarks rebuild them once per machine and generator version and
+never score scenes an older generator built.
 
 Usage: python benchmarks/dense_scenes.py [--scenes 10] [--min-objects 50] [--cache DIR]
 """
@@ -36,6 +38,20 @@ SIZES = {
 
 def default_cache() -> Path:
     return Path(os.environ.get("PRODRIVE_DENSE_CACHE", Path.home() / ".cache" / "prodrive" / "dense_scenes"))
+
+
+def generator_fingerprint() -> str:
+    """12 hex digits of SHA-256 over this file and the sources of ``prodrive.world`` / ``maps`` / ``data``."""
+    import hashlib
+
+    import prodrive
+
+    root = Path(prodrive.__file__).parent
+    h = hashlib.sha256(Path(__file__).read_bytes())
+    for f in sorted(p for pkg in ("world", "maps", "data") for p in (root / pkg).rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def _extra_objects(rng: np.random.Generator, ego, graph, count: int, taken: list[np.ndarray]):
@@ -86,16 +102,15 @@ def _extra_objects(rng: np.random.Generator, ego, graph, count: int, taken: list
     return out
 
 
-def build_dense_scenes(num_scenes: int = 10, min_objects: int = 50, seed: int = 0) -> list[dict]:
-    """Metric-cache interchange blocks of ``num_scenes`` dense scenes (deterministic per seed)."""
+def dense_cache_inputs(num_scenes: int = 10, min_objects: int = 50, seed: int = 0) -> list[tuple]:
+    """The metric-cache inputs (ego, frames, graph, route ids, traffic lights) of ``num_scenes`` dense scenes, each
+    with its family name appended (deterministic per seed)."""
     import torch
 
     from prodrive.data.loader import scene_from_frames, scene_windows
     from prodrive.data.scene_filter import SceneFilter
     from prodrive.datatypes.sensors import SensorConfig
     from prodrive.maps.api import MapAPI
-    from prodrive.scoring.interchange import interchange_from_scene
-    from prodrive.scoring.metric_cache import build_metric_cache
     from prodrive.scoring.navsim_inputs import metric_cache_inputs
     from prodrive.world.calibration import build_camera_rig
     from prodrive.world.frames import build_frames
@@ -105,7 +120,7 @@ def build_dense_scenes(num_scenes: int = 10, min_objects: int = 50, seed: int = 
     torch.set_num_threads(1)
     rig = build_camera_rig(64, 36)
     sf = SceneFilter(frame_interval=4)
-    blocks = []
+    inputs = []
     for i in range(num_scenes):
         family = FAMILIES[i % len(FAMILIES)]
         rng = np.random.default_rng([seed, i])
@@ -129,7 +144,18 @@ def build_dense_scenes(num_scenes: int = 10, min_objects: int = 50, seed: int = 
         for track in _extra_objects(rng, ego, graph, max(0, min_objects + 5 - have), taken):
             for k, box in enumerate(track):
                 obs_frames[k].append(box)
-        scoring_scene, block = build_metric_cache(ego, obs_frames, graph, route, lights)
+        inputs.append((ego, obs_frames, graph, route, lights, family))
+    return inputs
+
+
+def build_dense_scenes(num_scenes: int = 10, min_objects: int = 50, seed: int = 0) -> list[dict]:
+    """Metric-cache interchange blocks of ``num_scenes`` dense scenes (deterministic per seed)."""
+    from prodrive.scoring.interchange import interchange_from_scene
+    from prodrive.scoring.metric_cache import build_metric_cache
+
+    blocks = []
+    for *inputs, family in dense_cache_inputs(num_scenes, min_objects, seed):
+        scoring_scene, block = build_metric_cache(*inputs)
         block = interchange_from_scene(scoring_scene, np.asarray(block["pdm_closed_states_10hz"]))
         block["family"] = family
         blocks.append(block)
@@ -142,7 +168,7 @@ def dense_scene_paths(
     """Paths of the cached interchange files, building the missing ones."""
     from prodrive.data.atomic import atomic_write_text
 
-    cache = Path(cache or default_cache()) / f"seed{seed}_min{min_objects}"
+    cache = Path(cache or default_cache()) / f"seed{seed}_min{min_objects}_{generator_fingerprint()}"
     paths = [cache / f"dense_{i:02d}.json" for i in range(num_scenes)]
     if not all(p.exists() for p in paths):
         cache.mkdir(parents=True, exist_ok=True)
