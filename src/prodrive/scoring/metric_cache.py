@@ -145,6 +145,7 @@ class _Planned:
     """One scene after route correction, its centreline and forecast world built (what the unroll needs)."""
 
     ego: EgoInput
+    rear: np.ndarray  # (3,) rear-axle x, y [m], heading [rad]; global
     frames: list[list[TrackedBox]]
     route_ids: list[str]
     lanes: dict
@@ -173,7 +174,7 @@ def _plan(ego, frames, graph, route_roadblock_ids, traffic_lights) -> _Planned:
     centerline = DiscretePath(centerline_points(lane, graph, route_ids, lanes))
     objects_t0 = forecast_objects(frames[0], ego.center)
     world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
-    return _Planned(ego, frames, route_ids, lanes, polygons, lane.id, centerline, world, lane.speed_limit)
+    return _Planned(ego, rear, frames, route_ids, lanes, polygons, lane.id, centerline, world, lane.speed_limit)
 
 
 def _select(planned: list[_Planned], unroll: Unroll, config: PDMScorerConfig) -> list[int]:
@@ -229,10 +230,7 @@ def _metric_caches(scenes: list[tuple], config: PDMScorerConfig) -> list[tuple[d
     with _cyclic_gc_paused():
         planned = [_plan(*inputs) for inputs in scenes]
         unroll = unroll_proposals(
-            [
-                UnrollScene(np.array([p.ego.x, p.ego.y, p.ego.heading]), p.ego.vx, p.centerline, p.speed_limit, p.world)
-                for p in planned
-            ]
+            [UnrollScene(p.rear, p.ego.vx, p.centerline, p.speed_limit, p.world) for p in planned]
         )
         best = _select(planned, unroll, config)
         return [_finish(p, b, traj) for p, b, traj in zip(planned, best, extend_best(unroll, best))]

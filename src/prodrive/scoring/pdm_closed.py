@@ -222,11 +222,8 @@ class Unroll:
         if path not in self.corridors:
             first = path * LONGITUDINAL_POLICIES
             start = self.idm[first, 0, 0]
-            end = (
-                start
-                + abs(float(np.max(self.target[first : first + LONGITUDINAL_POLICIES]))) * TRAJECTORY_POSES * INTERVAL
-            )
-            line = self.paths[path].substring(start, end)
+            reach = abs(float(np.max(self.target[first : first + LONGITUDINAL_POLICIES]))) * TRAJECTORY_POSES * INTERVAL
+            line = self.paths[path].substring(start, start + reach)
             self.corridors[path] = line.buffer(PACIFICA.width / 2, cap_style="square")
         return self.corridors[path]
 
