@@ -37,15 +37,20 @@ class CacheJob:
 BATCH_SCENES = 16  # scenes whose PDM-Closed proposals are simulated and scored in one call (the blocks do not change)
 
 
-def _failed(tok: str, log_name: str, e: Exception, seconds: float) -> dict:
+def failed_row(token: str, log_name: str, error: Exception, traceback_limit: int = 3) -> dict:
+    """The status row of a scene that failed (caching or evaluation), called where ``error`` was caught: its token,
+    log, the error's one line and the last frames of its traceback."""
     return {
-        "token": tok,
+        "token": token,
         "log_name": log_name,
         "status": "failed",
-        "error": f"{type(e).__name__}: {e}",
-        "traceback": traceback.format_exc(limit=3),
-        "seconds": seconds,
+        "error": f"{type(error).__name__}: {error}",
+        "traceback": traceback.format_exc(limit=traceback_limit),
     }
+
+
+def _failed(tok: str, log_name: str, e: Exception, seconds: float) -> dict:
+    return {**failed_row(tok, log_name, e), "seconds": seconds}
 
 
 def _cache_log(args: tuple[CacheJob, str, list[str]]) -> list[dict]:

@@ -11,7 +11,6 @@ import csv
 import io
 import json
 import time
-import traceback
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +26,7 @@ from prodrive.data.loader import SceneLoader
 from prodrive.data.paths import DataPaths
 from prodrive.data.scene_filter import SceneFilter
 from prodrive.errors import ProdriveError
-from prodrive.evaluation.cache import cache_file
+from prodrive.evaluation.cache import cache_file, failed_row
 from prodrive.evaluation.compare import log_families
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
 from prodrive.scoring.cache_io import load_manifest, read_verified
@@ -88,16 +87,6 @@ def _resume_log(path: Path) -> dict[str, dict]:
                 row = json.loads(line)
                 done[row["token"]] = row
     return done
-
-
-def _failed_row(tok: str, log: str, e: Exception) -> dict:
-    return {
-        "token": tok,
-        "log_name": log,
-        "status": "failed",
-        "error": f"{type(e).__name__}: {e}",
-        "traceback": traceback.format_exc(limit=2),
-    }
 
 
 def evaluate_agents(
@@ -170,7 +159,7 @@ def evaluate_agents(
                     scoring_scene = scene_from_interchange(block, str(path))
                 except Exception as e:
                     for i in need:
-                        rows[i].append(_failed_row(tok, log, e))
+                        rows[i].append(failed_row(tok, log, e, traceback_limit=2))
                     continue
                 for i in need:
                     agent = agents[i]
@@ -182,7 +171,7 @@ def evaluate_agents(
                         )
                         ready[i].append((tok, log, _check(traj), scoring_scene, agent.proposal_outputs()))
                     except Exception as e:
-                        rows[i].append(_failed_row(tok, log, e))
+                        rows[i].append(failed_row(tok, log, e, traceback_limit=2))
             for i in range(len(agents)):
                 if ready[i]:
                     props = torch.tensor(np.stack([r[2] for r in ready[i]]))[:, None]  # (B, 1, 8, 3)
