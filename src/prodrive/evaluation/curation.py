@@ -30,10 +30,10 @@ from prodrive.data.loader import scene_from_frames, scene_windows
 from prodrive.data.paths import data_paths
 from prodrive.data.scene_filter import SceneFilter, load_scene_filter, save_scene_filter
 from prodrive.datatypes.sensors import SensorConfig
-from prodrive.evaluation.cache import CacheJob, cache_metrics
+from prodrive.evaluation.cache import BATCH_SCENES, CacheJob, cache_metrics
 from prodrive.evaluation.evaluate import EvalJob, evaluate_agents
 from prodrive.scoring import PDMScorerConfig, SceneBatch, score_proposals
-from prodrive.scoring.metric_cache import build_metric_cache
+from prodrive.scoring.metric_cache import build_metric_caches
 from prodrive.scoring.navsim_inputs import metric_cache_inputs
 from prodrive.world.config import WorldConfig
 from prodrive.world.generator import SYNTHETIC_SPLITS, generate_world
@@ -75,7 +75,7 @@ def judge_expert(
     """Score the logged human on every scene of ``frames`` (in memory, navsim mode); see the module docstring."""
     torch.set_num_threads(1)
     human = HumanAgent()
-    tokens, scenes, trajs = [], [], []
+    tokens, inputs, trajs = [], [], []
     for token, window in scene_windows(frames, scene_filter, "<generated log>"):
         scene = scene_from_frames(
             window,
@@ -85,10 +85,14 @@ def judge_expert(
             SensorConfig.build_no_sensors(),
             map_api,
         )
-        scoring_scene, _ = build_metric_cache(*metric_cache_inputs(scene))
         tokens.append(token)
-        scenes.append(scoring_scene)
+        inputs.append(metric_cache_inputs(scene))
         trajs.append(np.asarray(human.compute_trajectory(None, scene).poses, dtype=np.float64))
+    scenes = [
+        scoring_scene
+        for start in range(0, len(inputs), BATCH_SCENES)
+        for scoring_scene, _ in build_metric_caches(inputs[start : start + BATCH_SCENES])
+    ]
     faults: dict[str, list[str]] = {}
     pdms: dict[str, float] = {}
     for start in range(0, len(tokens), 16):

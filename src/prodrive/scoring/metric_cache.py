@@ -136,8 +136,14 @@ def metric_cache_blocks(scenes: list[tuple], config: PDMScorerConfig = PDMScorer
 
 def build_metric_cache(*inputs, config: PDMScorerConfig = PDMScorerConfig()) -> tuple[ScoringScene, dict]:
     """(scene for the scorer, interchange block) of one scene; ``inputs`` as :func:`metric_cache_block`'s."""
-    [(block, scene_args)] = _metric_caches([inputs], config)
-    return ScoringScene.build(**scene_args), block
+    return build_metric_caches([inputs], config)[0]
+
+
+def build_metric_caches(
+    scenes: list[tuple], config: PDMScorerConfig = PDMScorerConfig()
+) -> list[tuple[ScoringScene, dict]]:
+    """:func:`build_metric_cache` of several scenes in one batch (as :func:`metric_cache_blocks`; the same results)."""
+    return [(ScoringScene.build(**args), block) for block, args in _metric_caches(scenes, config)]
 
 
 @dataclass
