@@ -87,6 +87,8 @@ def atan2_rows(y: torch.Tensor, x: torch.Tensor, group: int) -> torch.Tensor:
     n = y.shape[0]
     if group <= 0 or n <= group:
         return torch.atan2(y, x)
+    if n % group != 0:
+        raise ValueError("atan2_rows: the number of elements is not a multiple of the group size")
     rows = n // group
     buf = torch.zeros((2, rows, group + 1), dtype=y.dtype, device=y.device)
     buf[0, :, :group] = y.view(rows, group)
@@ -283,6 +285,8 @@ def simulate(
     """
     batch = reference.shape[:-2]
     ref = reference.reshape(-1, reference.shape[-2], 3)
+    if row_group > 0 and ref.shape[0] % row_group:
+        raise ValueError(f"simulate: {ref.shape[0]} trajectories are not whole groups of row_group={row_group}")
     init = initial_state.expand(batch + initial_state.shape[-1:]).reshape(-1, initial_state.shape[-1])
     velocity, curvature = velocity_curvature_profiles(ref, INTERVAL, mode, solver)  # (N, 40) each
     num = velocity.shape[1]
