@@ -7,6 +7,8 @@ Usage (the old version from a git worktree):
     git worktree add /tmp/old <rev>
     PYTHONPATH=/tmp/old/src python benchmarks/scorer_ab.py --out /tmp/old.npz
     python benchmarks/scorer_ab.py --out /tmp/new.npz --compare /tmp/old.npz
+A dump records the fingerprint of the dense scenes it scored (``dense_scenes.generator_fingerprint``); dumps of other
+scenes (another world generator) are refused rather than compared.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 import torch
 
 from bench_scoring import inputs
-from dense_scenes import dense_inputs
+from dense_scenes import dense_inputs, generator_fingerprint
 from prodrive.scoring import PDMScorerConfig, ScoringMode, score_proposals
 
 FIELDS = (
@@ -40,6 +42,7 @@ FIELDS = (
 BATCHES = ((16, 64, 0), (3, 200, 1), (1, 5, 2))
 DENSE_BATCHES = ((10, 100, 3), (1, 1024, 4))
 PREPARED = ((16, 64, 0), (10, 100, 3))  # scored again with every scene's cell grid built (the path of repeated calls)
+SCENES_KEY = "_dense_scenes"  # the dump's record of the dense scenes' generator fingerprint
 
 
 def dump() -> dict[str, np.ndarray]:
@@ -72,11 +75,17 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     mine = dump()
-    np.savez(args.out, **mine)
+    scenes = generator_fingerprint()
+    np.savez(args.out, **mine, **{SCENES_KEY: np.array(scenes)})
     proposals = sum(b * k for b, k, _ in BATCHES + DENSE_BATCHES + PREPARED)
-    print(f"wrote {args.out}: {len(mine)} arrays, {proposals} proposals per mode")
+    print(f"wrote {args.out}: {len(mine)} arrays, {proposals} proposals per mode, dense scenes {scenes}")
     if args.compare:
         ref = dict(np.load(args.compare))
+        theirs = str(ref.pop(SCENES_KEY)) if SCENES_KEY in ref else "unrecorded"
+        if theirs != scenes:
+            raise SystemExit(
+                f"{args.compare} scored other dense scenes ({theirs}, these are {scenes}): dump the old version again"
+            )
         if set(ref) != set(mine):
             raise SystemExit(f"different fields: {sorted(set(ref) ^ set(mine))}")
         bad = {
