@@ -151,15 +151,12 @@ class _Planned:
     """One scene after route correction, its centreline and forecast world built (what the unroll needs)."""
 
     ego: EgoInput
-    rear: np.ndarray  # (3,) rear-axle x, y [m], heading [rad]; global
     frames: list[list[TrackedBox]]
     route_ids: list[str]
     lanes: dict
     polygons: list
     lane_id: str
-    centerline: DiscretePath
-    world: ForecastWorld
-    speed_limit: float | None
+    unroll: UnrollScene  # rear-axle pose, speed, centreline, speed limit, forecast world
 
 
 def _plan(ego, frames, graph, route_roadblock_ids, traffic_lights) -> _Planned:
@@ -180,7 +177,8 @@ def _plan(ego, frames, graph, route_roadblock_ids, traffic_lights) -> _Planned:
     centerline = DiscretePath(centerline_points(lane, graph, route_ids, lanes))
     objects_t0 = forecast_objects(frames[0], ego.center)
     world = ForecastWorld.build(objects_t0, red_light_polygons(traffic_lights, lanes), ego_poly)
-    return _Planned(ego, rear, frames, route_ids, lanes, polygons, lane.id, centerline, world, lane.speed_limit)
+    unroll = UnrollScene(rear, ego.vx, centerline, lane.speed_limit, world)
+    return _Planned(ego, frames, route_ids, lanes, polygons, lane.id, unroll)
 
 
 def _select(planned: list[_Planned], unroll: Unroll, config: PDMScorerConfig) -> list[int]:
@@ -191,7 +189,10 @@ def _select(planned: list[_Planned], unroll: Unroll, config: PDMScorerConfig) ->
     ref = torch.as_tensor(unroll.state[:, :41, :3], dtype=torch.float64)  # (S * 15, 41, 3)
     init = torch.as_tensor(np.repeat(np.stack([p.ego.state_array for p in planned]), n, axis=0), dtype=torch.float64)
     sim = simulate(ref, init, config.mode, PACIFICA, config.lstsq_solver, row_group=n)  # (S * 15, 41, 11)
-    fscenes = [_forecast_scene(p.world, p.polygons, list(p.lanes), p.centerline.states[:, :2], p.ego) for p in planned]
+    fscenes = [
+        _forecast_scene(p.unroll.world, p.polygons, list(p.lanes), p.unroll.centerline.states[:, :2], p.ego)
+        for p in planned
+    ]
     best, _ = select_proposals(sim.view(len(planned), n, *sim.shape[1:]), SceneBatch.collate(fscenes), config)
     return best.tolist()
 
@@ -209,7 +210,7 @@ def _finish(p: _Planned, best: int, traj: np.ndarray) -> tuple[dict, dict]:
         "time_us": int(ego.time_us),
         "ego_state_array": ego.state_array.tolist(),
         "pdm_closed_states_10hz": pdm_states.tolist(),
-        "centerline": p.centerline.states.tolist(),
+        "centerline": p.unroll.centerline.states.tolist(),
         "route_lane_ids": list(p.lanes),
         "drivable_area_map": [
             {"token": tok, "type": typ, "polygon": rings[0].tolist()} for tok, typ, rings in p.polygons
@@ -221,7 +222,7 @@ def _finish(p: _Planned, best: int, traj: np.ndarray) -> tuple[dict, dict]:
         ego_state=ego.state_array,
         time_us=ego.time_us,
         pdm_closed_reference=pdm_ref,
-        centerline=p.centerline.states[:, :2],
+        centerline=p.unroll.centerline.states[:, :2],
         polygons=p.polygons,
         route_lane_ids=list(p.lanes),
         observation=observation,
@@ -235,9 +236,7 @@ def _metric_caches(scenes: list[tuple], config: PDMScorerConfig) -> list[tuple[d
         return []
     with _cyclic_gc_paused():
         planned = [_plan(*inputs) for inputs in scenes]
-        unroll = unroll_proposals(
-            [UnrollScene(p.rear, p.ego.vx, p.centerline, p.speed_limit, p.world) for p in planned]
-        )
+        unroll = unroll_proposals([p.unroll for p in planned])
         best = _select(planned, unroll, config)
         return [_finish(p, b, traj) for p, b, traj in zip(planned, best, extend_best(unroll, best))]
 

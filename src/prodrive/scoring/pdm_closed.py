@@ -134,7 +134,7 @@ class ForecastWorld:
     polygons: list[list[Polygon]]  # [map][object, then red lights]
     trees: list[shapely.STRtree]
     objects: dict[str, ForecastObject]
-    collided: list[str]
+    collided: frozenset[str]  # objects (and red lights the ego is inside of) touching the ego at t = 0
     object_corners: np.ndarray
     index: dict[str, int]
 
@@ -161,7 +161,13 @@ class ForecastWorld:
                 continue
             collided.append(tok)
         return cls(
-            tokens, polys, trees, {o.token: o for o in objects}, collided, corners, {t: i for i, t in enumerate(tokens)}
+            tokens,
+            polys,
+            trees,
+            {o.token: o for o in objects},
+            frozenset(collided),
+            corners,
+            {t: i for i, t in enumerate(tokens)},
         )
 
     def intersecting(self, t: int, geom) -> list[str]:
@@ -286,7 +292,7 @@ def _leading(u: Unroll, groups: list[tuple[int, np.ndarray]], t: int) -> None:
         world = u.worlds[s]
         corridors = np.array([u.corridor(groups[gi][0]) for gi in members], dtype=object)
         q_in, q_obj = world.trees[k].query(corridors, predicate="intersects")  # grouped by corridor, tree order
-        tokens, collided = world.tokens, set(world.collided)
+        tokens, collided = world.tokens, world.collided
         for ci, oi in zip(q_in.tolist(), q_obj.tolist()):
             if tokens[oi] not in collided:
                 hits[members[ci]].append(oi)
