@@ -60,3 +60,35 @@ def test_a_rejected_attempt_is_resimulated_and_recorded(tmp_path):
     written = load_map_api(tmp_path / "maps", spec.location)
     lane = regenerated.layers.layers["lanes_polygons"][0]
     assert written.get_map_object(str(lane["fid"]), SemanticMapLayer.LANE).polygon.equals(lane["geometry"])
+
+
+def _accept_only_after(n):
+    """A judge rejecting the first ``n`` attempts, the first one least faulted (score 1, then 5)."""
+
+    def judge(frames, map_api):
+        judge.calls += 1
+        ok = judge.calls > n
+        score = 0 if ok else (1 if judge.calls == 1 else 5)
+        return {"ok": ok, "score": score, "faults": {} if ok else {frames[5]["token"]: ["drivable_area_compliance"]}}
+
+    judge.calls = 0
+    return judge
+
+
+def test_a_log_no_attempt_cleans_is_repaired_on_the_line_through_bends_of_its_best_map(tmp_path):
+    cfg = world_config("ci", num_train_logs=1, num_test_logs=0, frames_per_log=16, max_attempts=2, repair_attempts=2)
+    judge = _accept_only_after(2)
+    (log,) = generate_world(cfg, tmp_path, seed=2, workers=1, progress=False, judge=judge)["logs"].values()
+    assert log["attempts"] == 3 and log["kept_attempt"] == 2 and log["expert_check"]["accepted"]
+    assert log["expert_curve_inside"] and log["map_variant"] == 0  # attempt 0 (variant 0) was the least faulted
+    assert [r["reason"] for r in log["repairs"]][-1] == "expert on the line through bends (map variant 0)"
+
+
+def test_the_repair_attempts_are_not_run_when_the_expert_already_drives_the_line_through_bends(tmp_path):
+    cfg = world_config(
+        "ci", num_train_logs=1, num_test_logs=0, frames_per_log=16, max_attempts=2, expert_curve_inside=True
+    )
+    judge = _accept_only_after(10)
+    (log,) = generate_world(cfg, tmp_path, seed=2, workers=1, progress=False, judge=judge)["logs"].values()
+    assert judge.calls == 2 and log["attempts"] == 2 and not log["expert_check"]["accepted"]
+    assert log["kept_attempt"] == 0 and log["expert_curve_inside"]

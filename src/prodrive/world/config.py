@@ -19,7 +19,11 @@ class WorldConfig:
         camera_width / camera_height: rendered resolution [px] (intrinsics scale from nuPlan's 1920 x 1080).
         lidar: the LiDAR rig. family_weights: relative frequency of each road family.
         secondary_event_prob: chance of a second, independent event (jaywalker, roadwork) on road families.
-        max_attempts: re-simulations allowed for a log whose expert collides (then the log is reported).
+        max_attempts: re-simulations allowed for a log whose expert collides or is faulted by the expert check
+            (half on the log's map, half on a regenerated one; then the log is reported).
+        repair_attempts: more re-simulations, with the expert on the line through bends, for a log the expert check
+            still faults after ``max_attempts`` (``world/generator.py: generate_log``; none if
+            ``expert_curve_inside`` is already on).
         road_shapes: "arcs" (one arc per curve tile, junction arms at right angles) or "varied" (S-bends, compound
             curves, side arms 75-105 degrees off the through road); ``world/tiles.py: ROAD_SHAPES``. The benchmark
             presets (small, medium, full) and the demo use "varied": the road must be seen, not extrapolated
@@ -44,12 +48,17 @@ class WorldConfig:
     )
     secondary_event_prob: float = 0.3
     max_attempts: int = 8
+    repair_attempts: int = 4
     road_shapes: str = "arcs"
     expert_curve_inside: bool = False
 
     def __post_init__(self) -> None:
         if self.road_shapes not in ROAD_SHAPES:
             raise ConfigError(f"road_shapes {self.road_shapes!r}: choose from {ROAD_SHAPES}")
+        if self.max_attempts < 1 or self.repair_attempts < 0:
+            raise ConfigError(
+                f"max_attempts must be >= 1 and repair_attempts >= 0, got {self.max_attempts} / {self.repair_attempts}"
+            )
 
 
 PRESETS: dict[str, WorldConfig] = {

@@ -132,7 +132,10 @@ def generate_log(args: tuple) -> dict:
     an attempt (lower score is better); the first accepted attempt is kept, else the best one. Every rejected attempt
     is recorded under ``repairs`` in the returned row (world.json). The first half of the attempts re-simulate the
     traffic on the log's map; if none is accepted, the second half run on a regenerated map (another junction or curve
-    geometry and lane width, ``map_variant`` 1 in the row; the world's maps are written from the kept variant).
+    geometry and lane width, ``map_variant`` 1 in the row; the world's maps are written from the kept variant). If
+    still none is accepted, ``cfg.repair_attempts`` more run on the best attempt's map with the expert on the line
+    through bends (``expert_curve_inside``; the tracked replay of a lane-centred path runs wide in a narrow bend,
+    which costs DAC at a kerb): the row's ``expert_curve_inside`` says whether the kept attempt drove it.
     """
     spec, cfg, out = args[:3]
     judge = args[3] if len(args) > 3 else None
@@ -155,32 +158,35 @@ def generate_log(args: tuple) -> dict:
             vehicle_name=f"veh-{spec.index % 50:02d}",
         )
 
-    best = None  # (rank, attempt, world, frames, collisions, verdict, map variant, tile)
+    best = None  # (rank, attempt, world, frames, collisions, verdict, map variant, tile, curve inside)
     repairs: list[dict] = []
     tried = 0
-    for attempt in range(cfg.max_attempts):
+    inside = cfg.expert_curve_inside
+    for attempt in range(cfg.max_attempts + (0 if inside or judge is None else cfg.repair_attempts)):
         tried = attempt + 1
         if attempt == max(1, cfg.max_attempts // 2) and variant == 0:
             variant = 1  # no clean attempt on this map: regenerate it
             tile = build_spec_tile(spec, cfg, variant)
             api = MapAPI.from_layers(spec.location, tile.layers)
             repairs.append({"attempt": attempt, "reason": "map regenerated (variant 1)"})
+        if attempt == cfg.max_attempts:  # no clean attempt on either map: the line through bends on the map of the best
+            inside, variant, tile = True, best[6], best[7]
+            api = MapAPI.from_layers(spec.location, tile.layers)
+            repairs.append({"attempt": attempt, "reason": f"expert on the line through bends (map variant {variant})"})
         rng = np.random.default_rng([spec.seed, 2, attempt])
-        world = build_log_world(
-            rng, tile, api, cfg.frames_per_log, list(spec.events), curve_inside=cfg.expert_curve_inside
-        )
+        world = build_log_world(rng, tile, api, cfg.frames_per_log, list(spec.events), curve_inside=inside)
         collisions = expert_collisions(world)
         if collisions:
             repairs.append({"attempt": attempt, "reason": f"expert collision on {len(collisions)} steps"})
             rank = (1, len(collisions))
             if best is None or rank < best[0]:
-                best = (rank, attempt, world, None, collisions, None, variant, tile)
+                best = (rank, attempt, world, None, collisions, None, variant, tile, inside)
             continue
         frames = make_frames(world)
         verdict = judge(frames, api) if judge is not None else {"ok": True, "score": 0}
         rank = (0, verdict["score"])
         if best is None or rank < best[0]:
-            best = (rank, attempt, world, frames, collisions, verdict, variant, tile)
+            best = (rank, attempt, world, frames, collisions, verdict, variant, tile, inside)
         if verdict["ok"]:
             break
         repairs.append(
@@ -190,7 +196,7 @@ def generate_log(args: tuple) -> dict:
                 "faults": dict(list(verdict.get("faults", {}).items())[:5]),
             }
         )
-    _, attempt, world, frames, collisions, verdict, variant, tile = best
+    _, attempt, world, frames, collisions, verdict, variant, tile, inside = best
     if frames is None:  # every attempt collided: the least-colliding one is written (and reported)
         frames = make_frames(world)
     data_split = SYNTHETIC_SPLITS[spec.split]
@@ -211,6 +217,7 @@ def generate_log(args: tuple) -> dict:
         "num_scenes": max(0, len(frames) - NUM_SCENE_FRAMES + 1),
         "attempts": tried,
         "kept_attempt": attempt,
+        "expert_curve_inside": inside,
         "expert_collision_steps": len(collisions),
         "expert_check": None
         if judge is None or verdict is None
