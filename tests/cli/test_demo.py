@@ -1,7 +1,12 @@
+import shutil
+
 from prodrive.cli.demo import run_demo
 
 
-def test_quick_demo_runs_end_to_end_and_reports_every_agent(tmp_path):
+def test_quick_demo_runs_end_to_end_and_reports_every_agent(tmp_path, ci_world):
+    # the quick demo's world is the `ci` preset of seed 0, which the session's ci_world fixture generated with the same
+    # call (generate_benchmark_world): the demo resumes it (every log, cache and curation row done), not redoing it
+    shutil.copytree(ci_world, tmp_path / "demo" / "world")
     report = run_demo(tmp_path / "demo", quick=True, workers=2, progress=False)
     text = report.read_text()
     for agent in ("human", "constant_velocity", "pdm_closed", "ego_status_mlp", "prodrive"):
