@@ -186,6 +186,29 @@ def test_a_changed_or_foreign_cache_file_is_refused_by_name(test_cache, tmp_path
         evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e3"), progress=False)
 
 
+def test_rows_scored_against_a_rebuilt_cache_are_refused_on_resume_not_mixed_in(test_cache, tmp_path):
+    import hashlib
+
+    from prodrive.evaluation.evaluate import StaleResultsError
+
+    paths, sf, out, manifest = test_cache
+    cache = tmp_path / "cache"
+    shutil.copytree(out, cache)
+    first = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e"), progress=False)
+    rows = [json.loads(x) for x in (tmp_path / "e" / "constant_velocity.jsonl").read_text().splitlines()]
+    assert all(r["metric_cache_sha256"] == manifest["files"][r["token"]] for r in rows)
+    # the world regenerated (same tokens) or its caches rebuilt: one scene's file and its manifest digest change
+    victim = next(cache.rglob("*.json.gz"))
+    _alter_one_number(victim)
+    m = json.loads((cache / "manifest.json").read_text())
+    m["files"][victim.name.replace(".json.gz", "")] = hashlib.sha256(victim.read_bytes()).hexdigest()
+    (cache / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(StaleResultsError, match="constant_velocity.jsonl: 1 scene"):
+        evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e"), progress=False)
+    fresh = evaluate_agent(ConstantVelocityAgent(), EvalJob(paths, sf, cache, tmp_path / "e2"), progress=False)
+    assert fresh["complete"] and fresh["scored"] == first["scored"]
+
+
 def test_eval_cli_refuses_an_altered_cache_in_one_line(test_cache, tmp_path, capsys):
     from prodrive.cli.main import main
 

@@ -79,13 +79,29 @@ def evaluate_agent(
     return evaluate_agents([agent], job, config, progress)[0]
 
 
-def _resume_log(path: Path) -> dict[str, dict]:
+class StaleResultsError(ProdriveError):
+    """A resume log holds rows scored against metric caches other than the ones the run reads now."""
+
+
+def _resume_log(path: Path, digests: dict[str, str]) -> dict[str, dict]:
+    """The rows of ``path`` by token; refuses rows scored against another version of their scene's cache file.
+
+    Every row records ``metric_cache_sha256``, the digest of the cache file it was scored against (rows written
+    before it was recorded carry none and are kept). A world regenerated with the same tokens, or caches rebuilt,
+    would otherwise mix old rows into the new averages.
+    """
     done: dict[str, dict] = {}
     if path.is_file():
         for line in path.read_text().splitlines():
             if line.strip():
                 row = json.loads(line)
                 done[row["token"]] = row
+    stale = [t for t, r in done.items() if r.get("metric_cache_sha256", digests.get(t)) != digests.get(t)]
+    if stale:
+        raise StaleResultsError(
+            f"{path}: {len(stale)} scene(s) (e.g. {stale[0]}) were scored against other metric caches than the run "
+            "reads now (the world or its caches changed); evaluate into a fresh output folder or delete the file"
+        )
     return done
 
 
@@ -113,7 +129,10 @@ def evaluate_agents(
     out = Path(job.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log_paths = [out / f"{n}.jsonl" for n in names]
-    done = [_resume_log(p) for p in log_paths]
+    manifest = load_manifest(job.cache_dir, require_complete=False)
+    cache_hash = manifest.get("hash")
+    digests: dict[str, str] = manifest.get("files", {})
+    done = [_resume_log(p, digests) for p in log_paths]
     for a in agents:
         a.initialize()
     loader = SceneLoader(
@@ -125,8 +144,6 @@ def evaluate_agents(
     )
     tokens = loader.tokens
     per_log = {tok: log for log, toks in loader.get_tokens_list_per_log().items() for tok in toks}
-    manifest = load_manifest(job.cache_dir, require_complete=False)
-    cache_hash = manifest.get("hash")
     todo = [t for t in tokens if any(t not in d for d in done)]
     bar = tqdm(
         total=len(tokens),
@@ -159,7 +176,7 @@ def evaluate_agents(
                     scoring_scene = scene_from_interchange(block, str(path))
                 except Exception as e:
                     for i in need:
-                        rows[i].append(failed_row(tok, log, e, traceback_limit=2))
+                        rows[i].append(failed_row(tok, log, e, traceback_limit=2) | _digest(digests, tok))
                     continue
                 for i in need:
                     agent = agents[i]
@@ -171,7 +188,7 @@ def evaluate_agents(
                         )
                         ready[i].append((tok, log, _check(traj), scoring_scene, agent.proposal_outputs()))
                     except Exception as e:
-                        rows[i].append(failed_row(tok, log, e, traceback_limit=2))
+                        rows[i].append(failed_row(tok, log, e, traceback_limit=2) | _digest(digests, tok))
             for i in range(len(agents)):
                 if ready[i]:
                     props = torch.tensor(np.stack([r[2] for r in ready[i]]))[:, None]  # (B, 1, 8, 3)
@@ -186,6 +203,7 @@ def evaluate_agents(
                                 **res.result(b, 0),
                                 **diag[b],
                                 "trajectory": poses.tolist(),
+                                **_digest(digests, tok),
                             }
                         )
                 for r in rows[i]:
@@ -208,6 +226,11 @@ def evaluate_agents(
     if errors:
         raise EvaluationIncompleteError("; ".join(errors))
     return summaries
+
+
+def _digest(digests: dict[str, str], token: str) -> dict[str, str]:
+    """The row field naming the cache file a scene was scored against (see :func:`_resume_log`)."""
+    return {"metric_cache_sha256": digests[token]} if token in digests else {}
 
 
 def _world_model_diagnostics(ready: list[tuple], config: PDMScorerConfig) -> list[dict]:
