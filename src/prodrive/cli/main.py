@@ -54,7 +54,13 @@ def _cmd_world(args: argparse.Namespace) -> int:
                 f"split: {c['human_faults_unfiltered']}"
             )
         repaired = [n for n, r in manifest["logs"].items() if r["repairs"]]
-        print(f"  expert repaired in {len(repaired)} log(s) by re-simulation")
+        inside = sum(bool(manifest["logs"][n].get("expert_curve_inside")) for n in repaired)
+        extra = (
+            ""
+            if manifest["config"].get("expert_curve_inside") or not inside
+            else f" ({inside} on the line through bends)"
+        )
+        print(f"  expert repaired in {len(repaired)} log(s) by re-simulation{extra}")
     bad = [n for n, r in manifest["logs"].items() if r["expert_collision_steps"]]
     if bad:
         print(f"WARNING: the expert collides in {len(bad)} log(s) after all attempts: {bad}", file=sys.stderr)
