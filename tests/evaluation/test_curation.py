@@ -32,20 +32,22 @@ def test_the_unfiltered_human_is_never_faulted_on_collisions_or_the_drivable_are
     assert all(r["expert_check"]["accepted"] for r in ci_manifest["logs"].values())
 
 
-def _reject_first_attempt(frames, map_api):
-    _reject_first_attempt.calls += 1
-    ok = _reject_first_attempt.calls > 1
-    return {
-        "ok": ok,
-        "score": 0 if ok else 3,
-        "faults": {} if ok else {frames[5]["token"]: ["drivable_area_compliance"]},
-    }
+def _accept_only_after(n):
+    """A judge rejecting the first ``n`` attempts, the first one least faulted (3 scenes, then 5)."""
+
+    def judge(frames, map_api):
+        judge.calls += 1
+        ok = judge.calls > n
+        score = 0 if ok else (3 if judge.calls == 1 else 5)
+        return {"ok": ok, "score": score, "faults": {} if ok else {frames[5]["token"]: ["drivable_area_compliance"]}}
+
+    judge.calls = 0
+    return judge
 
 
 def test_a_rejected_attempt_is_resimulated_and_recorded(tmp_path):
-    _reject_first_attempt.calls = 0
     cfg = world_config("ci", num_train_logs=1, num_test_logs=0, frames_per_log=16, max_attempts=3)
-    m = generate_world(cfg, tmp_path, seed=2, workers=1, progress=False, judge=_reject_first_attempt)
+    m = generate_world(cfg, tmp_path, seed=2, workers=1, progress=False, judge=_accept_only_after(1))
     (log,) = m["logs"].values()
     assert log["attempts"] == 2 and log["kept_attempt"] == 1 and log["expert_check"]["accepted"]
     assert len(log["repairs"]) == 2 and "3 scenes" in log["repairs"][0]["reason"]
@@ -60,19 +62,6 @@ def test_a_rejected_attempt_is_resimulated_and_recorded(tmp_path):
     written = load_map_api(tmp_path / "maps", spec.location)
     lane = regenerated.layers.layers["lanes_polygons"][0]
     assert written.get_map_object(str(lane["fid"]), SemanticMapLayer.LANE).polygon.equals(lane["geometry"])
-
-
-def _accept_only_after(n):
-    """A judge rejecting the first ``n`` attempts, the first one least faulted (score 1, then 5)."""
-
-    def judge(frames, map_api):
-        judge.calls += 1
-        ok = judge.calls > n
-        score = 0 if ok else (1 if judge.calls == 1 else 5)
-        return {"ok": ok, "score": score, "faults": {} if ok else {frames[5]["token"]: ["drivable_area_compliance"]}}
-
-    judge.calls = 0
-    return judge
 
 
 def test_a_log_no_attempt_cleans_is_repaired_on_the_line_through_bends_of_its_best_map(tmp_path):

@@ -8,6 +8,7 @@ import os
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from tqdm import tqdm
@@ -124,6 +125,20 @@ def build_spec_tile(spec: LogSpec, cfg: WorldConfig, variant: int = 0) -> Tile:
     return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs, road_shapes=shapes)
 
 
+class _Attempt(NamedTuple):
+    """One simulated attempt of a log, ranked by (collided, faulted scenes or collision steps)."""
+
+    rank: tuple[int, int]
+    attempt: int
+    world: object  # LogWorld
+    frames: list[dict] | None  # None when the expert collided (frames are built only for the kept attempt then)
+    collisions: list
+    verdict: dict | None
+    variant: int  # map variant
+    tile: Tile
+    inside: bool  # the expert drove the line through bends
+
+
 def generate_log(args: tuple) -> dict:
     """Worker: simulate (re-trying while the expert collides or the judge faults it), write the pickle and the sensor
     blobs of one log.
@@ -158,7 +173,7 @@ def generate_log(args: tuple) -> dict:
             vehicle_name=f"veh-{spec.index % 50:02d}",
         )
 
-    best = None  # (rank, attempt, world, frames, collisions, verdict, map variant, tile, curve inside)
+    best: _Attempt | None = None
     repairs: list[dict] = []
     tried = 0
     inside = cfg.expert_curve_inside
@@ -170,7 +185,7 @@ def generate_log(args: tuple) -> dict:
             api = MapAPI.from_layers(spec.location, tile.layers)
             repairs.append({"attempt": attempt, "reason": "map regenerated (variant 1)"})
         if attempt == cfg.max_attempts:  # no clean attempt on either map: the line through bends on the map of the best
-            inside, variant, tile = True, best[6], best[7]
+            inside, variant, tile = True, best.variant, best.tile
             api = MapAPI.from_layers(spec.location, tile.layers)
             repairs.append({"attempt": attempt, "reason": f"expert on the line through bends (map variant {variant})"})
         rng = np.random.default_rng([spec.seed, 2, attempt])
@@ -179,14 +194,14 @@ def generate_log(args: tuple) -> dict:
         if collisions:
             repairs.append({"attempt": attempt, "reason": f"expert collision on {len(collisions)} steps"})
             rank = (1, len(collisions))
-            if best is None or rank < best[0]:
-                best = (rank, attempt, world, None, collisions, None, variant, tile, inside)
+            if best is None or rank < best.rank:
+                best = _Attempt(rank, attempt, world, None, collisions, None, variant, tile, inside)
             continue
         frames = make_frames(world)
         verdict = judge(frames, api) if judge is not None else {"ok": True, "score": 0}
         rank = (0, verdict["score"])
-        if best is None or rank < best[0]:
-            best = (rank, attempt, world, frames, collisions, verdict, variant, tile, inside)
+        if best is None or rank < best.rank:
+            best = _Attempt(rank, attempt, world, frames, collisions, verdict, variant, tile, inside)
         if verdict["ok"]:
             break
         repairs.append(
