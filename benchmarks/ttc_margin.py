@@ -65,7 +65,9 @@ def _rows(path: Path) -> dict[str, dict]:
     return {r["token"]: r for r in map(json.loads, raw.decode().splitlines()) if r.get("status") == "ok"}
 
 
-def human_margin(world: Path, split: str, factors: list[float]) -> tuple[dict, dict[str, dict]]:
+def human_margin(
+    world: Path, split: str, factors: list[float], families: dict[str, str]
+) -> tuple[dict, dict[str, dict]]:
     """Part 1; returns (per factor: counts overall and per family, the human's rows of the split)."""
     source = SOURCE_SPLIT.get(split, split)
     tokens = set(load_scene_filter(world / "scene_filters" / f"{split}.yaml").tokens or ())
@@ -74,7 +76,6 @@ def human_margin(world: Path, split: str, factors: list[float]) -> tuple[dict, d
         raise ValueError(f"{world}/curation/{source}/human.jsonl lacks {len(tokens - set(human))} scenes of {split}")
     cache = world / "metric_cache" / source
     manifest = load_manifest(cache)
-    fam = log_families(world)
     out = {f: {"all": [0, 0, 0]} for f in factors}  # [scenes, TTC fails, NC fails]
     for tok, r in tqdm(sorted(human.items()), desc="human stretched", unit="scene"):
         block = read_verified(cache, manifest, r["log_name"], tok, True)
@@ -84,7 +85,7 @@ def human_margin(world: Path, split: str, factors: list[float]) -> tuple[dict, d
         res = score_proposals(props, SceneBatch.collate([scene]))
         for k, f in enumerate(factors):
             m = res.result(0, k)
-            for key in ("all", fam.get(r["log_name"], "unknown")):
+            for key in ("all", families.get(r["log_name"], "unknown")):
                 c = out[f].setdefault(key, [0, 0, 0])
                 c[0] += 1
                 c[1] += m["time_to_collision_within_bound"] < 1.0
@@ -133,8 +134,8 @@ def main(argv: list[str] | None = None) -> int:
             if not sep or not name:
                 raise ValueError(f"--agent {spec!r}: expected NAME=ROWS")
             agents[name] = _rows(Path(path))
-        margin, human = human_margin(args.world, args.split, [1.0, *factors])
         families = log_families(args.world)
+        margin, human = human_margin(args.world, args.split, [1.0, *factors], families)
         losses = {name: agent_losses(rows, human, families) for name, rows in agents.items()}
     except INPUT_ERRORS as e:
         print(f"error: {_one_line(e)}", file=sys.stderr)

@@ -88,18 +88,12 @@ def judge_expert(
         tokens.append(token)
         inputs.append(metric_cache_inputs(scene))
         trajs.append(np.asarray(human.compute_trajectory(None, scene).poses, dtype=np.float64))
-    scenes = [
-        scoring_scene
-        for start in range(0, len(inputs), BATCH_SCENES)
-        for scoring_scene, _ in build_metric_caches(inputs[start : start + BATCH_SCENES])
-    ]
     faults: dict[str, list[str]] = {}
     pdms: dict[str, float] = {}
-    for start in range(0, len(tokens), 16):
-        sl = slice(start, start + 16)
-        res = score_proposals(
-            torch.tensor(np.stack(trajs[sl]))[:, None], SceneBatch.collate(scenes[sl]), PDMScorerConfig()
-        )
+    for start in range(0, len(tokens), BATCH_SCENES):  # each batch's caches built, then scored, in one call each
+        sl = slice(start, start + BATCH_SCENES)
+        scenes = [scoring_scene for scoring_scene, _ in build_metric_caches(inputs[sl])]
+        res = score_proposals(torch.tensor(np.stack(trajs[sl]))[:, None], SceneBatch.collate(scenes), PDMScorerConfig())
         for b, tok in enumerate(tokens[sl]):
             r = res.result(b, 0)
             pdms[tok] = r["score"]
