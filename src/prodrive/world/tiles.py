@@ -106,9 +106,10 @@ def _curve_segments(
     """(length [m], curvature [1/m]) segments of a curve tile's reference line, ``total`` metres or more (``total -
     60`` for the "varied" shapes); ``length`` [m] is how far the ego must be able to drive (:func:`build_tile`).
 
-    "arcs": straight (the bend begins :data:`CURVE_ONSET_AHEAD` ahead of the ego), one arc of radius 45-120 m turning 45-90 degrees, straight. "varied"
-    draws that arc in 40 % of the tiles, else an S-bend (two arcs of 60-120 m turning 30-60 degrees each, opposite
-    ways, 0-30 m apart) or a compound curve (a 70-120 m arc then a 45-90 m one the same way, 30-55 degrees each).
+    "arcs": straight (the bend begins :data:`CURVE_ONSET_AHEAD` ahead of the ego), one arc of radius 45-120 m turning
+    45-90 degrees, straight. "varied" draws that arc in 40 % of the tiles, else an S-bend (two arcs of 60-120 m
+    turning 30-60 degrees each, opposite ways, 0-30 m apart) or a compound curve (a 70-120 m arc then a 45-90 m one
+    the same way, 30-55 degrees each).
     """
     near, share, cap = CURVE_ONSET_AHEAD
     lead_in = (EGO_START_S + near, EGO_START_S + max(near, min(share * length, cap)))  # [m] from the road's start
