@@ -6,7 +6,7 @@ lateral acceleration |a_y| is below ``--ay``: nothing an agent is given besides 
 driving command turns only when the route 20 m ahead is 2 m off the heading), ``turning`` (the same heading change,
 |a_y| at or above ``--ay``: the ego is already in the bend) and ``no turn``. Per phase and road type (road tiles:
 curve / straight / car park; junctions together), the scenes and each agent's mean PDMS and DAC from ``prodrive
-eval``'s per-scene rows (``<agent>.jsonl``, gzipped or not). docs/benchmarks.md, "Where the bend begins".
+eval``'s per-scene rows (``<agent>.jsonl``, gzipped or not). docs/benchmarks.md, "Where a turn lies ahead".
 
 Usage: python benchmarks/turn_phases.py --world W [--split synthetic_navtest] [--turn-deg 15] [--ay 0.3]
        [--agent NAME=ROWS ...] [--json FILE]

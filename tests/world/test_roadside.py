@@ -107,31 +107,12 @@ def _bends(seed: int, road_shapes: str) -> np.ndarray:
     """The constant curvatures [1/m] held over 10 m or more along a curve tile's reference line, in driving order."""
     from prodrive.world.tiles import _curve_segments
 
-    segments = _curve_segments(np.random.default_rng(seed), 500.0, road_shapes, 380.0)
+    segments = _curve_segments(np.random.default_rng(seed), 500.0, road_shapes)
     held = {}
     for length, kappa in segments:
         if abs(kappa) > 1e-4 and length > 10.0:
             held[round(kappa, 9)] = True
     return np.asarray(list(held))
-
-
-def test_a_curve_tiles_bend_can_begin_anywhere_in_the_log_not_only_in_its_first_seconds():
-    """The straight before the first bend spans the log: the approach to a bend (nothing in the ego status announces
-    it) is in the curated split, not only the bend itself (docs/world.md, "Road shapes")."""
-    from prodrive.world.tiles import EGO_START_S, ROAD_SHAPES, _curve_segments
-
-    for length, frames in ((520.0, 60), (232.0, 24)):  # the ego's drive of a `small` and a `ci` log (60 / 24 frames)
-        ahead = []
-        for seed in range(24):
-            for shapes in ROAD_SHAPES:
-                segments = _curve_segments(np.random.default_rng(seed), length + 120.0, shapes, length)
-                # straight first, and the road still longer than the log's drive at 16 m/s after the ego's start
-                assert segments[0][1] == 0.0
-                assert sum(seg for seg, _ in segments) >= EGO_START_S + frames * 0.5 * 16.0
-                ahead.append(segments[0][0] - EGO_START_S)
-        # a bend 1-4 s ahead of the start (at 11 m/s), and one in the log's second half
-        assert min(ahead) >= 10.0 and min(ahead) < 4 * 11.0
-        assert max(ahead) <= min(0.5 * length, 250.0) and max(ahead) > frames * 0.5 * 11.0 * 0.5
 
 
 def test_varied_road_shapes_add_s_bends_compound_curves_and_skewed_junction_arms():

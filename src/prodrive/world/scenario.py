@@ -22,7 +22,7 @@ from prodrive.world.simulation import (
     simulate,
     turn_speed_caps,
 )
-from prodrive.world.tiles import EGO_START_S, Tile
+from prodrive.world.tiles import Tile
 
 #: Which events each family can host.
 FAMILY_EVENTS: dict[str, tuple[str, ...]] = {
@@ -522,7 +522,7 @@ def build_log_world(
     if junction:
         s_ego = max(5.0, spans[0][1] - float(rng.uniform(25.0, 110.0)))
     else:
-        s_ego = EGO_START_S
+        s_ego = 30.0
     v_ego = v_limit * float(rng.uniform(0.85, 1.0))
     if junction:
         tile = phase_ego_green(rng, tile, ego_stop_lines, s_ego + PACIFICA.front_length, v_ego)

@@ -28,14 +28,6 @@ FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction"
 # shapes nuPlan's cities have beside them: S-bends (two opposite arcs), compound curves (two radii one way) and
 # junctions whose side arms meet the through road at 75-105 degrees (docs/world.md, "Road shapes")
 ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied")
-EGO_START_S = 30.0  # [m] along its lane from the road's start, where the ego of a road-tile log (not a junction) starts
-# Where a curve tile's first bend begins, ahead of the ego's start: from 10 m to half the distance the log lets the
-# ego drive (``build_tile``'s ``length``), at most 250 m (in a `small` log: 1-23 s at the tiles' speed limits). A log is
-# a window of a drive, so the bend may begin anywhere in it, and the log holds the approach (the bend ahead, nothing
-# in the ego status announces it), the bend and its exit. Until 2026-12-24 it began 10-60 m ahead, in the log's first
-# 1-5 s, and the curated curve scenes were almost all taken in bends, where the ego's lateral acceleration already
-# carries the plan (docs/world.md, "Road shapes").
-CURVE_ONSET_AHEAD = (10.0, 0.5, 250.0)  # [m] nearest, share of ``length`` for the farthest, [m] cap of the farthest
 JUNCTION_SKEW = np.deg2rad(15.0)  # [rad] largest deviation of a "varied" junction's side arm from a right angle
 TILE_SPACING = 3000.0  # [m] between tile origins; tiles never overlap
 
@@ -100,37 +92,31 @@ def _curvature_ramp(k0: float, k1: float) -> list[tuple[float, float]]:
     return [(3.0, k0 + (k1 - k0) * (k + 0.5) / 10) for k in range(10)]
 
 
-def _curve_segments(
-    rng: np.random.Generator, total: float, road_shapes: str, length: float
-) -> list[tuple[float, float]]:
-    """(length [m], curvature [1/m]) segments of a curve tile's reference line, ``total`` metres or more (``total -
-    60`` for the "varied" shapes); ``length`` [m] is how far the ego must be able to drive (:func:`build_tile`).
+def _curve_segments(rng: np.random.Generator, total: float, road_shapes: str) -> list[tuple[float, float]]:
+    """(length [m], curvature [1/m]) segments of a curve tile's reference line, ``total`` metres or more.
 
-    "arcs": straight (the bend begins :data:`CURVE_ONSET_AHEAD` ahead of the ego), one arc of radius 45-120 m turning
-    45-90 degrees, straight. "varied" draws that arc in 40 % of the tiles, else an S-bend (two arcs of 60-120 m
-    turning 30-60 degrees each, opposite ways, 0-30 m apart) or a compound curve (a 70-120 m arc then a 45-90 m one
-    the same way, 30-55 degrees each).
+    "arcs": straight, one arc of radius 45-120 m turning 45-90 degrees, straight. "varied" draws that arc in 40 % of
+    the tiles, else an S-bend (two arcs of 60-120 m turning 30-60 degrees each, opposite ways, 0-30 m apart) or a
+    compound curve (a 70-120 m arc then a 45-90 m one the same way, 30-55 degrees each).
     """
-    near, share, cap = CURVE_ONSET_AHEAD
-    lead_in = (EGO_START_S + near, EGO_START_S + max(near, min(share * length, cap)))  # [m] from the road's start
     kind = "arc" if road_shapes == "arcs" else str(rng.choice(["arc", "s_bend", "compound"], p=[0.4, 0.3, 0.3]))
     if kind == "arc":  # (the draws keep their historical order, so "arcs" worlds stay what they were)
         radius = float(rng.uniform(45.0, 120.0)) * rng.choice([-1, 1])
         arcs = [(float(rng.uniform(np.pi / 4, np.pi / 2)) * abs(radius), 1.0 / radius)]
         gap = 0.0
-        pre = float(rng.uniform(*lead_in))
+        pre = float(rng.uniform(40.0, 90.0))
     elif kind == "s_bend":
         sign = float(rng.choice([-1, 1]))
         radii = [sign * float(rng.uniform(60.0, 120.0)), -sign * float(rng.uniform(60.0, 120.0))]
         arcs = [(float(rng.uniform(np.pi / 6, np.pi / 3)) * abs(r), 1.0 / r) for r in radii]
         gap = float(rng.uniform(0.0, 30.0))  # [m] straight between the two arcs
-        pre = float(rng.uniform(*lead_in))
+        pre = float(rng.uniform(40.0, 90.0))
     else:
         sign = float(rng.choice([-1, 1]))
         radii = [sign * float(rng.uniform(70.0, 120.0)), sign * float(rng.uniform(45.0, 90.0))]
         arcs = [(float(rng.uniform(np.pi / 6, 0.3 * np.pi)) * abs(r), 1.0 / r) for r in radii]
         gap = 0.0
-        pre = float(rng.uniform(*lead_in))
+        pre = float(rng.uniform(40.0, 90.0))
     segments: list[tuple[float, float]] = [(pre, 0.0)]
     kappa = 0.0
     for i, (arc_len, k_arc) in enumerate(arcs):
@@ -187,7 +173,7 @@ def build_tile(
         total = length + 120.0
         start = origin - 60.0 * np.array([np.cos(heading), np.sin(heading)])
         if family == "curve":
-            ref = arc_reference(start, heading, _curve_segments(rng, total, road_shapes, length))
+            ref = arc_reference(start, heading, _curve_segments(rng, total, road_shapes))
         else:
             ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
         road = b.add_road(ref, n_fwd, n_bwd, speed)
