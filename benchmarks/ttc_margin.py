@@ -60,9 +60,32 @@ def stretched(poses: np.ndarray, factor: float) -> np.ndarray:
     return out
 
 
-def _rows(path: Path) -> dict[str, dict]:
+def read_rows(path: Path) -> dict[str, dict]:
+    """token -> row of the scored scenes of ``prodrive eval``'s per-scene ``<agent>.jsonl`` (gzipped or not)."""
     raw = gzip.decompress(path.read_bytes()) if path.name.endswith(".gz") else path.read_bytes()
     return {r["token"]: r for r in map(json.loads, raw.decode().splitlines()) if r.get("status") == "ok"}
+
+
+def read_agents(specs: list[str]) -> dict[str, dict[str, dict]]:
+    """``--agent NAME=ROWS`` arguments -> name -> :func:`read_rows` of ROWS."""
+    agents = {}
+    for spec in specs:
+        name, sep, path = spec.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--agent {spec!r}: expected NAME=ROWS")
+        agents[name] = read_rows(Path(path))
+    return agents
+
+
+def human_rows(world: Path, split: str) -> dict[str, dict]:
+    """The human's rows (the curation's evaluation of the source split) of every scene of ``split``."""
+    source = SOURCE_SPLIT.get(split, split)
+    tokens = set(load_scene_filter(world / "scene_filters" / f"{split}.yaml").tokens or ())
+    rows = read_rows(world / "curation" / source / "human.jsonl")
+    human = {t: r for t, r in rows.items() if not tokens or t in tokens}
+    if tokens - set(human):
+        raise ValueError(f"{world}/curation/{source}/human.jsonl lacks {len(tokens - set(human))} scenes of {split}")
+    return human
 
 
 def human_margin(
@@ -70,10 +93,7 @@ def human_margin(
 ) -> tuple[dict, dict[str, dict]]:
     """Part 1; returns (per factor: counts overall and per family, the human's rows of the split)."""
     source = SOURCE_SPLIT.get(split, split)
-    tokens = set(load_scene_filter(world / "scene_filters" / f"{split}.yaml").tokens or ())
-    human = {t: r for t, r in _rows(world / "curation" / source / "human.jsonl").items() if not tokens or t in tokens}
-    if tokens - set(human):
-        raise ValueError(f"{world}/curation/{source}/human.jsonl lacks {len(tokens - set(human))} scenes of {split}")
+    human = human_rows(world, split)
     cache = world / "metric_cache" / source
     manifest = load_manifest(cache)
     out = {f: {"all": [0, 0, 0]} for f in factors}  # [scenes, TTC fails, NC fails]
@@ -128,12 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         if not (args.world / "world.json").is_file():
             raise FileNotFoundError(f"{args.world}: no world.json (not a generated world)")
         factors = [float(f) for f in args.factors.split(",")]
-        agents = {}
-        for spec in args.agent:
-            name, sep, path = spec.partition("=")
-            if not sep or not name:
-                raise ValueError(f"--agent {spec!r}: expected NAME=ROWS")
-            agents[name] = _rows(Path(path))
+        agents = read_agents(args.agent)
         families = log_families(args.world)
         margin, human = human_margin(args.world, args.split, [1.0, *factors], families)
         losses = {name: agent_losses(rows, human, families) for name, rows in agents.items()}

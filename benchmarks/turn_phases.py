@@ -24,11 +24,10 @@ import numpy as np
 from prodrive.cli.main import INPUT_ERRORS, _one_line
 from prodrive.data.atomic import atomic_write_text
 from prodrive.data.pickle_io import load_pickle
-from prodrive.data.scene_filter import load_scene_filter
 from prodrive.evaluation.compare import log_families
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ttc_margin import SOURCE_SPLIT, _rows  # noqa: E402
+from ttc_margin import human_rows, read_agents  # noqa: E402
 
 PHASES = ("turn ahead", "turning", "no turn")
 
@@ -42,11 +41,7 @@ def phase(heading_4s: float, a_y: float, turn_rad: float, ay_min: float) -> str:
 
 def scene_phases(world: Path, split: str, turn_rad: float, ay_min: float) -> tuple[dict[str, tuple[str, str]], dict]:
     """token -> (road type, phase) for every scene of ``split``, and the human's rows of it."""
-    source = SOURCE_SPLIT.get(split, split)
-    tokens = set(load_scene_filter(world / "scene_filters" / f"{split}.yaml").tokens or ())
-    human = {t: r for t, r in _rows(world / "curation" / source / "human.jsonl").items() if not tokens or t in tokens}
-    if tokens - set(human):
-        raise ValueError(f"{world}/curation/{source}/human.jsonl lacks {len(tokens - set(human))} scenes of {split}")
+    human = human_rows(world, split)
     families = log_families(world)
     a_y: dict[str, float] = {}
     for log in sorted({r["log_name"] for r in human.values()}):
@@ -98,12 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if not (args.world / "world.json").is_file():
             raise FileNotFoundError(f"{args.world}: no world.json (not a generated world)")
-        agents = {}
-        for spec in args.agent:
-            name, sep, path = spec.partition("=")
-            if not sep or not name:
-                raise ValueError(f"--agent {spec!r}: expected NAME=ROWS")
-            agents[name] = _rows(Path(path))
+        agents = read_agents(args.agent)
         phases, human = scene_phases(args.world, args.split, np.radians(args.turn_deg), args.ay)
         rows = table(phases, {"human": human, **agents})
     except INPUT_ERRORS as e:
