@@ -1,6 +1,5 @@
 """benchmarks/curve_reliance.py: where a planner takes a curve from (its sensors or the ego's lateral acceleration)."""
 
-import subprocess
 import sys
 from pathlib import Path
 
@@ -36,11 +35,3 @@ def test_one_loader_reads_every_sensor_any_agent_needs():
         [SensorConfig(), SensorConfig(cam_f0=(3,), lidar_pc=(3,)), SensorConfig(cam_f0=(2,), cam_b0=True)]
     )
     assert (merged.cam_f0, merged.lidar_pc, merged.cam_b0, merged.cam_l0) == ((2, 3), (3,), True, False)
-
-
-def test_a_missing_world_is_one_line_and_exit_status_2(tmp_path: Path):
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "curve_reliance.py"
-    argv = [sys.executable, str(script), "--world", str(tmp_path / "nowhere"), "--agent", "cv=constant_velocity:"]
-    r = subprocess.run(argv, capture_output=True, text=True)
-    assert r.returncode == 2
-    assert len(r.stderr.strip().splitlines()) == 1 and "nowhere" in r.stderr

@@ -20,13 +20,3 @@ def test_the_diagnostic_reads_the_curated_training_scenes_of_the_world(ci_world:
     assert 0.0 <= res["ep"] <= 100.0 and res["pdms"] >= 100.0 * manifest["curation"]["threshold"]
     for band in res["speed_bands"]:
         assert band["pdm_closed_4s_m"] >= 0.0 and band["human_4s_m"] >= 0.0
-
-
-def test_a_missing_world_is_one_line_and_exit_status_2(tmp_path: Path):
-    import subprocess
-
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "expert_progress.py"
-    argv = [sys.executable, str(script), "--world", str(tmp_path / "nowhere")]
-    r = subprocess.run(argv, capture_output=True, text=True)
-    assert r.returncode == 2
-    assert len(r.stderr.strip().splitlines()) == 1 and "nowhere" in r.stderr

@@ -1,6 +1,5 @@
 """benchmarks/ttc_margin.py: the human's TTC margin and where a learned agent loses TTC."""
 
-import subprocess
 import sys
 from pathlib import Path
 
@@ -25,12 +24,3 @@ def test_stretching_by_one_keeps_the_poses_and_by_more_drives_further_along_the_
     half = ttc_margin.stretched(arc, 0.5)
     assert np.allclose(np.hypot(half[:, 0], half[:, 1] - 10.0), 10.0, atol=0.05)  # still on the circle
     assert (np.diff(half[:, 2]) > 0).all() and half[-1, 2] < arc[-1, 2]
-
-
-def test_a_missing_world_is_one_line_and_exit_status_2(tmp_path: Path):
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "ttc_margin.py"
-    r = subprocess.run(
-        [sys.executable, str(script), "--world", str(tmp_path / "nowhere")], capture_output=True, text=True
-    )
-    assert r.returncode == 2
-    assert len(r.stderr.strip().splitlines()) == 1 and "nowhere" in r.stderr

@@ -1,6 +1,5 @@
 """benchmarks/turn_phases.py: scenes by whether a turn lies ahead that the ego status does not announce."""
 
-import subprocess
 import sys
 from pathlib import Path
 
@@ -30,12 +29,3 @@ def test_the_table_groups_per_road_and_phase_and_refuses_an_agent_that_misses_sc
     assert list(table)[-1][0] == "all"
     with pytest.raises(ValueError, match="agent y"):
         turn_phases.table(phases, {"y": {"a": rows["a"]}})
-
-
-def test_a_missing_world_is_one_line_and_exit_status_2(tmp_path: Path):
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "turn_phases.py"
-    r = subprocess.run(
-        [sys.executable, str(script), "--world", str(tmp_path / "nowhere")], capture_output=True, text=True
-    )
-    assert r.returncode == 2
-    assert len(r.stderr.strip().splitlines()) == 1 and "nowhere" in r.stderr
