@@ -81,3 +81,31 @@ def test_the_repair_attempts_are_not_run_when_the_expert_already_drives_the_line
     (log,) = generate_world(cfg, tmp_path, seed=2, workers=1, progress=False, judge=judge)["logs"].values()
     assert judge.calls == 2 and log["attempts"] == 2 and not log["expert_check"]["accepted"]
     assert log["kept_attempt"] == 0 and log["expert_curve_inside"]
+
+
+def test_parked_cars_a_faulted_log_s_faults_involve_are_left_out_in_a_last_re_simulation(tmp_path):
+    def judge(frames, map_api):  # faults every attempt; names every object of frame 5 as a partner
+        present = set(frames[5]["anns"]["track_tokens"])
+        if not judge.named:
+            judge.named = present
+        ok = judge.calls > 0 and not judge.named <= present  # clean once any named object is gone
+        judge.calls += 1
+        tok = frames[5]["token"]
+        return {
+            "ok": ok,
+            "score": 0 if ok else 2,
+            "faults": {} if ok else {tok: ["time_to_collision_within_bound"]},
+            "partners": {} if ok else {tok: sorted(present)},
+        }
+
+    judge.calls, judge.named = 0, set()
+    cfg = world_config("ci", num_train_logs=1, num_test_logs=0, frames_per_log=16, max_attempts=1, repair_attempts=0)
+    (log,) = generate_world(cfg, tmp_path, seed=1, workers=1, progress=False, judge=judge)["logs"].values()
+    assert log["parked_vehicles"] > 0 and log["expert_check"]["accepted"]
+    assert log["empty_bays"] and set(log["empty_bays"]) <= judge.named
+    assert "parked car(s) the faults involve left out" in log["repairs"][-1]["reason"]
+    from prodrive.data.pickle_io import load_pickle
+
+    (pkl,) = (tmp_path / "navsim_logs").glob("*/*.pkl")
+    written = {t for f in load_pickle(pkl) for t in f["anns"]["track_tokens"]}
+    assert not written & set(log["empty_bays"])  # the kept log has none of them

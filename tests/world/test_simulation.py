@@ -2,20 +2,25 @@
 
 import numpy as np
 import pytest
+import shapely
 
 from prodrive.geometry.polyline import PolylinePath
+from prodrive.world.agents import TrackRecord
 from prodrive.world.network import arc_reference
 from prodrive.world.simulation import (
     DT,
     EGO_LENGTH,
     EGO_REAR_TO_CENTER,
     EGO_WIDTH,
+    PED_EXTRA_GAP,
     EgoExpert,
     Obstacles,
     curve_inside_cap,
     curve_inside_profile,
     find_leader,
     project_window,
+    record_obstacles,
+    walkers_on_road,
 )
 
 
@@ -286,3 +291,24 @@ def test_the_scorer_keeps_the_tracked_replay_of_a_right_turn_on_the_road(family,
     verdict = judge_expert(window, api)
     assert len(verdict.human_pdms) == len(window) - 13  # every scene of the window was scored
     assert not [t for t, f in verdict.faults.items() if "drivable_area_compliance" in f]
+
+
+def _walker(y: float, v: float = 1.2, steps: int = 100) -> TrackRecord:
+    """A pedestrian walking along +x at height ``y`` from x = 30 m."""
+    xyhv = np.stack([30.0 + v * DT * np.arange(steps), np.full(steps, y), np.zeros(steps), np.full(steps, v)], -1)
+    z = np.zeros(steps)
+    return TrackRecord("ab" * 8, "pedestrian", 0.6, 0.6, 1.7, xyhv, np.ones(steps, bool), z, z.astype(int))
+
+
+def test_a_walker_strolling_beside_the_kerb_lane_does_not_hold_the_expert_up_but_one_on_the_road_does():
+    road = shapely.box(-10.0, -1.75, 400.0, 5.25)  # the ego's lane |y| < 1.75 and the one to its left
+    stroller, crossing = _walker(-3.35), _walker(-1.6)  # 1.6 m beyond the kerb; at the kerb's edge
+    on_road = walkers_on_road(road, [stroller, crossing])
+    assert not on_road[id(stroller)].any() and on_road[id(crossing)].all()
+    half_l, half_w = EGO_LENGTH / 2, EGO_WIDTH / 2
+    lead = lambda obs: find_leader(STRAIGHT, 10.0, half_l, half_w, obs, -1, 0.5)  # noqa: E731  (the expert's margin)
+    assert lead(record_obstacles([stroller], 0, (0.0,), on_road))[0] == np.inf
+    # without the road test (the walker margin everywhere) the stroller was a leader the expert crawled behind
+    assert np.isfinite(lead(record_obstacles([stroller], 0, (0.0,)))[0])
+    gap, v = lead(record_obstacles([crossing], 0, (0.0,), on_road))
+    assert gap == pytest.approx(30.0 - 10.0 - half_l - 0.3 - PED_EXTRA_GAP) and v == pytest.approx(1.2)

@@ -18,7 +18,7 @@ Two steps turn a generated world into a benchmark (docs/world.md):
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +49,8 @@ class ExpertVerdict:
 
     faults: dict[str, list[str]]
     human_pdms: dict[str, float]
+    #: faulted scene token -> tokens of the objects its first at-fault collision and first TTC violation involve
+    partners: dict[str, list[str]] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -90,6 +92,7 @@ def judge_expert(
         trajs.append(np.asarray(human.compute_trajectory(None, scene).poses, dtype=np.float64))
     faults: dict[str, list[str]] = {}
     pdms: dict[str, float] = {}
+    partners: dict[str, list[str]] = {}
     for start in range(0, len(tokens), BATCH_SCENES):  # each batch's caches built, then scored, in one call each
         sl = slice(start, start + BATCH_SCENES)
         scenes = [scoring_scene for scoring_scene, _ in build_metric_caches(inputs[sl])]
@@ -100,13 +103,15 @@ def judge_expert(
             bad = [f for f in FAULT_FIELDS if r[f] < 1.0]
             if bad:
                 faults[tok] = bad
-    return ExpertVerdict(faults, pdms)
+                objs = {int(res.collision_agent_idx[b, 0]), int(res.ttc_agent_idx[b, 0])} - {-1}
+                partners[tok] = sorted(scenes[b].obs_tokens[i] for i in objs)
+    return ExpertVerdict(faults, pdms, partners)
 
 
 def expert_judge(frames: list[dict], map_api) -> dict:
     """The generator's judge hook: ``{"ok": bool, "score": faulted scene count, **details}``."""
     v = judge_expert(frames, map_api)
-    return {"ok": v.ok, "score": len(v.faults), **v.to_dict()}
+    return {"ok": v.ok, "score": len(v.faults), **v.to_dict(), "partners": v.partners}
 
 
 def curate_world(world: Path, threshold: float = 0.8, workers: int | None = None, progress: bool = True) -> dict:

@@ -125,6 +125,9 @@ def build_spec_tile(spec: LogSpec, cfg: WorldConfig, variant: int = 0) -> Tile:
     return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs, road_shapes=shapes)
 
 
+EMPTY_BAY_ROUNDS = 2  # re-simulations of the best attempt with the parked cars its faults involve left out
+
+
 class _Attempt(NamedTuple):
     """One simulated attempt of a log, ranked by (collided, faulted scenes or collision steps)."""
 
@@ -150,7 +153,10 @@ def generate_log(args: tuple) -> dict:
     geometry and lane width, ``map_variant`` 1 in the row; the world's maps are written from the kept variant). If
     still none is accepted, ``cfg.repair_attempts`` more run on the best attempt's map with the expert on the line
     through bends (``expert_curve_inside``; the tracked replay of a lane-centred path runs wide in a narrow bend,
-    which costs DAC at a kerb): the row's ``expert_curve_inside`` says whether the kept attempt drove it.
+    which costs DAC at a kerb): the row's ``expert_curve_inside`` says whether the kept attempt drove it. Last, if the
+    best attempt's faults involve parked cars (navsim's straight-line TTC projection meets a car parked on the outside
+    of a bend), that attempt is re-simulated with those bays empty, up to EMPTY_BAY_ROUNDS times (``empty_bays`` in
+    the row: the parked cars left out).
     """
     spec, cfg, out = args[:3]
     judge = args[3] if len(args) > 3 else None
@@ -211,6 +217,35 @@ def generate_log(args: tuple) -> dict:
                 "faults": dict(list(verdict.get("faults", {}).items())[:5]),
             }
         )
+    empty: frozenset[str] = frozenset()
+    for _ in range(EMPTY_BAY_ROUNDS if judge is not None else 0):
+        if best.verdict is None or best.verdict["ok"]:
+            break
+        parked = {t.token for t in best.world.tracks if t.parked}
+        involved = {tok for objs in best.verdict.get("partners", {}).values() for tok in objs} & parked
+        if not involved:
+            break
+        empty = empty | involved
+        rng = np.random.default_rng([spec.seed, 2, best.attempt])
+        api = MapAPI.from_layers(spec.location, best.tile.layers)
+        world = build_log_world(
+            rng, best.tile, api, cfg.frames_per_log, list(spec.events), curve_inside=best.inside, empty_bays=empty
+        )
+        collisions = expert_collisions(world)
+        if collisions:
+            break
+        frames = make_frames(world)
+        verdict = judge(frames, api)
+        repairs.append(
+            {
+                "attempt": best.attempt,
+                "reason": f"{len(empty)} parked car(s) the faults involve left out: the scorer faults the human on "
+                f"{verdict['score']} scenes",
+            }
+        )
+        if verdict["score"] >= best.verdict["score"]:
+            break
+        best = best._replace(rank=(0, verdict["score"]), world=world, frames=frames, verdict=verdict)
     _, attempt, world, frames, collisions, verdict, variant, tile, inside = best
     if frames is None:  # every attempt collided: the least-colliding one is written (and reported)
         frames = make_frames(world)
@@ -236,7 +271,11 @@ def generate_log(args: tuple) -> dict:
         "expert_collision_steps": len(collisions),
         "expert_check": None
         if judge is None or verdict is None
-        else {"accepted": bool(verdict["ok"]), **{k: v for k, v in verdict.items() if k not in ("ok", "score")}},
+        else {
+            "accepted": bool(verdict["ok"]),
+            **{k: v for k, v in verdict.items() if k not in ("ok", "score", "partners")},
+        },
+        "empty_bays": sorted(t for t in empty if t not in {r.token for r in world.tracks}),
         "repairs": repairs,
         "num_agents": int(sum(t.valid.any() for t in world.tracks)),
         "parked_vehicles": int(sum(1 for t in world.tracks if t.parked)),
@@ -245,13 +284,26 @@ def generate_log(args: tuple) -> dict:
     }
 
 
+#: The generator's content revision, recorded in world.json and in the resume plan: bumped whenever the same config
+#: and seed would write other logs (a resume across revisions would mix two worlds). 2: walkers beside the road no
+#: longer hold the expert and traffic up (world/simulation.py, ``walkers_on_road``), and the expert check's last
+#: repair leaves out the parked cars a faulted attempt's faults involve (``generate_log``).
+GENERATOR_REVISION = 2
+
+
 def _start_or_resume(out: Path, cfg: WorldConfig, seed: int, judged: bool) -> Path:
     """The folder of finished-log rows (``OUT/.generation``); a rerun with the same plan resumes from it, one with
     another config, seed or generator version is refused (it would mix two worlds)."""
     from prodrive.errors import ConfigError
 
     progress_dir = out / ".generation"
-    plan = {"generator": __version__, "seed": seed, "config": asdict(cfg), "expert_check": judged}
+    plan = {
+        "generator": __version__,
+        "revision": GENERATOR_REVISION,
+        "seed": seed,
+        "config": asdict(cfg),
+        "expert_check": judged,
+    }
     plan_path = progress_dir / "plan.json"
     text = json.dumps(plan, indent=1, sort_keys=True, default=str) + "\n"
     if plan_path.is_file():
@@ -324,6 +376,7 @@ def generate_world(
     manifest = {
         "format": "navsim-v1.1",
         "generator": f"prodrive {__version__}",
+        "generator_revision": GENERATOR_REVISION,
         "preset": cfg.preset,
         "seed": seed,
         "config": asdict(cfg),

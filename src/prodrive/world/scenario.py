@@ -504,11 +504,14 @@ def build_log_world(
     num_frames: int,
     events: list[str],
     curve_inside: bool = False,
+    empty_bays: frozenset[str] = frozenset(),
 ) -> LogWorld:
     """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events (:data:`EVENT_REGISTRY`).
 
     ``curve_inside``: the expert keeps to the inside of its lane in bends (road tiles only; in junctions it follows
-    the connectors' centre lines).
+    the connectors' centre lines). ``empty_bays``: track tokens of parked cars to leave out (drawn as usual, so the
+    scripted actors and the other parked cars stay those of the same ``rng`` without it; background traffic may then
+    spawn near the empty bay).
     """
     unknown = [e for e in events if e not in EVENT_REGISTRY]
     if unknown:
@@ -577,7 +580,7 @@ def build_log_world(
             pts = pts + 1.6 * np.array([np.sin(h), -np.cos(h)])
             if np.hypot(*(pts[-1] - pts[0])) > 5:
                 scripted.append(_walker(rng, steps, pts, float(rng.uniform(1.0, 1.5)), 0.0))
-    scripted += _parked_cars(rng, tile, steps, scripted)
+    scripted += [r for r in _parked_cars(rng, tile, steps, scripted) if r.token not in empty_bays]
     # Background traffic: every lane of every road, plus entries over time.
     followers = _background_traffic(rng, tile, api, steps, ego, ctx.clear_ahead, scripted)
     simulate(tile, ego, followers, scripted, steps)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 from prodrive.datatypes.vehicle import PACIFICA
 from prodrive.geometry.polyline import PolylinePath
@@ -19,7 +20,7 @@ from prodrive.world.agents import (
     smoothstep5,
     smoothstep5_slope,
 )
-from prodrive.world.tiles import Tile
+from prodrive.world.tiles import Tile, drivable_union
 
 DT = 0.1  # [s] simulation step
 EGO_LENGTH, EGO_WIDTH, EGO_REAR_TO_CENTER = PACIFICA.length, PACIFICA.width, PACIFICA.rear_axle_to_center  # [m]
@@ -27,8 +28,11 @@ LOOKAHEAD = 70.0  # [m]
 STOP_LINE_MARGIN = 0.7  # [m] front bumper to stop line when waiting at a red light
 # Clearance the expert keeps from pedestrians: the tracked (LQR) replay of a human trajectory deviates ~0.5-1 m from it
 # in curves and overshoots stops, so a driver that passes a walker at 1 m is scored as an at-fault collision.
+# The lateral clearance holds for walkers on the carriageway (or within PED_ROAD_BUFFER of it: at the kerb, about to
+# step out), not for people strolling along the walkway beside the kerb lane, whom a driver passes at its speed.
 PED_LATERAL_MARGIN = 1.5  # [m] extra lateral clearance
 PED_EXTRA_GAP = 2.0  # [m] extra longitudinal gap
+PED_ROAD_BUFFER = 0.5  # [m] how far off the drivable area a walker still counts as on the road
 # Nudging: a driver passes a static object that juts into its lane (kerb-side cones, a barrier, a badly parked car) by
 # shifting within the road, as PDM-Closed's lateral-offset proposals do (their +-1 m), instead of stopping behind it.
 NUDGE_MAX = 1.4  # [m] largest lateral shift
@@ -510,8 +514,25 @@ def follower_obstacles(followers: list[PathFollower], step: int, t: float) -> Ob
     )
 
 
-def record_obstacles(records: list[TrackRecord], step: int, taus: tuple[float, ...]) -> Obstacles:
-    """Scripted / static participants at ``step`` and at future offsets ``taus`` [s] (their futures are known)."""
+def walkers_on_road(drivable, records: list[TrackRecord]) -> dict[int, np.ndarray]:
+    """id(record) -> (S,) bool per step for every pedestrian: on the ``drivable`` area (a shapely polygon: the tile's
+    :func:`~prodrive.world.tiles.drivable_union`) or within PED_ROAD_BUFFER of it."""
+    walkers = [r for r in records if r.category == "pedestrian"]
+    if not walkers:
+        return {}
+    road = shapely.buffer(drivable, PED_ROAD_BUFFER)
+    shapely.prepare(road)
+    return {id(r): shapely.contains_xy(road, r.xyhv[:, 0], r.xyhv[:, 1]) for r in walkers}
+
+
+def record_obstacles(
+    records: list[TrackRecord], step: int, taus: tuple[float, ...], on_road: dict[int, np.ndarray] | None = None
+) -> Obstacles:
+    """Scripted / static participants at ``step`` and at future offsets ``taus`` [s] (their futures are known).
+
+    Pedestrians get the extra clearance PED_LATERAL_MARGIN where ``on_road`` (:func:`walkers_on_road`) marks them on
+    the road at that step; without ``on_road``, everywhere.
+    """
     parts = []
     for tau in taus:
         k = step + int(round(tau / DT))
@@ -519,7 +540,8 @@ def record_obstacles(records: list[TrackRecord], step: int, taus: tuple[float, .
         if not sel:
             continue
         xyhv = np.stack([r.xyhv[k] for r in sel])
-        ped = np.array([r.category == "pedestrian" for r in sel])
+        ped = np.array([r.category == "pedestrian" and (on_road is None or bool(on_road[id(r)][k])) for r in sel])
+        gap = np.array([r.category == "pedestrian" for r in sel])
         parts.append(
             Obstacles(
                 xyhv[:, 0],
@@ -531,7 +553,7 @@ def record_obstacles(records: list[TrackRecord], step: int, taus: tuple[float, .
                 np.array([id(r) for r in sel]),
                 np.full(len(sel), tau),
                 np.where(ped, PED_LATERAL_MARGIN, 0.0),
-                np.where(ped, PED_EXTRA_GAP, 0.0),
+                np.where(gap, PED_EXTRA_GAP, 0.0),
             )
         )
     return Obstacles.concat(parts)
@@ -542,6 +564,7 @@ def simulate(
 ) -> None:
     """Run the closed loop for ``num_steps`` steps, filling every follower's record and the ego's states."""
     anticip = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
+    on_road = walkers_on_road(drivable_union(tile), scripted)
     for n in range(num_steps):
         t = n * DT
         _activate_arrivals(followers, ego, t)
@@ -557,7 +580,7 @@ def simulate(
             np.zeros(1),
         )
         fol = follower_obstacles(followers, n, t)
-        now = record_obstacles(scripted, n, (0.0,))
+        now = record_obstacles(scripted, n, (0.0,), on_road)
         everything = Obstacles.concat([ego_obs, fol, now])
         # record current states first (so step n holds the state at time t), then advance
         for f in followers:
@@ -566,7 +589,7 @@ def simulate(
         for f in followers:
             if f.active:
                 _step_follower(f, tile, everything, t)
-        ego.step(t, tile, Obstacles.concat([fol, record_obstacles(scripted, n, anticip)]))
+        ego.step(t, tile, Obstacles.concat([fol, record_obstacles(scripted, n, anticip, on_road)]))
 
 
 def _record_follower(f: PathFollower, n: int, t: float) -> None:
