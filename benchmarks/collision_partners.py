@@ -20,7 +20,6 @@ Usage: python benchmarks/collision_partners.py --world W [--split synthetic_navt
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -39,7 +38,7 @@ from prodrive.scoring.cache_io import load_manifest, read_verified
 from prodrive.scoring.interchange import scene_from_interchange
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ttc_margin import SOURCE_SPLIT, human_rows, read_agents  # noqa: E402
+from ttc_margin import SOURCE_SPLIT, diagnostic_parser, human_rows, read_agents, require_world  # noqa: E402
 
 CLASSES = (
     "stopped leader",
@@ -216,19 +215,14 @@ def summary(slows: dict[str, bool], faults: dict[str, dict], rows: dict[str, dic
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--world", required=True, type=Path)
-    ap.add_argument("--split", default="synthetic_navtest")
+    ap = diagnostic_parser(__doc__)
     ap.add_argument("--ahead", type=float, default=40.0, help="how far ahead a leader may be at t = 0 [m]")
     ap.add_argument("--lane", type=float, default=1.8, help="|y| of a leader in the ego's lane at t = 0 [m]")
     ap.add_argument("--lag", type=float, default=2.0, help="lag behind the constant-velocity forecast at 4 s [m]")
-    ap.add_argument("--agent", action="append", default=[], help="NAME=ROWS (prodrive eval's <agent>.jsonl[.gz])")
-    ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     try:
-        if not (args.world / "world.json").is_file():
-            raise FileNotFoundError(f"{args.world}: no world.json (not a generated world)")
+        require_world(args.world)
         agents = read_agents(args.agent)
         slows, faults, human = diagnose(args.world, args.split, agents, args.ahead, args.lane, args.lag)
         report = summary(slows, faults, {"human": human, **agents})

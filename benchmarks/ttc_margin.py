@@ -60,6 +60,22 @@ def stretched(poses: np.ndarray, factor: float) -> np.ndarray:
     return out
 
 
+def diagnostic_parser(doc: str) -> argparse.ArgumentParser:
+    """The arguments the per-scene diagnostics share: --world, --split, --agent NAME=ROWS (repeatable), --json."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--world", required=True, type=Path)
+    ap.add_argument("--split", default="synthetic_navtest")
+    ap.add_argument("--agent", action="append", default=[], help="NAME=ROWS (prodrive eval's <agent>.jsonl[.gz])")
+    ap.add_argument("--json", type=Path)
+    return ap
+
+
+def require_world(world: Path) -> None:
+    """Refuse a folder that is not a generated world (the caller turns it into one line and exit status 2)."""
+    if not (world / "world.json").is_file():
+        raise FileNotFoundError(f"{world}: no world.json (not a generated world)")
+
+
 def read_rows(path: Path) -> dict[str, dict]:
     """token -> row of the scored scenes of ``prodrive eval``'s per-scene ``<agent>.jsonl`` (gzipped or not)."""
     raw = gzip.decompress(path.read_bytes()) if path.name.endswith(".gz") else path.read_bytes()
@@ -136,17 +152,12 @@ def agent_losses(rows: dict[str, dict], human: dict[str, dict], families: dict[s
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--world", required=True, type=Path)
-    ap.add_argument("--split", default="synthetic_navtest")
+    ap = diagnostic_parser(__doc__)
     ap.add_argument("--factors", default="0.97,1.03,1.05,1.1")
-    ap.add_argument("--agent", action="append", default=[], help="NAME=ROWS (prodrive eval's <agent>.jsonl[.gz])")
-    ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     try:
-        if not (args.world / "world.json").is_file():
-            raise FileNotFoundError(f"{args.world}: no world.json (not a generated world)")
+        require_world(args.world)
         factors = [float(f) for f in args.factors.split(",")]
         agents = read_agents(args.agent)
         families = log_families(args.world)

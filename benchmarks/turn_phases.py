@@ -14,7 +14,6 @@ Usage: python benchmarks/turn_phases.py --world W [--split synthetic_navtest] [-
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -27,7 +26,7 @@ from prodrive.data.pickle_io import load_pickle
 from prodrive.evaluation.compare import log_families
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ttc_margin import human_rows, read_agents  # noqa: E402
+from ttc_margin import diagnostic_parser, human_rows, read_agents, require_world  # noqa: E402
 
 PHASES = ("turn ahead", "turning", "no turn")
 
@@ -82,17 +81,12 @@ def table(phases: dict[str, tuple[str, str]], agents: dict[str, dict[str, dict]]
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--world", required=True, type=Path)
-    ap.add_argument("--split", default="synthetic_navtest")
+    ap = diagnostic_parser(__doc__)
     ap.add_argument("--turn-deg", type=float, default=15.0, help="heading change within 4 s that makes a turn [deg]")
     ap.add_argument("--ay", type=float, default=0.3, help="|a_y| at t = 0 from which the ego is turning [m/s^2]")
-    ap.add_argument("--agent", action="append", default=[], help="NAME=ROWS (prodrive eval's <agent>.jsonl[.gz])")
-    ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     try:
-        if not (args.world / "world.json").is_file():
-            raise FileNotFoundError(f"{args.world}: no world.json (not a generated world)")
+        require_world(args.world)
         agents = read_agents(args.agent)
         phases, human = scene_phases(args.world, args.split, np.radians(args.turn_deg), args.ay)
         rows = table(phases, {"human": human, **agents})
