@@ -4,7 +4,7 @@ Part 1, per scene of a split: does a lane leader slow down? A leader is a vehicl
 (0 < x < ``--ahead`` m, |y| < ``--lane`` m, heading within 30 deg of the ego's; ego frame) and moving (>= 0.5 m/s);
 it *slows* when at 4 s it is ``--lag`` m or more behind where its speed at t = 0 would have taken it (the
 constant-velocity forecast that PDM-Closed plans against and that a planner reading one frame sees). Per agent, the
-mean PDMS of the scenes with and without such a leader.
+mean PDMS of the scenes with and without such a leader; per group, the share where the ego already brakes at t = 0.
 
 Part 2, per agent: every scene it fails on NC (at-fault collision) or, with NC passed, on TTC is re-scored with the
 exact scorer, which names the object and the 0.1-s step of the first event; the object is put in one class by its
@@ -35,6 +35,7 @@ from prodrive.evaluation.cache import cache_file
 from prodrive.evaluation.compare import log_families
 from prodrive.scoring import SceneBatch, score_proposals
 from prodrive.scoring.cache_io import load_manifest, read_verified
+from prodrive.scoring.config import StateIndex
 from prodrive.scoring.interchange import scene_from_interchange
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -59,6 +60,7 @@ CLASSES = (
 STEP_S = 0.1  # the observation's and the scorer's step [s]
 HORIZON = 40  # 4 s in steps
 MOVING = 0.5  # [m/s]
+EGO_BRAKING = 0.3  # [m/s^2] the ego's deceleration at t = 0 from which its status shows it braking
 
 
 def _wrap(a: float) -> float:
@@ -165,11 +167,13 @@ def diagnose(
     cache = world / "metric_cache" / source
     manifest = load_manifest(cache)
     slows: dict[str, bool] = {}
+    braking: dict[str, bool] = {}  # the ego decelerates harder than EGO_BRAKING at t = 0 (what its status shows)
     faults: dict[str, dict[str, list[str]]] = {n: {} for n in names}
     for tok, hr in tqdm(sorted(human.items()), desc="collision partners", unit="scene"):
         block = read_verified(cache, manifest, hr["log_name"], tok, True)
         tracks = track_states(block)
         slows[tok] = leader_slows(block, tracks, ahead, lane, lag)
+        braking[tok] = float(block["ego_state_array"][StateIndex.ACCELERATION_X]) < -EGO_BRAKING
         failed = [
             n
             for n in names
@@ -192,14 +196,23 @@ def diagnose(
             track = tracks.get(otok, {"type": "static", "frames": {}})
             cls = partner_class(block, track, t, ahead, lane, lag, bool(scene.obs_red_light[obj]))
             faults[n][tok] = ["NC" if nc else "TTC", cls]
-    return slows, faults, human
+    return slows, braking, faults, human
 
 
-def summary(slows: dict[str, bool], faults: dict[str, dict], rows: dict[str, dict[str, dict]]) -> dict:
-    """Per agent: PDMS with / without a slowing leader, and fault counts per class (NC, TTC with NC passed)."""
+def summary(
+    slows: dict[str, bool], faults: dict[str, dict], rows: dict[str, dict[str, dict]], braking: dict[str, bool]
+) -> dict:
+    """Per agent: PDMS with / without a slowing leader, and fault counts per class (NC, TTC with NC passed); the
+    share of the scenes of each group where the ego already brakes at t = 0."""
     with_leader = [t for t, s in slows.items() if s]
     without = [t for t, s in slows.items() if not s]
-    out = {"scenes": len(slows), "slowing_leader_scenes": len(with_leader), "agents": {}}
+    share = lambda toks: float(np.mean([braking[t] for t in toks])) if toks else None  # noqa: E731
+    out = {
+        "scenes": len(slows),
+        "slowing_leader_scenes": len(with_leader),
+        "ego_braking_share": {"slowing_leader": share(with_leader), "other": share(without)},
+        "agents": {},
+    }
     for name, agent_rows in rows.items():
         mean = lambda toks: 100 * float(np.mean([agent_rows[t]["score"] for t in toks])) if toks else None  # noqa: E731
         counts = {c: {"NC": 0, "TTC": 0} for c in CLASSES}
@@ -224,8 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         require_world(args.world)
         agents = read_agents(args.agent)
-        slows, faults, human = diagnose(args.world, args.split, agents, args.ahead, args.lane, args.lag)
-        report = summary(slows, faults, {"human": human, **agents})
+        slows, braking, faults, human = diagnose(args.world, args.split, agents, args.ahead, args.lane, args.lag)
+        report = summary(slows, faults, {"human": human, **agents}, braking)
         families = log_families(args.world)
         per_family: dict[str, list[int]] = {}  # family -> [scenes, with a slowing leader]
         for tok, flag in slows.items():
@@ -240,6 +253,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.split} of {args.world}: {n} scenes, {k} ({100 * k / n:.1f} %) with a lane leader that slows")
     print(f"(>= {args.lag:g} m behind its constant-velocity forecast at 4 s); per family (with / scenes): ", end="")
     print(", ".join(f"{f} {c[1]}/{c[0]}" for f, c in report["slowing_leader_by_family"].items()))
+    b = report["ego_braking_share"]
+    print(f"the ego brakes (a_x < -{EGO_BRAKING:g} m/s^2) at t = 0 in {100 * (b['slowing_leader'] or 0):.0f} % of the")
+    print(f"slowing-leader scenes and {100 * (b['other'] or 0):.0f} % of the others")
     print("| agent | PDMS | slowing leader | other | NC faults by partner | TTC faults (NC passed) by partner |")
     print("|---|---|---|---|---|---|")
     for name, a in report["agents"].items():

@@ -86,8 +86,9 @@ def test_the_summary_splits_pdms_by_the_leader_flag_and_counts_faults_per_class(
     slows = {"a": True, "b": False, "c": False}
     rows = {"x": {"a": {"score": 0.2}, "b": {"score": 1.0}, "c": {"score": 0.6}}}
     faults = {"x": {"a": ["NC", "slowing leader"], "c": ["TTC", "walker"]}}
-    out = cp.summary(slows, faults, rows)
+    out = cp.summary(slows, faults, rows, {"a": True, "b": True, "c": False})
     assert out["slowing_leader_scenes"] == 1
+    assert out["ego_braking_share"] == {"slowing_leader": 1.0, "other": 0.5}
     x = out["agents"]["x"]
     assert x["pdms_slowing_leader"] == pytest.approx(20.0) and x["pdms_other"] == pytest.approx(80.0)
     assert x["faults"] == {"slowing leader": {"NC": 1, "TTC": 0}, "walker": {"NC": 0, "TTC": 1}}
