@@ -540,8 +540,12 @@ def record_obstacles(
         if not sel:
             continue
         xyhv = np.stack([r.xyhv[k] for r in sel])
-        ped = np.array([r.category == "pedestrian" and (on_road is None or bool(on_road[id(r)][k])) for r in sel])
-        gap = np.array([r.category == "pedestrian" for r in sel])
+        walker = np.array([r.category == "pedestrian" for r in sel])
+        on = (
+            walker
+            if on_road is None
+            else walker & np.array([w and bool(on_road[id(r)][k]) for r, w in zip(sel, walker)])
+        )
         parts.append(
             Obstacles(
                 xyhv[:, 0],
@@ -552,8 +556,8 @@ def record_obstacles(
                 xyhv[:, 3],
                 np.array([id(r) for r in sel]),
                 np.full(len(sel), tau),
-                np.where(ped, PED_LATERAL_MARGIN, 0.0),
-                np.where(gap, PED_EXTRA_GAP, 0.0),
+                np.where(on, PED_LATERAL_MARGIN, 0.0),
+                np.where(walker, PED_EXTRA_GAP, 0.0),
             )
         )
     return Obstacles.concat(parts)
