@@ -12,6 +12,7 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 @pytest.mark.parametrize(
     "script, extra",
     [
+        ("braking_cues.py", []),
         ("collision_partners.py", []),
         ("curve_reliance.py", ["--agent", "cv=constant_velocity:"]),
         ("expert_progress.py", []),
