@@ -11,6 +11,8 @@ cue present at t = 0 names the scene's class (ego frame, objects of the metric c
 * slower leader: a lane vehicle ahead (as in collision_partners.py) at least ``--slower`` m/s slower than the ego,
   or closer than the expert's following distance (1.5 s of the ego's speed + 2 m);
 * static object in the lane: a static object ahead within |y| < ``--lane`` m;
+* bend or turn ahead: the route's centre line turns by ``--bend`` degrees or more within ``--bend-ahead`` m of the
+  ego (the expert slows for curves and junction turns; the road's shape is in every sensor);
 * no cue at t = 0: none of these; split by whether a lane leader slows later (collision_partners.py's flag) or a
   vehicle from another lane comes within ``--lane`` m of the ego's line within 4 s (a cut-in to come).
 
@@ -47,6 +49,7 @@ CLASSES = (
     "walker",
     "slower leader",
     "static object in the lane",
+    "bend or turn ahead",
     "no cue: a leader slows later",
     "no cue: a cut-in comes",
     "no cue: other",
@@ -82,7 +85,9 @@ def cue(block: dict, tracks: dict[str, dict], args) -> str:
                     found.add("slower leader")
         elif 0.0 < x < args.ahead and abs(y) < args.lane:
             found.add("static object in the lane")
-    for name in CLASSES[1:5]:
+    if bend_ahead(np.asarray(block["centerline"], dtype=np.float64), ego, args.bend_ahead) >= math.radians(args.bend):
+        found.add("bend or turn ahead")
+    for name in CLASSES[1:6]:
         if name in found:
             return name
     if leader_slows(block, tracks, args.ahead, args.lane, args.lag):
@@ -90,6 +95,19 @@ def cue(block: dict, tracks: dict[str, dict], args) -> str:
     if cut_in_comes(ego, tracks, args.ahead, args.lane):
         return "no cue: a cut-in comes"
     return "no cue: other"
+
+
+def bend_ahead(centerline: np.ndarray, ego: tuple[float, float, float], distance: float) -> float:
+    """The largest heading change [rad] of the (N, >= 2) route centre line (global x, y [m]) from the point nearest
+    the ego to ``distance`` m of arc length past it."""
+    xy = centerline[:, :2]
+    seg = np.diff(xy, axis=0)  # (N - 1, 2)
+    heading = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])  # (N,) arc length [m]
+    i = int(np.argmin(np.linalg.norm(xy - np.array(ego[:2]), axis=1)))
+    j = min(i, len(heading) - 1)
+    ahead = (s[:-1] >= s[i]) & (s[:-1] <= s[i] + distance)
+    return float(np.max(np.abs(heading[ahead] - heading[j]))) if ahead.any() else 0.0
 
 
 def cut_in_comes(ego: tuple[float, float, float], tracks: dict[str, dict], ahead: float, lane: float) -> bool:
@@ -144,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lane", type=float, default=1.8, help="|y| of the ego's lane [m]")
     ap.add_argument("--walker-ahead", type=float, default=30.0, help="how far ahead a walker counts [m]")
     ap.add_argument("--walker-side", type=float, default=5.0, help="|y| within which a walker counts [m]")
+    ap.add_argument("--bend", type=float, default=15.0, help="a bend or turn: heading change of the route [deg]")
+    ap.add_argument("--bend-ahead", type=float, default=40.0, help="how far along the route a bend counts [m]")
     ap.add_argument("--slower", type=float, default=1.0, help="a leader this much slower than the ego [m/s]")
     ap.add_argument("--lag", type=float, default=2.0, help="a leader slows later: lag at 4 s [m] (collision_partners)")
     args = ap.parse_args(argv)

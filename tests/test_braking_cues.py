@@ -12,7 +12,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import braking_cues as bc  # noqa: E402
 from collision_partners import track_states  # noqa: E402
 
-ARGS = SimpleNamespace(brake=0.3, ahead=40.0, lane=1.8, walker_ahead=30.0, walker_side=5.0, slower=1.0, lag=2.0)
+ARGS = SimpleNamespace(
+    brake=0.3, ahead=40.0, lane=1.8, walker_ahead=30.0, walker_side=5.0, slower=1.0, lag=2.0, bend=15.0, bend_ahead=40.0
+)
+STRAIGHT = [[100.0, 50.0 + d, math.pi / 2] for d in range(-20, 200, 5)]  # the route, due north past the ego
 
 
 def _ego(accel: float) -> list[float]:
@@ -25,9 +28,10 @@ def _obj(token: str, kind: str, x: float, y: float, vy: float) -> dict:
     return {"token": token, "type": kind, "polygon": box, "unique_velocity": [0.0, vy], "unique_heading": math.pi / 2}
 
 
-def _block(accel: float, objects_at, steps: int = 41) -> dict:
+def _block(accel: float, objects_at, steps: int = 41, centerline=STRAIGHT) -> dict:
     """``objects_at(t)`` -> the objects of the 0.1-s frame t (global, north = ego's forward)."""
-    return {"ego_state_array": _ego(accel), "observation_10hz": [objects_at(t) for t in range(steps)]}
+    frames = [objects_at(t) for t in range(steps)]
+    return {"ego_state_array": _ego(accel), "observation_10hz": frames, "centerline": centerline}
 
 
 def _class(block: dict) -> str:
@@ -42,6 +46,15 @@ def test_a_stopped_leader_and_a_red_light_explain_the_braking():
     assert _class(_block(-1.0, lambda t: [_obj("lead", "vehicle", 100.0, 80.0, 0.0)])) == "slower leader"
     light = [_obj(f"lane_1_{bc.RED_LIGHT_TOKEN}", "generic_object", 100.0, 75.0, 0.0)]
     assert _class(_block(-1.0, lambda t: light)) == "red light"
+
+
+def test_a_route_that_turns_right_30_m_ahead_explains_the_braking_and_one_90_m_ahead_does_not():
+    def turning(at: float) -> list[list[float]]:  # north to `at` m past the ego, then a 90-degree right turn
+        north = [[100.0, 50.0 + d, math.pi / 2] for d in range(-20, int(at) + 1, 5)]
+        return north + [[100.0 + d, 50.0 + at, 0.0] for d in range(5, 100, 5)]
+
+    assert _class(_block(-1.0, lambda t: [], centerline=turning(30.0))) == "bend or turn ahead"
+    assert _class(_block(-1.0, lambda t: [], centerline=turning(90.0))) == "no cue: other"
 
 
 def test_a_far_steady_leader_that_brakes_later_is_no_cue_at_t0():
