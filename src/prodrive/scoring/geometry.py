@@ -17,9 +17,39 @@ from prodrive.scoring.sparse import flat_nonzero, nonzero
 HALF_PI = math.pi / 2.0
 
 
-def normalize_angle(angle: torch.Tensor) -> torch.Tensor:
-    """navsim ``normalize_angle``: arctan2(sin, cos), in [-pi, pi]."""
-    return torch.atan2(torch.sin(angle), torch.cos(angle))
+def atan2_rows(y: torch.Tensor, x: torch.Tensor, group: int) -> torch.Tensor:
+    """``torch.atan2`` of (N,) tensors with the bits of separate calls on consecutive groups of ``group`` elements
+    (``group`` <= 0: one call).
+
+    torch's CPU kernel computes a contiguous tensor in SIMD blocks and its last few elements (N mod the block) with
+    the scalar libm function, which differs from the SIMD one in the last bit for ~2 % of inputs: an element's bits
+    depend on its position in the call. Copied into the rows of a padded (N / group, group + 1) buffer, each group is
+    a separate inner loop of ``group`` elements, i.e. computed as a call on that group alone would compute it. The
+    other operations of the step are exact (+, -, *, /) or position-independent (sin, cos, tan, remainder).
+    """
+    n = y.shape[0]
+    if group <= 0 or n <= group:
+        return torch.atan2(y, x)
+    if n % group != 0:
+        raise ValueError("atan2_rows: the number of elements is not a multiple of the group size")
+    rows = n // group
+    buf = torch.zeros((2, rows, group + 1), dtype=y.dtype, device=y.device)
+    buf[0, :, :group] = y.view(rows, group)
+    buf[1, :, :group] = x.view(rows, group)
+    return torch.atan2(buf[0, :, :group], buf[1, :, :group]).reshape(n)
+
+
+def normalize_angle(angle: torch.Tensor, group: int = 0) -> torch.Tensor:
+    """navsim ``normalize_angle``: arctan2(sin, cos), in [-pi, pi].
+
+    ``group`` > 0: ``angle`` (N, ...) is consecutive groups of ``group`` rows whose bits are those of one call per
+    group (:func:`atan2_rows` on each group's flattened elements).
+    """
+    if group <= 0:
+        return torch.atan2(torch.sin(angle), torch.cos(angle))
+    per_group = group * math.prod(angle.shape[1:])
+    flat = atan2_rows(torch.sin(angle).reshape(-1), torch.cos(angle).reshape(-1), per_group)
+    return flat.view(angle.shape)
 
 
 def principal_value(angle: torch.Tensor) -> torch.Tensor:

@@ -128,7 +128,7 @@ def metric_cache_blocks(scenes: list[tuple], config: PDMScorerConfig = PDMScorer
 
     Every block is bit for bit the block of its scene alone: the batch only shares the calls (the tracker and the
     scorer are elementwise per proposal and per scene; the tracker's one position-dependent operation, atan2, is
-    computed per scene, :func:`~prodrive.scoring.simulate.atan2_rows`). An error in any scene raises (callers that
+    computed per scene, :func:`~prodrive.scoring.geometry.atan2_rows`). An error in any scene raises (callers that
     must attribute it run the scenes one by one).
     """
     return [block for block, _ in _metric_caches(scenes, config)]

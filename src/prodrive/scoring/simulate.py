@@ -16,6 +16,7 @@ from typing import NamedTuple
 import torch
 
 from prodrive.scoring.config import INTERVAL, NUM_POSES, PACIFICA, SIM_DT, ScoringMode, VehicleParameters
+from prodrive.scoring.geometry import atan2_rows
 from prodrive.scoring.tracker import (
     Q_LATERAL,
     Q_LONGITUDINAL,
@@ -72,28 +73,6 @@ def step_constants(vehicle: VehicleParameters = PACIFICA) -> StepConstants:
         MAX_STEERING_ANGLE,
         math.pi,
     )
-
-
-def atan2_rows(y: torch.Tensor, x: torch.Tensor, group: int) -> torch.Tensor:
-    """``torch.atan2`` of (N,) tensors with the bits of separate calls on consecutive groups of ``group`` elements
-    (``group`` <= 0: one call).
-
-    torch's CPU kernel computes a contiguous tensor in SIMD blocks and its last few elements (N mod the block) with
-    the scalar libm function, which differs from the SIMD one in the last bit for ~2 % of inputs: an element's bits
-    depend on its position in the call. Copied into the rows of a padded (N / group, group + 1) buffer, each group is
-    a separate inner loop of ``group`` elements, i.e. computed as a call on that group alone would compute it. The
-    other operations of the step are exact (+, -, *, /) or position-independent (sin, cos, tan, remainder).
-    """
-    n = y.shape[0]
-    if group <= 0 or n <= group:
-        return torch.atan2(y, x)
-    if n % group != 0:
-        raise ValueError("atan2_rows: the number of elements is not a multiple of the group size")
-    rows = n // group
-    buf = torch.zeros((2, rows, group + 1), dtype=y.dtype, device=y.device)
-    buf[0, :, :group] = y.view(rows, group)
-    buf[1, :, :group] = x.view(rows, group)
-    return torch.atan2(buf[0, :, :group], buf[1, :, :group]).reshape(n)
 
 
 def tracker_bicycle_step(
@@ -288,7 +267,7 @@ def simulate(
     if row_group > 0 and ref.shape[0] % row_group:
         raise ValueError(f"simulate: {ref.shape[0]} trajectories are not whole groups of row_group={row_group}")
     init = initial_state.expand(batch + initial_state.shape[-1:]).reshape(-1, initial_state.shape[-1])
-    velocity, curvature = velocity_curvature_profiles(ref, INTERVAL, mode, solver)  # (N, 40) each
+    velocity, curvature = velocity_curvature_profiles(ref, INTERVAL, mode, solver, row_group)  # (N, 40) each
     num = velocity.shape[1]
     steps = torch.arange(NUM_POSES, device=ref.device)
     ref_idx = torch.clamp(steps + TRACKING_HORIZON, max=num - 1)  # (40,) end of each step's horizon

@@ -72,12 +72,15 @@ def _profile(initial: torch.Tensor, derivatives: torch.Tensor, dt: float) -> tor
 
 
 def velocity_curvature_profiles(
-    poses: torch.Tensor, dt: float, mode: ScoringMode, solver: str = "cholesky"
+    poses: torch.Tensor, dt: float, mode: ScoringMode, solver: str = "cholesky", row_group: int = 0
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Velocity and curvature profiles of reference poses.
 
     Args:
         poses: (N, T, 3) reference rear-axle poses (T = 41), global.
+        row_group: the N trajectories are consecutive groups of ``row_group`` whose profiles must be those of one
+            call per group, bit for bit (the heading increments' arctan2, :func:`~prodrive.scoring.geometry.
+            atan2_rows`); 0: one call.
 
     Returns:
         velocity (N, T - 1) [m/s], curvature (N, T - 1) [1/m].
@@ -85,7 +88,7 @@ def velocity_curvature_profiles(
     n, t, _ = poses.shape
     diff = poses[:, 1:] - poses[:, :-1]
     xy = diff[..., :2]  # (N, M, 2)
-    dheading = normalize_angle(diff[..., 2])  # (N, M)
+    dheading = normalize_angle(diff[..., 2], row_group)  # (N, M) [rad]
     m = t - 1
     if solver == "cholesky":
         return _structured_profiles(poses, xy, dheading, dt, mode)
