@@ -25,7 +25,8 @@ def atan2_rows(y: torch.Tensor, x: torch.Tensor, group: int) -> torch.Tensor:
     the scalar libm function, which differs from the SIMD one in the last bit for ~2 % of inputs: an element's bits
     depend on its position in the call. Copied into the rows of a padded (N / group, group + 1) buffer, each group is
     a separate inner loop of ``group`` elements, i.e. computed as a call on that group alone would compute it. The
-    other operations of the step are exact (+, -, *, /) or position-independent (sin, cos, tan, remainder).
+    tracker's other operations are exact (+, -, *, /) or position-independent (sin, cos, tan, remainder); it calls
+    this in its steps and, through :func:`normalize_angle`, in the reference fit's heading increments.
     """
     n = y.shape[0]
     if group <= 0 or n <= group:
