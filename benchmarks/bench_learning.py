@@ -492,6 +492,7 @@ class Study:
         from prodrive.evaluation.compare import mean_std, paired_bootstrap, read_scene_scores, seed_mean
 
         rows = self.rows()
+        world = Path(self.args.world)  # the families and events of every unit, wherever its evaluation ran
         agent = lambda v: v if v in BASELINES else self.agent_of(v)  # noqa: E731
         results: dict[str, dict] = {}
         md: list[str] = [
@@ -514,7 +515,7 @@ class Study:
                 for v, seeds in rows
             }
             scenes = {
-                v: seed_mean([read_scene_scores(self.eval_dir(split, v, s), agent(v)) for s in seeds])
+                v: seed_mean([read_scene_scores(self.eval_dir(split, v, s), agent(v), world) for s in seeds])
                 for v, seeds in rows
             }
             fams = sorted({f for sc in scenes.values() for f in sc.families.values()})

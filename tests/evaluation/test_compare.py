@@ -59,3 +59,11 @@ def test_reading_scores_refuses_missing_and_partial_runs_and_keeps_families(tmp_
     assert s.scores == {"a": 0.9, "b": 0.2} and s.families == {"a": "curve", "b": "all"}
     assert s.of_event("jaywalk") == {"a": 0.9} and s.of_event("cut_in") == {}
     assert seed_mean([s, s]).of_event("lead_brake") == {"a": 0.9}  # the seed mean keeps the events
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    (tmp_path / "world.json").rename(moved / "world.json")
+    gone = {**summary, "complete": True, "data_root": str(tmp_path / "gone")}
+    (tmp_path / "human.summary.json").write_text(json.dumps(gone))
+    with pytest.raises(DataFormatError, match="is gone"):  # the recorded world moved: no silent "all" families
+        read_scene_scores(tmp_path, "human")
+    assert read_scene_scores(tmp_path, "human", moved).families == {"a": "curve", "b": "all"}

@@ -66,10 +66,12 @@ def log_events(data_root: str | Path) -> dict[str, tuple[str, ...]]:
     return {name: tuple(info.get("events", ())) for name, info in _world_logs(data_root).items()}
 
 
-def read_scene_scores(eval_dir: str | Path, agent: str) -> SceneScores:
+def read_scene_scores(eval_dir: str | Path, agent: str, data_root: str | Path | None = None) -> SceneScores:
     """The per-scene PDMS of a finished ``prodrive eval`` run in ``eval_dir`` (``<agent>.summary.json`` + ``.jsonl``).
 
-    Raises :class:`DataFormatError` naming the file when the run is missing, partial or its log disagrees with it.
+    Families and events come from ``data_root`` (default: the world the run recorded; pass it when the same world
+    now lies elsewhere). Raises :class:`DataFormatError` naming the file when the run is missing, partial or its log
+    disagrees with it, or when the recorded world is gone (its scenes would lose their families without a word).
     """
     eval_dir = Path(eval_dir)
     summary_path = eval_dir / f"{agent}.summary.json"
@@ -80,7 +82,10 @@ def read_scene_scores(eval_dir: str | Path, agent: str) -> SceneScores:
         raise DataFormatError(
             f"{summary_path}: partial evaluation ({summary.get('scored')} of {summary.get('expected')} scenes)"
         )
-    fam, ev = log_families(summary["data_root"]), log_events(summary["data_root"])
+    root = Path(summary["data_root"] if data_root is None else data_root)
+    if not root.is_dir():
+        raise DataFormatError(f"{summary_path}: its world {root} is gone (pass the world's new location)")
+    fam, ev = log_families(root), log_events(root)
     scores, families, events = {}, {}, {}
     for line in (eval_dir / f"{agent}.jsonl").read_text().splitlines():
         if not line.strip():
