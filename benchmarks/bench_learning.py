@@ -18,8 +18,9 @@ constant-velocity agent solves). ``--evaluate-only`` trains nothing: it runs the
 units and rebuilds the tables.
 
 Tables: mean +- std over seeds per metric (NC, DAC, TTC, C, EP, PDMS) per test split, the curated synthetic_navtest
-first, per-family PDMS, the paired per-scene bootstrap 95 % CI of ``--reference`` minus every other row (overall and
-per family), validation PDMS (held-out train logs) against test PDMS (the generalisation gap), BEV IoU.
+first, per-family PDMS, the paired bootstrap 95 % CI of ``--reference`` minus every other row (overall and per
+family; resampling whole logs, and overall also scenes one by one: ``evaluation/compare.py: paired_bootstrap``),
+validation PDMS (held-out train logs) against test PDMS (the generalisation gap), BEV IoU.
 
     python benchmarks/bench_learning.py --world W --out OUT [--minutes 12] [--seeds 0,1,2]
         [--variants prodrive,wo_wm,wo_et,wo_pg,transfuser] [--reference prodrive]
@@ -497,8 +498,8 @@ class Study:
         results: dict[str, dict] = {}
         md: list[str] = [
             f"Study: `{' '.join(sys.argv)}` ({len(self.seeds)} seed(s) planned; the `seeds` column counts the finished"
-            " ones). Mean +- std over seeds; CIs are paired per-scene bootstraps (10,000 resamples) of the seed-mean"
-            " PDMS.",
+            " ones). Mean +- std over seeds; CIs are paired bootstraps (10,000 resamples, whole logs unless said) of"
+            " the seed-mean PDMS.",
             "",
         ]
         stamp = self.keep / "world.json" if self.keep else None
@@ -549,20 +550,29 @@ class Study:
             lines += self.event_table(rows, scenes, res)
             ref = self.args.reference
             if ref and ref in scenes:
+                logs = scenes[ref].logs
+                n_logs = len(set(logs.values()))
                 lines += [
                     "",
-                    f"Paired bootstrap 95 % CI of {ref} minus each row (PDMS points; * = the CI excludes 0):",
+                    f"Paired bootstrap 95 % CI of {ref} minus each row (PDMS points; * = the CI excludes 0), resampling"
+                    f" whole logs ({n_logs}; a log's scenes overlap in time and are not independent draws), and, in"
+                    " the column `all, by scene`, scenes one by one:",
                     "",
-                    "| vs | all | " + " | ".join(fams) + " |",
-                    "|---|---|" + "---|" * len(fams),
+                    "| vs | all | all, by scene | " + " | ".join(fams) + " |",
+                    "|---|---|---|" + "---|" * len(fams),
                 ]
                 for v, _ in rows:
                     if v == ref:
                         continue
-                    cis = {"all": paired_bootstrap(scenes[ref].scores, scenes[v].scores)}
-                    cis.update({f: paired_bootstrap(scenes[ref].of_family(f), scenes[v].of_family(f)) for f in fams})
+                    a, b = scenes[ref], scenes[v]
+                    cis = {
+                        "all": paired_bootstrap(a.scores, b.scores, groups=logs),
+                        "all_by_scene": paired_bootstrap(a.scores, b.scores),
+                    }
+                    cis.update({f: paired_bootstrap(a.of_family(f), b.of_family(f), groups=logs) for f in fams})
                     res[v]["ci_vs_reference"] = {k: vars(c) for k, c in cis.items()}
-                    lines.append(f"| {v} | " + " | ".join(ci_cell(cis[k]) for k in ["all", *fams]) + " |")
+                    keys = ["all", "all_by_scene", *fams]
+                    lines.append(f"| {v} | " + " | ".join(ci_cell(cis[k]) for k in keys) + " |")
             md += lines + [""]
         md += self.paper_tables(results[self.test_splits[0]])
         curves = self.val_curves(rows)

@@ -23,6 +23,26 @@ def test_paired_bootstrap_finds_a_real_gain_and_not_a_null_one():
     assert same.mean == same.low == same.high == 0.0
 
 
+def test_log_level_bootstrap_widens_the_interval_of_correlated_scenes():
+    # 10 logs of 30 scenes each; the difference is one offset per log (scenes of a log move together), mean 0.03
+    z = np.random.default_rng(2).normal(size=10)
+    offsets = 0.03 + 0.1 * (z - z.mean()) / z.std()
+    diff = np.repeat(offsets, 30)
+    a = {f"t{i}": 0.5 + d / 2 for i, d in enumerate(diff)}
+    b = {f"t{i}": 0.5 - d / 2 for i, d in enumerate(diff)}
+    logs = {f"t{i}": f"log{i // 30}" for i in range(300)}
+    scenes = paired_bootstrap(a, b)
+    by_log = paired_bootstrap(a, b, groups=logs)
+    assert scenes.mean == pytest.approx(0.03) and by_log.mean == scenes.mean
+    assert scenes.excludes_zero and not by_log.excludes_zero  # 300 draws that are really 10
+    assert (by_log.groups, scenes.groups, by_log.scenes) == (10, 0, 300)
+    assert by_log.high - by_log.low > 4 * (scenes.high - scenes.low)
+    one_each = paired_bootstrap(a, b, groups={t: t for t in a})  # one scene per log: the scene bootstrap
+    assert one_each.low == pytest.approx(scenes.low, abs=2e-3) and one_each.groups == 300
+    with pytest.raises(ValueError, match="have no log"):
+        paired_bootstrap(a, b, groups={"t0": "log0"})
+
+
 def test_comparisons_refuse_different_scene_sets():
     with pytest.raises(ValueError, match="different scene sets"):
         paired_bootstrap(_scores([1.0, 0.5]).scores, _scores([1.0]).scores)
@@ -59,6 +79,7 @@ def test_reading_scores_refuses_missing_and_partial_runs_and_keeps_families(tmp_
     assert s.scores == {"a": 0.9, "b": 0.2} and s.families == {"a": "curve", "b": "all"}
     assert s.of_event("jaywalk") == {"a": 0.9} and s.of_event("cut_in") == {}
     assert seed_mean([s, s]).of_event("lead_brake") == {"a": 0.9}  # the seed mean keeps the events
+    assert s.logs == {"a": "log_a", "b": "log_b"} and seed_mean([s, s]).logs == s.logs
     moved = tmp_path / "moved"
     moved.mkdir()
     (tmp_path / "world.json").rename(moved / "world.json")

@@ -3,7 +3,9 @@
 A study evaluates each (agent, seed) with ``prodrive eval``; :func:`read_scene_scores` reads one run back (complete
 runs only: a comparison never averages over a silently partial set), :func:`seed_mean` averages an agent's seeds
 scene by scene, and :func:`paired_bootstrap` gives the CI of the mean per-scene difference of two agents on the same
-scenes (resampling scenes with replacement, the percentile interval). docs/benchmarks.md, "Seeded study".
+scenes (the percentile interval), resampling scenes with replacement or, with ``groups``, whole logs: a log's scenes
+start 0.5 s apart and share most of their 4-s horizons, so they are not independent draws, and a world's test split
+has few logs (docs/benchmarks.md, "Seeded study" and "Scenes of one log are not independent").
 """
 
 from __future__ import annotations
@@ -20,11 +22,12 @@ from prodrive.errors import DataFormatError
 @dataclass(frozen=True)
 class SceneScores:
     """One agent's PDMS per scene (token -> score in [0, 1]), each scene's scenario family and the events of its log
-    (a generated world's tags; empty for real data)."""
+    (a generated world's tags; empty for real data) and its log's name (the cluster of a log-level bootstrap)."""
 
     scores: dict[str, float]
     families: dict[str, str]
     events: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    logs: dict[str, str] = field(default_factory=dict)
 
     def of_family(self, family: str) -> dict[str, float]:
         return {t: s for t, s in self.scores.items() if self.families.get(t) == family}
@@ -36,12 +39,14 @@ class SceneScores:
 
 @dataclass(frozen=True)
 class PairedCI:
-    """Mean of (a - b) over the shared scenes and its bootstrap interval (PDMS units: [0, 1])."""
+    """Mean of (a - b) over the shared scenes and its bootstrap interval (PDMS units: [0, 1]); ``groups`` is the
+    number of logs resampled (0: scenes were resampled one by one)."""
 
     mean: float
     low: float
     high: float
     scenes: int
+    groups: int = 0
 
     @property
     def excludes_zero(self) -> bool:
@@ -86,7 +91,7 @@ def read_scene_scores(eval_dir: str | Path, agent: str, data_root: str | Path | 
     if not root.is_dir():
         raise DataFormatError(f"{summary_path}: its world {root} is gone (pass the world's new location)")
     fam, ev = log_families(root), log_events(root)
-    scores, families, events = {}, {}, {}
+    scores, families, events, logs = {}, {}, {}, {}
     for line in (eval_dir / f"{agent}.jsonl").read_text().splitlines():
         if not line.strip():
             continue
@@ -95,10 +100,11 @@ def read_scene_scores(eval_dir: str | Path, agent: str, data_root: str | Path | 
             scores[row["token"]] = float(row["score"])
             families[row["token"]] = fam.get(row["log_name"], "all")
             events[row["token"]] = ev.get(row["log_name"], ())
+            logs[row["token"]] = row["log_name"]
     if len(scores) != summary["scored"]:
         log = eval_dir / f"{agent}.jsonl"
         raise DataFormatError(f"{log}: {len(scores)} scored rows, the summary says {summary['scored']}")
-    return SceneScores(scores, families, events)
+    return SceneScores(scores, families, events, logs)
 
 
 def seed_mean(runs: list[SceneScores]) -> SceneScores:
@@ -110,14 +116,24 @@ def seed_mean(runs: list[SceneScores]) -> SceneScores:
         if set(r.scores) != tokens:
             raise ValueError(f"seeds scored different scenes ({len(tokens ^ set(r.scores))} differ)")
     mean = {t: float(np.mean([r.scores[t] for r in runs])) for t in sorted(tokens)}
-    return SceneScores(mean, runs[0].families, runs[0].events)
+    return SceneScores(mean, runs[0].families, runs[0].events, runs[0].logs)
 
 
 def paired_bootstrap(
-    a: dict[str, float], b: dict[str, float], resamples: int = 10000, level: float = 0.95, seed: int = 0
+    a: dict[str, float],
+    b: dict[str, float],
+    resamples: int = 10000,
+    level: float = 0.95,
+    seed: int = 0,
+    groups: dict[str, str] | None = None,
 ) -> PairedCI:
-    """CI of mean(a - b) over the same scenes: resample scenes with replacement ``resamples`` times (fixed ``seed``),
-    the percentile interval at ``level``. Both must cover the same tokens."""
+    """CI of mean(a - b) over the same scenes: ``resamples`` bootstrap draws (fixed ``seed``), the percentile interval
+    at ``level``. Both must cover the same tokens.
+
+    Without ``groups`` each draw resamples scenes with replacement. With ``groups`` (token -> log name, covering every
+    token) each draw resamples whole logs with replacement and averages the per-scene differences of the scenes drawn
+    (the cluster bootstrap), so correlated scenes of one log count as one draw.
+    """
     if set(a) != set(b):
         raise ValueError(f"paired bootstrap over different scene sets ({len(set(a) ^ set(b))} tokens differ)")
     if not a:
@@ -125,10 +141,24 @@ def paired_bootstrap(
     tokens = sorted(a)
     diff = np.array([a[t] - b[t] for t in tokens])  # (n,) per-scene PDMS difference
     rng = np.random.default_rng(seed)
-    means = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(1)  # (resamples,)
+    n_groups = 0
+    if groups is None:
+        means = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(1)  # (resamples,)
+    else:
+        missing = [t for t in tokens if t not in groups]
+        if missing:
+            raise ValueError(f"log-level bootstrap: {len(missing)} scenes have no log (e.g. {missing[0]})")
+        names = sorted({groups[t] for t in tokens})
+        index = {g: i for i, g in enumerate(names)}
+        g_of = np.array([index[groups[t]] for t in tokens])  # (n,) each scene's log
+        sums = np.bincount(g_of, weights=diff, minlength=len(names))  # (G,) summed difference per log
+        counts = np.bincount(g_of, minlength=len(names)).astype(np.float64)  # (G,) scenes per log
+        draw = rng.integers(0, len(names), (resamples, len(names)))  # (resamples, G) logs drawn
+        means = sums[draw].sum(1) / counts[draw].sum(1)
+        n_groups = len(names)
     tail = 100.0 * (1.0 - level) / 2.0
     low, high = np.percentile(means, [tail, 100.0 - tail])
-    return PairedCI(float(diff.mean()), float(low), float(high), len(diff))
+    return PairedCI(float(diff.mean()), float(low), float(high), len(diff), n_groups)
 
 
 def mean_std(values: list[float]) -> tuple[float, float]:
