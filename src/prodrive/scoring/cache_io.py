@@ -14,6 +14,7 @@ from pathlib import Path
 
 from prodrive.data.atomic import atomic_write_bytes
 from prodrive.errors import DataFormatError
+from prodrive.scoring.gc_pause import cyclic_gc_paused
 
 CACHE_FORMAT = "prodrive-metric-cache/1"
 
@@ -42,7 +43,8 @@ def read_cache(path: Path, sha256: str | None = None) -> dict:
             "manifest's); rebuild the cache, or pass --no-verify to use it anyway"
         )
     try:
-        return json.loads(gzip.decompress(data).decode("utf-8"))
+        with cyclic_gc_paused():  # ~10^5 lists and floats at once (scoring/gc_pause.py)
+            return json.loads(gzip.decompress(data).decode("utf-8"))
     except Exception as e:
         raise DataFormatError(f"{path}: unreadable metric cache ({type(e).__name__}: {e})") from None
 

@@ -14,6 +14,7 @@ import torch
 
 from prodrive.errors import DataFormatError
 from prodrive.scoring.config import NUM_OBS_FRAMES, MapType
+from prodrive.scoring.gc_pause import cyclic_gc_paused
 from prodrive.scoring.scene import ScoringScene
 
 REQUIRED = (
@@ -26,6 +27,7 @@ REQUIRED = (
 )
 
 
+@cyclic_gc_paused()  # thousands of vertex lists and boxes at once (scoring/gc_pause.py)
 def scene_from_interchange(
     block: dict[str, Any], source: str = "<dict>", device: str | torch.device = "cpu"
 ) -> ScoringScene:

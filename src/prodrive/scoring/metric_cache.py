@@ -7,14 +7,13 @@ interchange block (which is what ``prodrive cache-metrics`` stores).
 
 from __future__ import annotations
 
-import gc
-from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from prodrive.scoring.config import PACIFICA, PDMScorerConfig
+from prodrive.scoring.gc_pause import cyclic_gc_paused
 from prodrive.scoring.interpolate import resample_states
 from prodrive.scoring.observation import TrackedBox, forecast_objects, interpolate_gt
 from prodrive.scoring.pdm_closed import (
@@ -88,20 +87,6 @@ def _forecast_scene(world: ForecastWorld, polygons, route_ids, centerline_xy, eg
         obs_speed=np.array([float(np.hypot(o.speed, 0.0)) if o.is_agent else 0.0 for o in objs]),
         obs_static_type=np.array([not o.is_agent for o in objs], dtype=bool),  # "vehicle" or "generic_object"
     )
-
-
-@contextmanager
-def _cyclic_gc_paused():
-    """A scene's block is ~10^5 acyclic lists and floats (the 51 observation frames); the cyclic collector would
-    traverse them again and again while they are built (~20 % of the mean time per scene), so it waits until the
-    block is done (the previous state is restored; nothing a scene allocates needs it)."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
 
 
 def metric_cache_block(
@@ -234,7 +219,7 @@ def _metric_caches(scenes: list[tuple], config: PDMScorerConfig) -> list[tuple[d
     """(interchange block, :meth:`ScoringScene.build` arguments) of each scene."""
     if not scenes:
         return []
-    with _cyclic_gc_paused():
+    with cyclic_gc_paused():
         planned = [_plan(*inputs) for inputs in scenes]
         unroll = unroll_proposals([p.unroll for p in planned])
         best = _select(planned, unroll, config)
