@@ -552,13 +552,15 @@ class Study:
             if ref and ref in scenes:
                 logs = scenes[ref].logs
                 n_logs = len(set(logs.values()))
+                fam_logs = {f: len({logs[t] for t in scenes[ref].of_family(f)}) for f in fams}
                 lines += [
                     "",
                     f"Paired bootstrap 95 % CI of {ref} minus each row (PDMS points; * = the CI excludes 0), resampling"
                     f" whole logs ({n_logs}; a log's scenes overlap in time and are not independent draws), and, in"
-                    " the column `all, by scene`, scenes one by one:",
+                    " the column `all, by scene`, scenes one by one; a family's interval rests on its few logs and is"
+                    " rough:",
                     "",
-                    "| vs | all | all, by scene | " + " | ".join(fams) + " |",
+                    "| vs | all | all, by scene | " + " | ".join(f"{f} ({fam_logs[f]} logs)" for f in fams) + " |",
                     "|---|---|---|" + "---|" * len(fams),
                 ]
                 for v, _ in rows:
