@@ -5,7 +5,7 @@ runs only: a comparison never averages over a silently partial set), :func:`seed
 scene by scene, and :func:`paired_bootstrap` gives the CI of the mean per-scene difference of two agents on the same
 scenes (the percentile interval), resampling scenes with replacement or, with ``groups``, whole logs: a log's scenes
 start 0.5 s apart and share most of their 4-s horizons, so they are not independent draws, and a world's test split
-has few logs (docs/benchmarks.md, "Seeded study" and "Scenes of one log are not independent").
+has few logs (docs/benchmarks.md, "Seeded study": "Scenes of one log are not independent").
 """
 
 from __future__ import annotations
