@@ -89,6 +89,16 @@ VARIANTS = {
     "ltf_ema": ["model=ltf", "train.ema_decay=0.999"],
     "transfuser_privileged_ema": ["model=transfuser", "model.transfuser_input=privileged", "train.ema_decay=0.999"],
     "ego_status_mlp": ["model=ego_status_mlp", "train.batch_size=32", "train.max_epochs=30"],
+    # trained on the world's curated synthetic_navtrain scenes only, as navsim's agents train on navtrain ({navtrain}
+    # is the world's scene_filters/synthetic_navtrain.yaml; validation logs unchanged: training/splits.py)
+    "transfuser_ema_navtrain": ["model=transfuser", "train.ema_decay=0.999", "data.train_filter={navtrain}"],
+    "prodrive_lr_env_navtrain": ["model=prodrive", "train.lr_env=1e-4", "data.train_filter={navtrain}"],
+    "ego_status_mlp_navtrain": [
+        "model=ego_status_mlp",
+        "train.batch_size=32",
+        "train.max_epochs=30",
+        "data.train_filter={navtrain}",
+    ],
 }
 KEEP_SKIP = ("checkpoints",)  # never archived by --keep: weights (large, and not needed once evaluated)
 KEEP_MAX_BYTES = 4_000_000
@@ -344,7 +354,7 @@ class Study:
 
         from prodrive.data.scene_filter import load_scene_filter, save_scene_filter
         from prodrive.training.config import DataConfig
-        from prodrive.training.ego_mlp import split_logs
+        from prodrive.training.splits import split_logs
 
         _, val_tokens = split_logs(loader, DataConfig().val_fraction)
         navtrain = load_scene_filter(Path(self.args.world) / "scene_filters" / "synthetic_navtrain.yaml")
@@ -365,8 +375,10 @@ class Study:
         base, _, limit = v.partition("@")
         sizes = [f"data.limit_scenes={int(limit)}"] if limit else []
         # a variant's own train.* settings come last, so they override the harness's defaults below
-        model = [o for o in VARIANTS[base] if not o.startswith("train.")]
-        train = [o for o in VARIANTS[base] if o.startswith("train.")]
+        navtrain = Path(self.args.world) / "scene_filters" / "synthetic_navtrain.yaml"
+        options = [o.replace("{navtrain}", str(navtrain)) for o in VARIANTS[base]]
+        model = [o for o in options if not o.startswith("train.")]
+        train = [o for o in options if o.startswith("train.")]
         if self.uses_anchors(v):
             model += [f"data.anchors={self.anchors}", f"data.anchor_table={self.anchor_table}"]
         if base == "ego_status_mlp":

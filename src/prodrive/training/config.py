@@ -28,6 +28,9 @@ class DataConfig:
     anchors: str = ""  # (N, 8, 3) .npy of ``prodrive anchors`` (sim_target=anchor)
     anchor_table: str = ""  # folder of ``prodrive anchor-scores`` (sim_target=anchor)
     limit_scenes: int = 0  # use only the first N training scenes (0 = all)
+    # scene-filter YAML whose tokens the training scenes are narrowed to (e.g. the world's synthetic_navtrain.yaml, as
+    # navsim trains on navtrain); validation logs unchanged (training/splits.py); "" = every scene of the split
+    train_filter: str = ""
     verify_metric_cache: bool = True  # check every metric-cache file read against the manifest's SHA-256
 
 

@@ -17,6 +17,7 @@ from prodrive.models.ego_mlp import EgoMLPConfig, EgoStatusMLP
 from prodrive.training.config import ExperimentConfig, to_dict
 from prodrive.training.lightning_base import write_train_summary
 from prodrive.training.lr_schedule import schedule_callbacks
+from prodrive.training.splits import training_tokens
 from prodrive.training.targets import trajectory_target
 
 
@@ -65,16 +66,6 @@ class EgoMLPModule(L.LightningModule):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
 
 
-def split_logs(loader: SceneLoader, val_fraction: float) -> tuple[list[str], list[str]]:
-    per_log = loader.get_tokens_list_per_log()
-    logs = sorted(per_log)
-    n_val = max(1, int(round(len(logs) * val_fraction))) if len(logs) > 1 else 0
-    val_logs = set(logs[:n_val])
-    train = [t for log in logs if log not in val_logs for t in per_log[log]]
-    val = [t for log in logs if log in val_logs for t in per_log[log]]
-    return train, val
-
-
 def train_ego_mlp(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path, progress: bool = True) -> Path:
     """Fit EgoStatusMLP; writes ``config.json``, CSV logs and checkpoints (last.ckpt, resumable) under ``out_dir``."""
     torch.set_num_threads(cfg.train.num_threads)
@@ -82,7 +73,7 @@ def train_ego_mlp(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path, pro
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "config.json").write_text(json.dumps(to_dict(cfg), indent=1) + "\n")
-    train_tok, val_tok = split_logs(loader, cfg.data.val_fraction)
+    train_tok, val_tok = training_tokens(loader, cfg.data)
     train_dl = DataLoader(
         EgoStatusDataset(loader, train_tok),
         batch_size=cfg.train.batch_size,

@@ -20,10 +20,11 @@ from prodrive.data.loader import SceneLoader
 from prodrive.errors import ConfigError, DataFormatError
 from prodrive.models.prodrive_config import prodrive_config
 from prodrive.training.config import ExperimentConfig, to_dict
-from prodrive.training.ego_mlp import split_logs, train_ego_mlp
+from prodrive.training.ego_mlp import train_ego_mlp
 from prodrive.training.feature_cache import FeatureBuilderConfig, FeatureCacheDataset, build_feature_cache
 from prodrive.training.lightning_base import write_train_summary
 from prodrive.training.lr_schedule import schedule_callbacks
+from prodrive.training.splits import training_tokens
 
 
 def _trainer(cfg: ExperimentConfig, out_dir: Path, callbacks: list) -> L.Trainer:
@@ -65,10 +66,7 @@ def prodrive_datasets(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path,
     """Split logs into train / val, build (or reuse) the feature cache, check the metric cache covers every token."""
     from prodrive.training.pdm_targets import MetricCacheStore
 
-    train_tok, val_tok = split_logs(loader, cfg.data.val_fraction)
-    if cfg.data.limit_scenes:
-        train_tok = train_tok[: cfg.data.limit_scenes]
-        val_tok = val_tok[: max(1, cfg.data.limit_scenes // 8)]
+    train_tok, val_tok = training_tokens(loader, cfg.data)
     if cfg.model.agent == "prodrive":
         if not cfg.data.metric_cache:
             raise ConfigError(
