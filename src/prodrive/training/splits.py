@@ -4,7 +4,7 @@ Validation holds out the first ``data.val_fraction`` of the training split's log
 validation scene shares frames with a training scene. ``data.train_filter`` narrows the *training* scenes to the
 tokens of a scene-filter YAML, as navsim trains on navtrain (the curated scenes of navtrain.yaml) rather than on every
 window of its logs; the validation logs stay the same, so runs with and without the filter are validated alike
-(docs/training.md, "Training scenes"). ``data.limit_scenes`` keeps the first N training scenes (learning curves).
+(docs/data.md, "Training scenes"). ``data.limit_scenes`` keeps the first N training scenes (learning curves).
 """
 
 from __future__ import annotations
