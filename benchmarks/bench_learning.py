@@ -381,7 +381,7 @@ class Study:
         train = [o for o in options if o.startswith("train.")]
         if self.uses_anchors(v):
             model += [f"data.anchors={self.anchors}", f"data.anchor_table={self.anchor_table}"]
-        if base == "ego_status_mlp":
+        if self.agent_of(v) == "ego_status_mlp":
             over = model + sizes + ["train.lr=1e-3", "train.progress=false", f"train.seed={seed}"] + train
         else:
             over = (

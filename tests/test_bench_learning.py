@@ -120,6 +120,11 @@ def test_a_variants_train_settings_override_the_harness_defaults(tmp_path):
     wo_pg = study.train_cmd("wo_pg_lr_env", 1)
     assert wo_pg[wo_pg.index("--workers") + 2] == "model=prodrive"  # the agent stays the first override
     assert last(study.train_cmd("ego_status_mlp", 0), "train.batch_size") == "32"
+    mlp = study.train_cmd("ego_status_mlp_navtrain", 0)  # an MLP variant gets the MLP's settings, not model.preset
+    assert not any(o.startswith("model.preset=") for o in mlp) and last(mlp, "train.lr") == "1e-3"
+    navtrain = str(tmp_path / "world" / "scene_filters" / "synthetic_navtrain.yaml")
+    assert last(mlp, "data.train_filter") == navtrain
+    assert last(study.train_cmd("transfuser_ema_navtrain", 0), "data.train_filter") == navtrain
     args.lr_env = "1e-4"  # --lr-env: every ProDrive variant at the paper's Ego:Env ratio
     assert last(study.train_cmd("wo_wm", 0), "train.lr_env") == "1e-4"
 
