@@ -93,6 +93,14 @@ VARIANTS = {
     # is the world's scene_filters/synthetic_navtrain.yaml; validation logs unchanged: training/splits.py)
     "transfuser_ema_navtrain": ["model=transfuser", "train.ema_decay=0.999", "data.train_filter={navtrain}"],
     "prodrive_lr_env_navtrain": ["model=prodrive", "train.lr_env=1e-4", "data.train_filter={navtrain}"],
+    # with a weight EMA sized to ProDrive's ~1,600 steps in 25 minutes (an average over ~200 steps; 0.995^1600 leaves
+    # 0.03 % of the initial weights, where TransFuser's 0.999 over its 14k steps leaves none and ProDrive's 1,600 20 %)
+    "prodrive_lr_env_navtrain_ema995": [
+        "model=prodrive",
+        "train.lr_env=1e-4",
+        "data.train_filter={navtrain}",
+        "train.ema_decay=0.995",
+    ],
     "ego_status_mlp_navtrain": [
         "model=ego_status_mlp",
         "train.batch_size=32",
