@@ -107,6 +107,13 @@ VARIANTS = {
         "train.max_epochs=30",
         "data.train_filter={navtrain}",
     ],
+    # the steps of the all-scenes MLP (30 epochs of 14.4k scenes = 100 of navtrain's 4.4k; navsim's default epochs)
+    "ego_status_mlp_navtrain_e100": [
+        "model=ego_status_mlp",
+        "train.batch_size=32",
+        "train.max_epochs=100",
+        "data.train_filter={navtrain}",
+    ],
 }
 KEEP_SKIP = ("checkpoints",)  # never archived by --keep: weights (large, and not needed once evaluated)
 KEEP_MAX_BYTES = 4_000_000
