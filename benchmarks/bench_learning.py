@@ -360,6 +360,11 @@ class Study:
         return self.out / "anchors_256.npy"
 
     @property
+    def navtrain_filter(self) -> Path:
+        """The world's curated training scenes (``{navtrain}`` in :data:`VARIANTS`; the source of synthetic_navval)."""
+        return Path(self.args.world) / "scene_filters" / "synthetic_navtrain.yaml"
+
+    @property
     def anchor_table(self) -> Path:
         return self.out / "anchor_table"
 
@@ -372,7 +377,7 @@ class Study:
         from prodrive.training.splits import split_logs
 
         _, val_tokens = split_logs(loader, DataConfig().val_fraction)
-        navtrain = load_scene_filter(Path(self.args.world) / "scene_filters" / "synthetic_navtrain.yaml")
+        navtrain = load_scene_filter(self.navtrain_filter)
         if navtrain.tokens is None:
             fail(f"{self.args.world}/scene_filters/synthetic_navtrain.yaml lists no tokens (an older world?)")
         curated = set(navtrain.tokens)
@@ -390,8 +395,7 @@ class Study:
         base, _, limit = v.partition("@")
         sizes = [f"data.limit_scenes={int(limit)}"] if limit else []
         # a variant's own train.* settings come last, so they override the harness's defaults below
-        navtrain = Path(self.args.world) / "scene_filters" / "synthetic_navtrain.yaml"
-        options = [o.replace("{navtrain}", str(navtrain)) for o in VARIANTS[base]]
+        options = [o.replace("{navtrain}", str(self.navtrain_filter)) for o in VARIANTS[base]]
         model = [o for o in options if not o.startswith("train.")]
         train = [o for o in options if o.startswith("train.")]
         if self.uses_anchors(v):
