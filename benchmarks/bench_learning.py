@@ -114,6 +114,20 @@ VARIANTS = {
         "train.max_epochs=100",
         "data.train_filter={navtrain}",
     ],
+    # what the ego status carries: the same planners with the acceleration hidden at training and driving
+    "ego_status_mlp_navtrain_e100_no_accel": [
+        "model=ego_status_mlp",
+        "train.batch_size=32",
+        "train.max_epochs=100",
+        "data.train_filter={navtrain}",
+        "model.status_inputs=no_acceleration",
+    ],
+    "transfuser_ema_navtrain_no_accel": [
+        "model=transfuser",
+        "train.ema_decay=0.999",
+        "data.train_filter={navtrain}",
+        "model.status_inputs=no_acceleration",
+    ],
 }
 KEEP_SKIP = ("checkpoints",)  # never archived by --keep: weights (large, and not needed once evaluated)
 KEEP_MAX_BYTES = 4_000_000
@@ -134,7 +148,8 @@ PAPER = {
 TABLE1 = ("human", "constant_velocity", "ego_status_mlp", "ltf", "transfuser", "pdm_closed", "prodrive")
 TABLE2 = ("wo_wm", "wo_et", "wo_pg", "prodrive")
 NAVVAL = "synthetic_navval"  # curated validation: navtrain scenes of the held-out training logs
-BASELINES = ("constant_velocity", "human", "pdm_closed")  # deterministic: one evaluation each, no training
+# deterministic: one evaluation each, no training (constant_turn_rate: the ego status extrapolated, a diagnostic)
+BASELINES = ("constant_velocity", "constant_turn_rate", "human", "pdm_closed")
 METRICS = (
     ("NC", "no_at_fault_collisions"),
     ("DAC", "drivable_area_compliance"),

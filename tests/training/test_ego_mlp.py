@@ -38,3 +38,22 @@ def test_ego_mlp_trains_checkpoints_resumes_and_evaluates(ci_world, tmp_path):
     ai = loader.get_agent_input_from_token(loader.tokens[0])
     traj = agent.compute_trajectory(ai)
     assert traj.poses.shape == (8, 3) and torch.isfinite(torch.as_tensor(traj.poses)).all()
+
+
+def test_the_status_ablation_is_trained_checkpointed_and_driven(ci_world, tmp_path):
+    from prodrive.agents import build_agent
+    from prodrive.training.ego_mlp import train_ego_mlp
+
+    paths, yaml_path = data_paths(ci_world, "synthetic_train")
+    loader = SceneLoader(paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path))
+    cfg = apply_overrides(
+        ExperimentConfig(),
+        ["train.max_epochs=1", "model.hidden_dim=16", "model.status_inputs=no_acceleration", "data.limit_scenes=16"],
+    )
+    agent = build_agent("ego_status_mlp", str(train_ego_mlp(loader, cfg, tmp_path, progress=False)))
+    agent.initialize()
+    assert agent.model.cfg.status_inputs == "no_acceleration"  # rebuilt from the checkpoint
+    with pytest.raises(ConfigError, match="status_inputs must be one of"):
+        apply_overrides(ExperimentConfig(), ["model.status_inputs=no_speed"])
+    with pytest.raises(ConfigError, match="status_inputs"):
+        apply_overrides(ExperimentConfig(), ["model=prodrive", "model.status_inputs=no_command"])

@@ -198,8 +198,12 @@ def test_two_process_ddp_smoke_run(ci_world, ci_caches, tmp_path):
     assert summary["global_step"] == 2  # 16 scenes / (2 ranks x batch 4)
 
 
-@pytest.mark.parametrize(("agent", "bev_stride"), [("transfuser", 16), ("ltf", 32)])
-def test_transfuser_baselines_train_log_validation_pdms_and_drive(ci_world, ci_caches, tmp_path, agent, bev_stride):
+@pytest.mark.parametrize(
+    ("agent", "bev_stride", "status_inputs"), [("transfuser", 16, "full"), ("ltf", 32, "no_acceleration")]
+)
+def test_transfuser_baselines_train_log_validation_pdms_and_drive(
+    ci_world, ci_caches, tmp_path, agent, bev_stride, status_inputs
+):
     from prodrive.agents import build_agent
     from prodrive.training.train import train
 
@@ -210,6 +214,7 @@ def test_transfuser_baselines_train_log_validation_pdms_and_drive(ci_world, ci_c
             f"model={agent}",
             "model.preset=ci",
             f"model.transfuser_bev_stride={bev_stride}",
+            f"model.status_inputs={status_inputs}",
             f"data.metric_cache={ci_caches['synthetic_train']}",
             "train.max_epochs=1",
             "train.max_time_minutes=30",
@@ -228,6 +233,7 @@ def test_transfuser_baselines_train_log_validation_pdms_and_drive(ci_world, ci_c
     ).get_agent_input_from_token(loader.tokens[0])
     assert a.compute_trajectory(ai).poses.shape == (8, 3)
     assert a.model.cfg.bev_stride == bev_stride  # the checkpoint's token stride is rebuilt on load
+    assert a.model.cfg.status_inputs == status_inputs  # and the status it sees
 
 
 def test_privileged_transfuser_trains_on_the_true_bev_and_drives_from_the_scene_map(ci_world, ci_caches, tmp_path):

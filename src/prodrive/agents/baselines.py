@@ -31,6 +31,40 @@ class ConstantVelocityAgent(AbstractAgent):
         return Trajectory(np.stack([speed * t, np.zeros_like(t), np.zeros_like(t)], axis=1), SAMPLING)
 
 
+class ConstantTurnRateAgent(AbstractAgent):
+    """Extrapolates the current ego status alone, without learning: the yaw rate ``a_y / v`` and the longitudinal
+    acceleration ``a_x`` held for 4 s (CTRA; the speed stops at 0, and below 0.5 m/s the turn rate is 0).
+
+    Not a navsim agent: a diagnostic of how much of the plan the status EgoStatusMLP reads already carries
+    (docs/benchmarks.md, "What the ego status carries"). Integrated at 10 Hz, every 5th pose returned.
+    """
+
+    def name(self) -> str:
+        return "constant_turn_rate"
+
+    def get_sensor_config(self) -> SensorConfig:
+        return SensorConfig.build_no_sensors()
+
+    def compute_trajectory(
+        self, agent_input: AgentInput, scene: Scene | None = None, metric_cache: dict | None = None
+    ) -> Trajectory:
+        st = agent_input.ego_statuses[-1]
+        v = float(np.linalg.norm(st.ego_velocity))  # [m/s]
+        ax, ay = (float(c) for c in st.ego_acceleration)  # [m/s^2] ego frame
+        yaw_rate = ay / v if v > 0.5 else 0.0  # [rad/s]
+        dt, sub = 0.1, 5
+        x = y = h = 0.0
+        poses = []
+        for k in range(SAMPLING.num_poses * sub):  # midpoint heading, mean speed: exact on a circle at constant v
+            v_next = max(0.0, v + ax * dt)
+            h_mid = h + 0.5 * yaw_rate * dt
+            x, y = x + 0.5 * (v + v_next) * np.cos(h_mid) * dt, y + 0.5 * (v + v_next) * np.sin(h_mid) * dt
+            h, v = h + yaw_rate * dt, v_next
+            if k % sub == sub - 1:
+                poses.append((x, y, h))
+        return Trajectory(np.asarray(poses), SAMPLING)  # (8, 3) x, y [m], heading [rad]; ego frame
+
+
 class HumanAgent(AbstractAgent):
     """Replays the logged future (privileged: needs the scene)."""
 
@@ -92,8 +126,9 @@ class EgoStatusMLPAgent(AbstractAgent):
         if self.checkpoint is None:
             raise ValueError("the ego_status_mlp agent needs --checkpoint (train one with prodrive train)")
         ckpt = read_checkpoint(self.checkpoint, self.name())
-        hidden = int(ckpt.get("hyper_parameters", {}).get("hidden_dim", self.hidden_dim))
-        self.model = EgoStatusMLP(EgoMLPConfig(hidden_dim=hidden))
+        hp = ckpt.get("hyper_parameters", {})
+        hidden = int(hp.get("hidden_dim", self.hidden_dim))
+        self.model = EgoStatusMLP(EgoMLPConfig(hidden_dim=hidden, status_inputs=hp.get("status_inputs", "full")))
         self.model.load_state_dict({k.removeprefix("model."): v for k, v in ckpt["state_dict"].items()})
         self.model.eval()
 

@@ -14,6 +14,7 @@ import torch
 
 from prodrive.datatypes.enums import LidarIndex
 from prodrive.datatypes.scene import AgentInput
+from prodrive.models.status import hidden_entries
 
 CROP_TOP = 28 / 1080
 CROP_SIDE = 416 / 1920
@@ -65,7 +66,8 @@ def lidar_feature(agent_input: AgentInput, cfg: TransfuserFeatureConfig = Transf
     return torch.from_numpy(hist).float()[None]
 
 
-TRANSFUSER_STATUS_ACCEL = slice(6, 8)  # the acceleration entries of TransFuser's (8,) status (ego frame, m/s^2)
+_ACCEL = hidden_entries("transfuser", "no_acceleration")
+TRANSFUSER_STATUS_ACCEL = slice(_ACCEL[0], _ACCEL[-1] + 1)  # TransFuser's (8,) status: acceleration [m/s^2], ego frame
 
 
 def status_feature(agent_input: AgentInput, order: str = "transfuser") -> torch.Tensor:

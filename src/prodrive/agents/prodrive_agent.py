@@ -103,6 +103,7 @@ class TransfuserAgent(AbstractAgent):
                 latent=self.latent,
                 privileged=self.privileged,
                 bev_stride=config["model"].get("transfuser_bev_stride", 32),
+                status_inputs=config["model"].get("status_inputs", "full"),
             )
         )
         self.model.load_state_dict(

@@ -5,12 +5,19 @@ from __future__ import annotations
 from typing import Callable
 
 from prodrive.agents.base import AbstractAgent
-from prodrive.agents.baselines import ConstantVelocityAgent, EgoStatusMLPAgent, HumanAgent, PDMClosedAgent
+from prodrive.agents.baselines import (
+    ConstantTurnRateAgent,
+    ConstantVelocityAgent,
+    EgoStatusMLPAgent,
+    HumanAgent,
+    PDMClosedAgent,
+)
 from prodrive.agents.prodrive_agent import ProDriveAgent, TransfuserAgent
 from prodrive.errors import ConfigError
 
 AGENTS: dict[str, Callable[..., AbstractAgent]] = {
     "constant_velocity": ConstantVelocityAgent,
+    "constant_turn_rate": ConstantTurnRateAgent,
     "human": HumanAgent,
     "pdm_closed": PDMClosedAgent,
     "ego_status_mlp": EgoStatusMLPAgent,

@@ -7,11 +7,18 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from prodrive.models.status import STATUS_INPUTS, hide_status
+
 
 @dataclass(frozen=True)
 class EgoMLPConfig:
     hidden_dim: int = 512
     num_poses: int = 8
+    status_inputs: str = "full"  # the status parts it sees (models/status.py: full, no_acceleration, ...)
+
+    def __post_init__(self) -> None:
+        if self.status_inputs not in STATUS_INPUTS:
+            raise ValueError(f"status_inputs must be one of {list(STATUS_INPUTS)}, got {self.status_inputs!r}")
 
 
 class EgoStatusMLP(nn.Module):
@@ -33,4 +40,4 @@ class EgoStatusMLP(nn.Module):
 
     def forward(self, ego_status: torch.Tensor) -> torch.Tensor:
         """(B, 8) -> (B, T, 3) x, y [m], heading [rad]; ego rear-axle frame."""
-        return self.mlp(ego_status).view(-1, self.cfg.num_poses, 3)
+        return self.mlp(hide_status(ego_status, "ego_mlp", self.cfg.status_inputs)).view(-1, self.cfg.num_poses, 3)

@@ -24,6 +24,7 @@ from prodrive.models.bev_decoder import BEVSemanticDecoder
 from prodrive.models.layers import decoder
 from prodrive.models.prodrive import pool_to
 from prodrive.models.prodrive_config import ProDriveConfig, prodrive_config
+from prodrive.models.status import hide_status
 from prodrive.models.transfuser import TransfuserBackbone, TransfuserBackboneConfig
 
 
@@ -43,6 +44,7 @@ class TransfuserConfig:
     bev_classes: int = 7
     bev_map_hw: tuple[int, int] = (128, 256)
     dropout: float = 0.0
+    status_inputs: str = "full"  # the status parts it sees (models/status.py: full, no_acceleration, ...)
 
 
 PRIVILEGED_CHANNELS = 6  # BEV classes 1..6 (background implicit)
@@ -143,7 +145,8 @@ class TransfuserModel(nn.Module):
             grid = self.bev_proj(pool_to(stages[-1], self.cfg.bev_hw))
         bev = grid.flatten(2).transpose(1, 2)  # (B, h*w, D) rows = x forward, cols = y; ego frame
         b = bev.shape[0]
-        keyval = torch.cat([bev, self.status(features["env_status"])[:, None]], 1) + self.keyval_pos.weight[None]
+        status = hide_status(features["env_status"], "transfuser", self.cfg.status_inputs)  # (B, 8); ego frame
+        keyval = torch.cat([bev, self.status(status)[:, None]], 1) + self.keyval_pos.weight[None]
         q = self.decoder(self.queries.weight[None].expand(b, -1, -1), keyval)
         traj = self.traj_head(q[:, 0]).view(b, self.cfg.num_poses, 3)
         traj = torch.cat([traj[..., :2], torch.tanh(traj[..., 2:]) * math.pi], -1)

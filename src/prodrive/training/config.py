@@ -14,6 +14,7 @@ from typing import Any
 from prodrive.configuration import check_keys, coerce
 from prodrive.errors import ConfigError
 from prodrive.models.prodrive_config import ProDriveConfig, config_from_dict, prodrive_config
+from prodrive.models.status import STATUS_INPUTS
 
 AGENTS = ("ego_status_mlp", "prodrive", "transfuser", "ltf")
 
@@ -107,6 +108,9 @@ class ModelConfig:
         "lidar"  # transfuser: lidar, or privileged (the ground-truth BEV; a perception-free ceiling)
     )
     transfuser_bev_stride: int = 32  # transfuser / ltf: 32 (navsim's BEV tokens) or 16 (twice as fine, one FPN step)
+    # ego_status_mlp / transfuser / ltf: the parts of the ego status the model sees, at training and inference
+    # (models/status.py: full, no_acceleration, no_lateral_acceleration, no_longitudinal_acceleration, no_command)
+    status_inputs: str = "full"
     prodrive: ProDriveConfig = field(default_factory=ProDriveConfig)
 
 
@@ -142,11 +146,13 @@ _APPLIES_TO = {
     "hidden_dim": ("ego_status_mlp",),
     "transfuser_input": ("transfuser",),
     "transfuser_bev_stride": ("transfuser", "ltf"),
+    "status_inputs": ("ego_status_mlp", "transfuser", "ltf"),
     "preset": ("prodrive", "transfuser", "ltf"),
 }
 CHOICES = {
     ("model", "transfuser_input"): ("lidar", "privileged"),
     ("model", "transfuser_bev_stride"): (32, 16),
+    ("model", "status_inputs"): tuple(STATUS_INPUTS),
     ("loss", "sim_target"): ("online", "anchor"),
     ("loss", "future_proposal"): ("random", "selected", "nearest_gt"),
     ("loss", "align_norm"): ("minmax", "pdms"),

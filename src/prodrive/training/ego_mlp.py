@@ -38,10 +38,12 @@ class EgoStatusDataset(Dataset):
 
 
 class EgoMLPModule(L.LightningModule):
-    def __init__(self, hidden_dim: int = 512, lr: float = 1e-4, config: dict | None = None) -> None:
+    def __init__(
+        self, hidden_dim: int = 512, lr: float = 1e-4, config: dict | None = None, status_inputs: str = "full"
+    ) -> None:
         super().__init__()
         self.save_hyperparameters()
-        self.model = EgoStatusMLP(EgoMLPConfig(hidden_dim=hidden_dim))
+        self.model = EgoStatusMLP(EgoMLPConfig(hidden_dim=hidden_dim, status_inputs=status_inputs))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.model(x)
@@ -87,7 +89,7 @@ def train_ego_mlp(loader: SceneLoader, cfg: ExperimentConfig, out_dir: Path, pro
         if val_tok
         else None
     )
-    module = EgoMLPModule(cfg.model.hidden_dim, cfg.train.lr, to_dict(cfg))
+    module = EgoMLPModule(cfg.model.hidden_dim, cfg.train.lr, to_dict(cfg), cfg.model.status_inputs)
     ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=out_dir / "checkpoints", save_last=True, every_n_epochs=1)
     trainer = L.Trainer(
         max_epochs=cfg.train.max_epochs,

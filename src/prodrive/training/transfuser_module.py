@@ -30,6 +30,7 @@ class TransfuserModule(TermLoggingModule):
                 latent=self.cfg.model.agent == "ltf",
                 privileged=self.privileged,
                 bev_stride=self.cfg.model.transfuser_bev_stride,
+                status_inputs=self.cfg.model.status_inputs,
             )
         )
 
