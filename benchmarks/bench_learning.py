@@ -122,6 +122,20 @@ VARIANTS = {
         "data.train_filter={navtrain}",
         "model.status_inputs=no_acceleration",
     ],
+    **{
+        f"ego_status_mlp_navtrain_e100_{short}": [
+            "model=ego_status_mlp",
+            "train.batch_size=32",
+            "train.max_epochs=100",
+            "data.train_filter={navtrain}",
+            f"model.status_inputs={inputs}",
+        ]
+        for short, inputs in (
+            ("no_lat_accel", "no_lateral_acceleration"),
+            ("no_lon_accel", "no_longitudinal_acceleration"),
+            ("no_command", "no_command"),
+        )
+    },
     "transfuser_ema_navtrain_no_accel": [
         "model=transfuser",
         "train.ema_decay=0.999",

@@ -312,3 +312,33 @@ def test_a_walker_strolling_beside_the_kerb_lane_does_not_hold_the_expert_up_but
     assert np.isfinite(lead(record_obstacles([stroller], 0, (0.0,)))[0])
     gap, v = lead(record_obstacles([crossing], 0, (0.0,), on_road))
     assert gap == pytest.approx(30.0 - 10.0 - half_l - 0.3 - PED_EXTRA_GAP) and v == pytest.approx(1.2)
+
+
+@pytest.mark.parametrize("anticipation", [0.0, 3.5])
+def test_the_expert_brakes_for_a_walker_only_as_far_ahead_as_it_anticipates(anticipation):
+    from prodrive.maps.api import MapAPI
+    from prodrive.world.scenario import lane_sequence_path
+    from prodrive.world.simulation import simulate
+    from prodrive.world.tiles import build_tile
+
+    tile = build_tile(np.random.default_rng([3, 1]), "straight", np.zeros(2), 10_000, 520.0, "EPSG:32611", "varied")
+    path, _ = lane_sequence_path(MapAPI.from_layers("us-ma-boston", tile.layers), tile.ego_lane_ids)
+    steps, t_walk = 100, 3.0  # the walker stands 6 m right of the ego's lane, then crosses it at 1.4 m/s
+    t = DT * np.arange(steps)
+    lateral = np.clip(-6.0 + 1.4 * (t - t_walk), -6.0, None)  # [m] left of the ego's path
+    x, y, h = path.interpolate(100.0)
+    xyhv = np.stack(
+        [x - lateral * np.sin(h), y + lateral * np.cos(h), np.full(steps, h + np.pi / 2), 1.4 * (t >= t_walk)], 1
+    )
+    walker = TrackRecord(
+        "walker", "pedestrian", 0.6, 0.6, 1.8, xyhv, np.ones(steps, bool), np.zeros(steps), np.zeros(steps, np.int8)
+    )
+    ego = EgoExpert(path=path, s=30.0, v=10.0, v0=10.0)
+    simulate(tile, ego, [], [walker], steps, anticipation)
+    a = np.asarray(ego.states)[:, 4]  # (steps,) the expert's acceleration [m/s^2]
+    assert a.min() < -0.5
+    first = int(np.argmax(a < -0.5)) * DT  # [s] when it first brakes
+    if anticipation == 0.0:
+        assert first > t_walk + 1.0  # it reacts once the walker nears its lane
+    else:
+        assert first < t_walk  # it brakes for a step into the road that has not begun

@@ -135,3 +135,14 @@ def test_a_regenerated_map_of_a_varied_world_falls_back_to_one_arc():
         assert (bent > 0).all() or (bent < 0).all()  # one bend, one way
         plateau = np.round(np.abs(bent), 6)
         assert len({k for k in plateau if (plateau == k).sum() > 5}) == 1  # one radius
+
+
+def test_the_expert_anticipation_is_checked_and_recorded_only_where_it_is_not_the_default():
+    from prodrive.errors import ConfigError
+    from prodrive.world.config import config_record
+
+    assert "expert_anticipation" not in config_record(world_config("small"))  # earlier worlds regenerate as they were
+    assert config_record(world_config("small", expert_anticipation=1.0))["expert_anticipation"] == 1.0
+    for bad in (-0.5, 0.3, 5.5):
+        with pytest.raises(ConfigError, match="expert_anticipation"):
+            world_config("ci", expert_anticipation=bad)

@@ -28,6 +28,8 @@ def _cmd_world(args: argparse.Namespace) -> int:
         overrides["road_shapes"] = args.road_shapes
     if args.expert_curve_inside:
         overrides["expert_curve_inside"] = True
+    if args.expert_anticipation is not None:
+        overrides["expert_anticipation"] = args.expert_anticipation
     cfg = world_config(args.preset, **overrides)
     t0 = time.perf_counter()
     if args.no_curate:
@@ -412,6 +414,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument(
         "--expert-curve-inside", action="store_true", help="the expert keeps to the inside of its lane in bends"
+    )
+    w.add_argument(
+        "--expert-anticipation",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="how far into the scripted actors' true futures the expert sees (multiple of 0.5; default 3.5)",
     )
     w.add_argument(
         "--threshold",

@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 
 from prodrive.errors import ConfigError
 from prodrive.world.calibration import LidarConfig
+from prodrive.world.simulation import EXPERT_ANTICIPATION as DEFAULT_ANTICIPATION
 from prodrive.world.tiles import ROAD_SHAPES
+
+
+def config_record(cfg: "WorldConfig") -> dict:
+    """``cfg`` as world.json and the resume plan record it: every field, but ``expert_anticipation`` only when it is
+    not the :data:`DEFAULT_ANTICIPATION` every earlier world drove with (so those worlds regenerate identically)."""
+    out = asdict(cfg)
+    if cfg.expert_anticipation == DEFAULT_ANTICIPATION:
+        del out["expert_anticipation"]
+    return out
 
 
 @dataclass(frozen=True)
@@ -30,6 +40,11 @@ class WorldConfig:
             (docs/world.md "Road shapes"); ``ci`` keeps "arcs", and the studies recorded on arcs worlds name it.
         expert_curve_inside: the expert keeps to the inside of its lane in bends of road tiles
             (``world/simulation.py: curve_inside_profile``).
+        expert_anticipation: [s] how far into the scripted actors' true futures the expert sees (0.5 s steps;
+            ``world/simulation.py: simulate``): 3.5 reacts to a cut-in, a braking leader or a walker stepping out up
+            to 3.5 s before it happens (every world before the field existed); 0 reacts to the present only.
+            Recorded in world.json only when it differs from 3.5, so the worlds documented before it regenerate
+            byte for byte (docs/world.md, "How the expert drives").
     """
 
     preset: str = "ci"
@@ -51,8 +66,14 @@ class WorldConfig:
     repair_attempts: int = 4
     road_shapes: str = "arcs"
     expert_curve_inside: bool = False
+    expert_anticipation: float = DEFAULT_ANTICIPATION
 
     def __post_init__(self) -> None:
+        steps = self.expert_anticipation / 0.5
+        if not (0.0 <= self.expert_anticipation <= 5.0 and abs(steps - round(steps)) < 1e-9):
+            raise ConfigError(
+                f"expert_anticipation must be a multiple of 0.5 s in [0, 5], got {self.expert_anticipation}"
+            )
         if self.road_shapes not in ROAD_SHAPES:
             raise ConfigError(f"road_shapes {self.road_shapes!r}: choose from {ROAD_SHAPES}")
         if self.max_attempts < 1 or self.repair_attempts < 0:

@@ -6,7 +6,7 @@ import datetime as dt
 import json
 import os
 from collections import Counter
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
@@ -24,7 +24,7 @@ from prodrive.maps.gpkg import write_maps_root
 from prodrive.maps.schema import MapLayers
 from prodrive.world.calibration import build_camera_rig
 from prodrive.world.checks import expert_collisions
-from prodrive.world.config import WorldConfig
+from prodrive.world.config import WorldConfig, config_record
 from prodrive.world.frames import build_frames, render_sensors
 from prodrive.world.scenario import FAMILY_EVENTS, build_log_world
 from prodrive.world.tiles import TILE_SPACING, Tile, build_tile
@@ -195,7 +195,15 @@ def generate_log(args: tuple) -> dict:
             api = MapAPI.from_layers(spec.location, tile.layers)
             repairs.append({"attempt": attempt, "reason": f"expert on the line through bends (map variant {variant})"})
         rng = np.random.default_rng([spec.seed, 2, attempt])
-        world = build_log_world(rng, tile, api, cfg.frames_per_log, list(spec.events), curve_inside=inside)
+        world = build_log_world(
+            rng,
+            tile,
+            api,
+            cfg.frames_per_log,
+            list(spec.events),
+            curve_inside=inside,
+            anticipation=cfg.expert_anticipation,
+        )
         collisions = expert_collisions(world)
         if collisions:
             repairs.append({"attempt": attempt, "reason": f"expert collision on {len(collisions)} steps"})
@@ -229,7 +237,14 @@ def generate_log(args: tuple) -> dict:
         rng = np.random.default_rng([spec.seed, 2, best.attempt])
         api = MapAPI.from_layers(spec.location, best.tile.layers)
         world = build_log_world(
-            rng, best.tile, api, cfg.frames_per_log, list(spec.events), curve_inside=best.inside, empty_bays=empty
+            rng,
+            best.tile,
+            api,
+            cfg.frames_per_log,
+            list(spec.events),
+            curve_inside=best.inside,
+            empty_bays=empty,
+            anticipation=cfg.expert_anticipation,
         )
         collisions = expert_collisions(world)
         if collisions:
@@ -301,7 +316,7 @@ def _start_or_resume(out: Path, cfg: WorldConfig, seed: int, judged: bool) -> Pa
         "generator": __version__,
         "revision": GENERATOR_REVISION,
         "seed": seed,
-        "config": asdict(cfg),
+        "config": config_record(cfg),
         "expert_check": judged,
     }
     plan_path = progress_dir / "plan.json"
@@ -379,7 +394,7 @@ def generate_world(
         "generator_revision": GENERATOR_REVISION,
         "preset": cfg.preset,
         "seed": seed,
-        "config": asdict(cfg),
+        "config": config_record(cfg),
         "camera": {"width": cfg.camera_width, "height": cfg.camera_height},
         "map_version": MAP_VERSION_TAG,
         "splits": {

@@ -15,6 +15,7 @@ from prodrive.world.network import Direction
 from prodrive.world.simulation import (
     DT,
     EGO_LATERAL_ACCEL,
+    EXPERT_ANTICIPATION,
     EgoExpert,
     advance,
     curve_inside_cap,
@@ -505,13 +506,15 @@ def build_log_world(
     events: list[str],
     curve_inside: bool = False,
     empty_bays: frozenset[str] = frozenset(),
+    anticipation: float = EXPERT_ANTICIPATION,
 ) -> LogWorld:
     """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events (:data:`EVENT_REGISTRY`).
 
     ``curve_inside``: the expert keeps to the inside of its lane in bends (road tiles only; in junctions it follows
     the connectors' centre lines). ``empty_bays``: track tokens of parked cars to leave out (drawn as usual, so the
     scripted actors and the other parked cars stay those of the same ``rng`` without it; background traffic may then
-    spawn near the empty bay).
+    spawn near the empty bay). ``anticipation`` [s]: how far into the scripted actors' futures the expert sees
+    (:func:`~prodrive.world.simulation.simulate`).
     """
     unknown = [e for e in events if e not in EVENT_REGISTRY]
     if unknown:
@@ -583,7 +586,7 @@ def build_log_world(
     scripted += [r for r in _parked_cars(rng, tile, steps, scripted) if r.token not in empty_bays]
     # Background traffic: every lane of every road, plus entries over time.
     followers = _background_traffic(rng, tile, api, steps, ego, ctx.clear_ahead, scripted)
-    simulate(tile, ego, followers, scripted, steps)
+    simulate(tile, ego, followers, scripted, steps, anticipation)
     tracks = scripted + [f.record for f in followers]
     ego_states = np.asarray(ego.states)
     info = ctx.info

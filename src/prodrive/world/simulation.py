@@ -563,11 +563,25 @@ def record_obstacles(
     return Obstacles.concat(parts)
 
 
+#: [s] how far into the scripted actors' true futures the expert sees by default (every world generated before
+#: ``WorldConfig.expert_anticipation`` existed)
+EXPERT_ANTICIPATION = 3.5
+
+
 def simulate(
-    tile: Tile, ego: EgoExpert, followers: list[PathFollower], scripted: list[TrackRecord], num_steps: int
+    tile: Tile,
+    ego: EgoExpert,
+    followers: list[PathFollower],
+    scripted: list[TrackRecord],
+    num_steps: int,
+    anticipation: float = EXPERT_ANTICIPATION,
 ) -> None:
-    """Run the closed loop for ``num_steps`` steps, filling every follower's record and the ego's states."""
-    anticip = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
+    """Run the closed loop for ``num_steps`` steps, filling every follower's record and the ego's states.
+
+    The expert sees the scripted actors now and at every 0.5 s of their true futures up to ``anticipation`` [s]
+    (:func:`find_leader` treats a future sample as where the leader stands now); background traffic sees the present.
+    """
+    anticip = tuple(0.5 * k for k in range(int(round(anticipation / 0.5)) + 1))
     on_road = walkers_on_road(drivable_union(tile), scripted)
     for n in range(num_steps):
         t = n * DT
