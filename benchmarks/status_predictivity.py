@@ -1,0 +1,125 @@
+"""Diagnostic: how well the ego status alone predicts where the human is 4 s later.
+
+For every scene of a split: the 8 numbers EgoStatusMLP reads (velocity, acceleration, driving command; ego frame) and
+the human's position at 4 s. A gradient-boosted regressor per coordinate (scikit-learn, 100 trees of depth 3) is fitted
+on 4 of 5 groups of whole logs and predicts the fifth (so no scene is predicted from its own log's neighbours), once
+with the whole status and once per ``model.status_inputs`` ablation (``models/status.py``); constant velocity's error
+is the reference. The mean 4-s position error [m] is reported over all scenes and over the curated ones (the split's
+curated filter). A world whose status predicts the 4-s future to within a few metres is one where a blind planner
+does well; docs/benchmarks.md, "What the ego status carries".
+
+Usage: python benchmarks/status_predictivity.py --world W [W ...] [--split synthetic_train] [--curated YAML]
+       [--inputs full,no_acceleration] [--folds 5] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from prodrive.cli.main import INPUT_ERRORS, _one_line
+from prodrive.data.atomic import atomic_write_text
+from prodrive.models.status import STATUS_INPUTS, hidden_entries
+
+CURATED = {"synthetic_train": "synthetic_navtrain", "synthetic_test": "synthetic_navtest"}
+
+
+def four_second_errors(
+    status: np.ndarray, target: np.ndarray, groups: np.ndarray, status_inputs: str, folds: int = 5
+) -> np.ndarray:
+    """(N,) error [m] of the log-held-out prediction of ``target`` (N, 2) from ``status`` (N, 8) ``[v, a, command]``
+    with the entries ``status_inputs`` hides left out."""
+    from sklearn.ensemble import GradientBoostingRegressor
+    from sklearn.model_selection import GroupKFold
+
+    cols = [i for i in range(status.shape[1]) if i not in hidden_entries("ego_mlp", status_inputs)]
+    pred = np.zeros_like(target)
+    for train, test in GroupKFold(min(folds, len(set(groups)))).split(status, target, groups):
+        for k in range(target.shape[1]):
+            model = GradientBoostingRegressor(n_estimators=100, max_depth=3, random_state=0)
+            model.fit(status[train][:, cols], target[train, k])
+            pred[test, k] = model.predict(status[test][:, cols])
+    return np.linalg.norm(pred - target, axis=1)
+
+
+def scenes(world: Path, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """status (N, 8), the human's position at 4 s (N, 2) [m] (ego frame), log names (N,), tokens (N)."""
+    from prodrive.agents.features import status_feature
+    from prodrive.data.loader import SceneLoader
+    from prodrive.data.paths import data_paths
+    from prodrive.data.scene_filter import load_scene_filter
+    from prodrive.datatypes.sensors import SensorConfig
+    from prodrive.training.targets import trajectory_target
+
+    paths, yaml_path = data_paths(world, split)
+    loader = SceneLoader(
+        paths.navsim_logs, paths.sensor_blobs, load_scene_filter(yaml_path), SensorConfig.build_no_sensors()
+    )
+    status, target, logs, tokens = [], [], [], []
+    for log, toks in loader.get_tokens_list_per_log().items():
+        for tok in toks:
+            scene = loader.get_scene_from_token(tok)
+            status.append(status_feature(scene.get_agent_input(), "ego_mlp").numpy())
+            target.append(trajectory_target(scene).numpy()[-1, :2])  # (2,) x, y [m] at 4 s; ego frame
+            logs.append(log)
+            tokens.append(tok)
+    return np.asarray(status, np.float64), np.asarray(target, np.float64), np.asarray(logs), tokens
+
+
+def world_row(world: Path, split: str, curated_yaml: Path | None, inputs: list[str], folds: int) -> dict:
+    from prodrive.data.scene_filter import load_scene_filter
+
+    status, target, logs, tokens = scenes(world, split)
+    if len(set(logs)) < 2:
+        raise ValueError(f"{world}: {split} has {len(set(logs))} log(s); the log-held-out fit needs 2 or more")
+    curated_yaml = curated_yaml or world / "scene_filters" / f"{CURATED.get(split, split)}.yaml"
+    wanted = set(load_scene_filter(curated_yaml).tokens or ())
+    cur = np.array([t in wanted for t in tokens])
+    if not cur.any():
+        raise ValueError(f"{curated_yaml}: none of its tokens is a scene of {split} of {world}")
+    speed = np.linalg.norm(status[:, :2], axis=1)  # [m/s]
+    cv = np.linalg.norm(target - np.stack([4.0 * speed, np.zeros(len(status))], 1), axis=1)  # straight at v for 4 s
+    row = {"world": str(world), "scenes": len(tokens), "curated": int(cur.sum()), "logs": len(set(logs))}
+    row["constant_velocity"] = {"all": float(cv.mean()), "curated": float(cv[cur].mean())}
+    for name in inputs:
+        err = four_second_errors(status, target, logs, name, folds)
+        row[name] = {"all": float(err.mean()), "curated": float(err[cur].mean())}
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--world", type=Path, nargs="+", required=True)
+    ap.add_argument("--split", default="synthetic_train")
+    ap.add_argument("--curated", type=Path, default=None, help="curated scene filter (default: the split's)")
+    ap.add_argument("--inputs", default="full,no_acceleration", help=f"comma list of {list(STATUS_INPUTS)}")
+    ap.add_argument("--folds", type=int, default=5)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    inputs = [s for s in args.inputs.split(",") if s]
+    try:
+        bad = [s for s in inputs if s not in STATUS_INPUTS]
+        if bad:
+            raise ValueError(f"--inputs: unknown {bad}; choose from {list(STATUS_INPUTS)}")
+        rows = [world_row(w, args.split, args.curated, inputs, args.folds) for w in args.world]
+    except INPUT_ERRORS as e:
+        print(f"error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    names = ["constant_velocity", *inputs]
+    print(f"mean error [m] of the human's position at 4 s predicted from the ego status ({args.split}; all / curated)")
+    print("| world | scenes (curated) | " + " | ".join(names) + " |")
+    print("|---|---|" + "---|" * len(names))
+    for r in rows:
+        cells = " | ".join(f"{r[n]['all']:.2f} / {r[n]['curated']:.2f}" for n in names)
+        print(f"| {r['world']} | {r['scenes']} ({r['curated']}) | {cells} |")
+    if args.json:
+        atomic_write_text(args.json, json.dumps({"split": args.split, "rows": rows}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
