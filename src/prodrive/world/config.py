@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 from prodrive.errors import ConfigError
 from prodrive.world.calibration import LidarConfig
+from prodrive.world.simulation import ANTICIPATION_STEP
 from prodrive.world.simulation import EXPERT_ANTICIPATION as DEFAULT_ANTICIPATION
 from prodrive.world.tiles import ROAD_SHAPES
 
@@ -41,10 +42,10 @@ class WorldConfig:
         expert_curve_inside: the expert keeps to the inside of its lane in bends of road tiles
             (``world/simulation.py: curve_inside_profile``).
         expert_anticipation: [s] how far into the scripted actors' true futures the expert sees (0.5 s steps;
-            ``world/simulation.py: simulate``): 3.5 reacts to a cut-in, a braking leader or a walker stepping out up
-            to 3.5 s before it happens (every world before the field existed); 0 reacts to the present only.
+            ``world/simulation.py: simulate``): 3.5 reacts to a cut-in or a walker stepping out up to 3.5 s before
+            it happens (every world before the field existed); 0 reacts to the present only.
             Recorded in world.json only when it differs from 3.5, so the worlds documented before it regenerate
-            byte for byte (docs/world.md, "How the expert drives").
+            byte for byte (docs/world.md, "How far ahead it sees").
     """
 
     preset: str = "ci"
@@ -69,7 +70,7 @@ class WorldConfig:
     expert_anticipation: float = DEFAULT_ANTICIPATION
 
     def __post_init__(self) -> None:
-        steps = self.expert_anticipation / 0.5
+        steps = self.expert_anticipation / ANTICIPATION_STEP
         if not (0.0 <= self.expert_anticipation <= 5.0 and abs(steps - round(steps)) < 1e-9):
             raise ConfigError(
                 f"expert_anticipation must be a multiple of 0.5 s in [0, 5], got {self.expert_anticipation}"

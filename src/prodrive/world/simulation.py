@@ -566,6 +566,7 @@ def record_obstacles(
 #: [s] how far into the scripted actors' true futures the expert sees by default (every world generated before
 #: ``WorldConfig.expert_anticipation`` existed)
 EXPERT_ANTICIPATION = 3.5
+ANTICIPATION_STEP = 0.5  # [s] between the future samples the expert reads
 
 
 def simulate(
@@ -578,10 +579,12 @@ def simulate(
 ) -> None:
     """Run the closed loop for ``num_steps`` steps, filling every follower's record and the ego's states.
 
-    The expert sees the scripted actors now and at every 0.5 s of their true futures up to ``anticipation`` [s]
-    (:func:`find_leader` treats a future sample as where the leader stands now); background traffic sees the present.
+    The expert sees the scripted actors now and every ANTICIPATION_STEP of their true futures up to ``anticipation``
+    [s]. :func:`find_leader` treats a future sample as where the leader stands now and keeps the nearest: a cut-in or
+    a walker is met before it enters the lane, a leader that will brake is not (its future samples lie further ahead
+    than its present). Background traffic sees the present.
     """
-    anticip = tuple(0.5 * k for k in range(int(round(anticipation / 0.5)) + 1))
+    anticip = tuple(ANTICIPATION_STEP * k for k in range(int(round(anticipation / ANTICIPATION_STEP)) + 1))
     on_road = walkers_on_road(drivable_union(tile), scripted)
     for n in range(num_steps):
         t = n * DT
