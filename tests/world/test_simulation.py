@@ -342,3 +342,44 @@ def test_the_expert_brakes_for_a_walker_only_as_far_ahead_as_it_anticipates(anti
         assert first > t_walk + 1.0  # it reacts once the walker nears its lane
     else:
         assert first < t_walk  # it brakes for a step into the road that has not begun
+
+
+def test_the_uniform_driver_is_the_expert_every_earlier_world_drove_with():
+    from prodrive.world.simulation import EGO_LATERAL_ACCEL, DriverStyle
+
+    style, ego = DriverStyle(), EgoExpert(path=STRAIGHT, s=0.0, v=0.0, v0=10.0)
+    assert (style.headway, style.accel, style.decel, style.curve_brake) == (ego.T, ego.a_max, ego.b, ego.curve_brake)
+    assert style.speed_factor == 1.0 and style.curve_lateral_accel == EGO_LATERAL_ACCEL
+
+
+def _following_gap(style) -> float:
+    """[m] bumper gap the expert of ``style`` settles at behind a car that drives at 8 m/s on a straight."""
+    from prodrive.maps.api import MapAPI
+    from prodrive.world.scenario import lane_sequence_path
+    from prodrive.world.simulation import simulate
+    from prodrive.world.tiles import build_tile
+
+    tile = build_tile(np.random.default_rng([3, 1]), "straight", np.zeros(2), 10_000, 520.0, "EPSG:32611", "varied")
+    path, _ = lane_sequence_path(MapAPI.from_layers("us-ma-boston", tile.layers), tile.ego_lane_ids)
+    steps = 400
+    s_lead = 80.0 + 8.0 * DT * np.arange(steps)
+    pose = path.interpolate(s_lead)
+    xyhv = np.concatenate([pose, np.full((steps, 1), 8.0)], 1)
+    lead = TrackRecord("lead", "vehicle", 4.5, 1.9, 1.6, xyhv, np.ones(steps, bool), np.zeros(steps), np.zeros(steps))
+    ego = EgoExpert(path=path, s=40.0, v=8.0, v0=13.0, T=style.headway, a_max=style.accel, b=style.decel)
+    simulate(tile, ego, [], [lead], steps, 0.0)
+    return float(s_lead[-1] - (ego.s + EGO_REAR_TO_CENTER) - EGO_LENGTH / 2 - 4.5 / 2)
+
+
+def test_drawn_drivers_lie_in_their_ranges_and_a_longer_headway_follows_further_back():
+    from prodrive.world.simulation import DRIVER_STYLE_RANGES, DriverStyle
+
+    rng = np.random.default_rng(0)
+    styles = [DriverStyle.draw(rng) for _ in range(200)]
+    for name, (lo, hi) in DRIVER_STYLE_RANGES.items():
+        values = np.array([getattr(s, name) for s in styles])
+        assert lo <= values.min() and values.max() <= hi and values.std() > 0.2 * (hi - lo), name
+    assert styles[0].record().keys() == DRIVER_STYLE_RANGES.keys()
+    close, far = (_following_gap(DriverStyle(headway=t)) for t in (1.0, 2.0))
+    # IDM's equilibrium gap s0 + v T: 8 m more at 8 m/s for one more second of headway
+    assert far - close == pytest.approx(8.0, abs=1.5) and close > 2.0 + 8.0 * 1.0 - 1.5

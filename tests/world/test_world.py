@@ -146,3 +146,13 @@ def test_the_expert_anticipation_is_checked_and_recorded_only_where_it_is_not_th
     for bad in (-0.5, 0.3, 5.5):
         with pytest.raises(ConfigError, match="expert_anticipation"):
             world_config("ci", expert_anticipation=bad)
+
+
+def test_the_expert_style_is_checked_and_recorded_only_where_it_is_varied():
+    from prodrive.errors import ConfigError
+    from prodrive.world.config import config_record
+
+    assert "expert_style" not in config_record(world_config("small"))  # earlier worlds regenerate as they were
+    assert config_record(world_config("small", expert_style="varied"))["expert_style"] == "varied"
+    with pytest.raises(ConfigError, match="expert_style"):
+        world_config("ci", expert_style="bold")

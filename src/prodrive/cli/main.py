@@ -30,6 +30,8 @@ def _cmd_world(args: argparse.Namespace) -> int:
         overrides["expert_curve_inside"] = True
     if args.expert_anticipation is not None:
         overrides["expert_anticipation"] = args.expert_anticipation
+    if args.expert_style is not None:
+        overrides["expert_style"] = args.expert_style
     cfg = world_config(args.preset, **overrides)
     t0 = time.perf_counter()
     if args.no_curate:
@@ -421,6 +423,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="SECONDS",
         help="how far into the scripted actors' true futures the expert sees (multiple of 0.5; default 3.5)",
+    )
+    w.add_argument(
+        "--expert-style",
+        choices=["uniform", "varied"],
+        default=None,
+        help="uniform: one driver for every log (default); varied: each log draws its own desired speed, headway, "
+        "acceleration, braking and cornering",
     )
     w.add_argument(
         "--threshold",

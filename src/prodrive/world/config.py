@@ -6,17 +6,20 @@ from dataclasses import asdict, dataclass, field, replace
 
 from prodrive.errors import ConfigError
 from prodrive.world.calibration import LidarConfig
-from prodrive.world.simulation import ANTICIPATION_STEP
+from prodrive.world.simulation import ANTICIPATION_STEP, EXPERT_STYLES
 from prodrive.world.simulation import EXPERT_ANTICIPATION as DEFAULT_ANTICIPATION
 from prodrive.world.tiles import ROAD_SHAPES
 
 
 def config_record(cfg: "WorldConfig") -> dict:
-    """``cfg`` as world.json and the resume plan record it: every field, but ``expert_anticipation`` only when it is
-    not the :data:`DEFAULT_ANTICIPATION` every earlier world drove with (so those worlds regenerate identically)."""
+    """``cfg`` as world.json and the resume plan record it: every field, but ``expert_anticipation`` and
+    ``expert_style`` only when they differ from what every earlier world drove with (:data:`DEFAULT_ANTICIPATION`,
+    "uniform"), so those worlds regenerate identically."""
     out = asdict(cfg)
     if cfg.expert_anticipation == DEFAULT_ANTICIPATION:
         del out["expert_anticipation"]
+    if cfg.expert_style == "uniform":
+        del out["expert_style"]
     return out
 
 
@@ -46,6 +49,10 @@ class WorldConfig:
             it happens (every world before the field existed); 0 reacts to the present only.
             Recorded in world.json only when it differs from 3.5, so the worlds documented before it regenerate
             byte for byte (docs/world.md, "How far ahead it sees").
+        expert_style: "uniform" (every log's expert is one driver, every world before the field existed) or "varied"
+            (each log draws its own driver: desired speed, headway, acceleration, braking, how fast it takes bends;
+            ``world/simulation.py: DriverStyle``, recorded per log in world.json). Recorded in world.json only when
+            "varied" (docs/world.md, "Who drives").
     """
 
     preset: str = "ci"
@@ -68,6 +75,7 @@ class WorldConfig:
     road_shapes: str = "arcs"
     expert_curve_inside: bool = False
     expert_anticipation: float = DEFAULT_ANTICIPATION
+    expert_style: str = "uniform"
 
     def __post_init__(self) -> None:
         steps = self.expert_anticipation / ANTICIPATION_STEP
@@ -75,6 +83,8 @@ class WorldConfig:
             raise ConfigError(
                 f"expert_anticipation must be a multiple of 0.5 s in [0, 5], got {self.expert_anticipation}"
             )
+        if self.expert_style not in EXPERT_STYLES:
+            raise ConfigError(f"expert_style {self.expert_style!r}: choose from {EXPERT_STYLES}")
         if self.road_shapes not in ROAD_SHAPES:
             raise ConfigError(f"road_shapes {self.road_shapes!r}: choose from {ROAD_SHAPES}")
         if self.max_attempts < 1 or self.repair_attempts < 0:

@@ -27,6 +27,7 @@ from prodrive.world.checks import expert_collisions
 from prodrive.world.config import WorldConfig, config_record
 from prodrive.world.frames import build_frames, render_sensors
 from prodrive.world.scenario import FAMILY_EVENTS, build_log_world
+from prodrive.world.simulation import DriverStyle
 from prodrive.world.tiles import TILE_SPACING, Tile, build_tile
 
 #: Synthetic filter name -> NAVSIM data split folder.
@@ -165,6 +166,8 @@ def generate_log(args: tuple) -> dict:
     cv2.setNumThreads(1)
     variant = 0
     tile = build_spec_tile(spec, cfg, variant)
+    # the log's driver: its own stream, so the map, the events and the traffic draws stay those of a uniform world
+    style = DriverStyle.draw(np.random.default_rng([spec.seed, 5])) if cfg.expert_style == "varied" else DriverStyle()
     api = MapAPI.from_layers(spec.location, tile.layers)
     rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
 
@@ -203,6 +206,7 @@ def generate_log(args: tuple) -> dict:
             list(spec.events),
             curve_inside=inside,
             anticipation=cfg.expert_anticipation,
+            style=style,
         )
         collisions = expert_collisions(world)
         if collisions:
@@ -245,6 +249,7 @@ def generate_log(args: tuple) -> dict:
             curve_inside=best.inside,
             empty_bays=empty,
             anticipation=cfg.expert_anticipation,
+            style=style,
         )
         collisions = expert_collisions(world)
         if collisions:
@@ -296,7 +301,7 @@ def generate_log(args: tuple) -> dict:
         "parked_vehicles": int(sum(1 for t in world.tracks if t.parked)),
         "roadside": tile.roadside.counts() | {"styles": list(tile.roadside.styles), "parking_bays": len(tile.bays)},
         "focus_time": round(float(world.info.get("focus_time", 0.0)), 1),
-    }
+    } | ({"driver": style.record()} if cfg.expert_style == "varied" else {})
 
 
 #: The generator's content revision, recorded in world.json and in the resume plan: bumped whenever the same config

@@ -14,8 +14,8 @@ from prodrive.world.agents import IND_HAZARD, IND_LEFT, IND_RIGHT, LaneChange, P
 from prodrive.world.network import Direction
 from prodrive.world.simulation import (
     DT,
-    EGO_LATERAL_ACCEL,
     EXPERT_ANTICIPATION,
+    DriverStyle,
     EgoExpert,
     advance,
     curve_inside_cap,
@@ -507,6 +507,7 @@ def build_log_world(
     curve_inside: bool = False,
     empty_bays: frozenset[str] = frozenset(),
     anticipation: float = EXPERT_ANTICIPATION,
+    style: DriverStyle = DriverStyle(),
 ) -> LogWorld:
     """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events (:data:`EVENT_REGISTRY`).
 
@@ -514,7 +515,8 @@ def build_log_world(
     the connectors' centre lines). ``empty_bays``: track tokens of parked cars to leave out (drawn as usual, so the
     scripted actors and the other parked cars stay those of the same ``rng`` without it; background traffic may then
     spawn near the empty bay). ``anticipation`` [s]: how far into the scripted actors' futures the expert sees
-    (:func:`~prodrive.world.simulation.simulate`).
+    (:func:`~prodrive.world.simulation.simulate`). ``style``: the log's driver (the defaults: the one driver of
+    "uniform" worlds); its speed factor scales the start speed, the desired speed and the lanes' limit caps.
     """
     unknown = [e for e in events if e not in EVENT_REGISTRY]
     if unknown:
@@ -522,8 +524,9 @@ def build_log_world(
     steps = num_frames * 5
     route_path, spans = lane_sequence_path(api, tile.ego_lane_ids)
     lane_caps, ego_stop_lines = speed_limits_and_stop_lines(api, tile, spans)
+    lane_caps = [(a, b, v * style.speed_factor) for a, b, v in lane_caps]
     first = api.lane_or_connector(str(tile.ego_lane_ids[0]))
-    v_limit = first.speed_limit_mps
+    v_limit = first.speed_limit_mps * style.speed_factor
     junction = tile.junction is not None
     if junction:
         s_ego = max(5.0, spans[0][1] - float(rng.uniform(25.0, 110.0)))
@@ -551,9 +554,13 @@ def build_log_world(
         adjacent_paths=adjacent if not junction else {},
         lane_index=ego_k,
         stop_lines=ego_stop_lines,
-        speed_caps=path_speed_caps(route_path, lane_caps, a_lat=EGO_LATERAL_ACCEL)
+        speed_caps=path_speed_caps(route_path, lane_caps, a_lat=style.curve_lateral_accel)
         + (turn_speed_caps(route_path, spans[1][:2]) if junction else []),
         curve_inside=curve_inside_cap(tile.lane_width) if curve_inside and not junction else 0.0,
+        T=style.headway,
+        a_max=style.accel,
+        b=style.decel,
+        curve_brake=style.curve_brake,
     )
     ctx = EventContext(
         rng,

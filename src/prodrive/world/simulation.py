@@ -282,6 +282,51 @@ def turn_speed_caps(
     return [(a, b + hold, v) for a, b, v in caps if b > span[0] and a < span[1]]
 
 
+#: How a log's expert may drive (``WorldConfig.expert_style``): "uniform" (every log's expert is the same driver: the
+#: :class:`DriverStyle` defaults, every world before the field existed) or "varied" (each log draws its own driver).
+EXPERT_STYLES = ("uniform", "varied")
+
+#: The ranges a "varied" world draws each log's driver from (uniform in each; docs/world.md, "Who drives").
+DRIVER_STYLE_RANGES: dict[str, tuple[float, float]] = {
+    "speed_factor": (0.92, 1.08),
+    "headway": (1.0, 2.0),
+    "accel": (1.0, 2.2),
+    "decel": (1.5, 3.0),
+    "curve_lateral_accel": (2.5, 4.0),
+    "curve_brake": (1.0, 2.5),
+}
+
+
+@dataclass(frozen=True)
+class DriverStyle:
+    """How the expert of one log drives: the parameters of :class:`EgoExpert` that differ between human drivers.
+
+    Attributes:
+        speed_factor: desired speed over the lanes' speed limits (the limit caps scale with it).
+        headway: IDM time headway T [s]. accel / decel: IDM comfortable acceleration a and braking b [m/s^2].
+        curve_lateral_accel: [m/s^2] the lateral acceleration bends are taken at (v <= sqrt(a_lat / |kappa|)).
+        curve_brake: [m/s^2] the deceleration the expert looks ahead by to enter a bend at its speed.
+    Junction turns keep TURN_LATERAL_ACCEL for every driver: navsim's tracked replay bounds it.
+    The defaults are the one driver of "uniform" worlds.
+    """
+
+    speed_factor: float = 1.0
+    headway: float = 1.5
+    accel: float = 1.5
+    decel: float = 2.0
+    curve_lateral_accel: float = EGO_LATERAL_ACCEL
+    curve_brake: float = 1.5
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> "DriverStyle":
+        """One driver from :data:`DRIVER_STYLE_RANGES` (one uniform draw per field, in the table's order)."""
+        return cls(**{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in DRIVER_STYLE_RANGES.items()})
+
+    def record(self) -> dict[str, float]:
+        """The style as world.json records it (rounded to what the ranges resolve)."""
+        return {k: round(float(getattr(self, k)), 3) for k in DRIVER_STYLE_RANGES}
+
+
 @dataclass
 class EgoExpert:
     """The privileged human driver: IDM with anticipation of scripted actors' true futures, jerk-limited, lane changes.
@@ -310,6 +355,7 @@ class EgoExpert:
     a_min: float = -3.8
     jerk_up: float = 2.0
     jerk_down: float = 3.0
+    curve_brake: float = 1.5  # [m/s^2] the deceleration desired_speed looks ahead by (DriverStyle.curve_brake)
     states: list[tuple[float, float, float, float, float]] = field(default_factory=list)  # x, y, h, v, a (rear axle)
     curve_inside: float = 0.0  # [m] the inward shift in bends (:func:`curve_inside_cap`); 0 drives lane centres
     _inside: dict[int, LateralProfile] = field(default_factory=dict, repr=False)  # id(path) -> its profile
@@ -357,7 +403,7 @@ class EgoExpert:
         v0 = self.v0
         for a, b, vmax in self.speed_caps:
             # look ahead by the comfortable braking distance so curves are entered at the capped speed
-            if self.s < b and self.s + 8.0 + self.v * self.v / (2 * 1.5) > a:
+            if self.s < b and self.s + 8.0 + self.v * self.v / (2 * self.curve_brake) > a:
                 v0 = min(v0, vmax)
         return v0
 
