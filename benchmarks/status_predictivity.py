@@ -6,7 +6,9 @@ on 4 of 5 groups of whole logs and predicts the fifth (so no scene is predicted 
 with the whole status and once per ``model.status_inputs`` ablation (``models/status.py``); constant velocity's error
 is the reference. The mean 4-s position error [m] is reported over all scenes and over the curated ones (the split's
 curated filter). A world whose status predicts the 4-s future to within a few metres is one where a blind planner
-does well; docs/benchmarks.md, "What the ego status carries".
+does well; docs/benchmarks.md, "What the ego status carries". The curated scenes are also split by what the status
+shows at the scene's present: "steady" (|a_x| and |a_y| below STEADY_ACCEL: nothing under way yet) and "under way"
+(the ego already brakes, accelerates or turns), with each part's share and errors.
 
 Usage: python benchmarks/status_predictivity.py --world W [W ...] [--split synthetic_train] [--curated YAML]
        [--inputs full,no_acceleration] [--folds 5] [--json FILE]
@@ -26,6 +28,7 @@ from prodrive.data.atomic import atomic_write_text
 from prodrive.models.status import STATUS_INPUTS, hidden_entries
 
 CURATED = {"synthetic_train": "synthetic_navtrain", "synthetic_test": "synthetic_navtest"}
+STEADY_ACCEL = 0.3  # [m/s^2] below this in both axes the ego is cruising at the scene's present
 
 
 def four_second_errors(
@@ -83,11 +86,22 @@ def world_row(world: Path, split: str, curated_yaml: Path | None, inputs: list[s
         raise ValueError(f"{curated_yaml}: none of its tokens is a scene of {split} of {world}")
     speed = np.linalg.norm(status[:, :2], axis=1)  # [m/s]
     cv = np.linalg.norm(target - np.stack([4.0 * speed, np.zeros(len(status))], 1), axis=1)  # straight at v for 4 s
+    steady = cur & (np.abs(status[:, 2:4]) < STEADY_ACCEL).all(1)  # curated scenes with nothing under way yet
     row = {"world": str(world), "scenes": len(tokens), "curated": int(cur.sum()), "logs": len(set(logs))}
-    row["constant_velocity"] = {"all": float(cv.mean()), "curated": float(cv[cur].mean())}
+    row["curated_steady"] = int(steady.sum())
+
+    def parts(err: np.ndarray) -> dict[str, float | None]:
+        means = {
+            "all": err,
+            "curated": err[cur],
+            "curated_steady": err[steady],
+            "curated_under_way": err[cur & ~steady],
+        }
+        return {k: float(v.mean()) if len(v) else None for k, v in means.items()}
+
+    row["constant_velocity"] = parts(cv)
     for name in inputs:
-        err = four_second_errors(status, target, logs, name, folds)
-        row[name] = {"all": float(err.mean()), "curated": float(err[cur].mean())}
+        row[name] = parts(four_second_errors(status, target, logs, name, folds))
     return row
 
 
@@ -116,6 +130,16 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         cells = " | ".join(f"{r[n]['all']:.2f} / {r[n]['curated']:.2f}" for n in names)
         print(f"| {r['world']} | {r['scenes']} ({r['curated']}) | {cells} |")
+    print(
+        f"\ncurated scenes by what the status shows at the present (steady: |a_x|, |a_y| < {STEADY_ACCEL} m/s^2; mean"
+    )
+    print("error [m] steady / under way)")
+    print("| world | steady / under way | " + " | ".join(names) + " |")
+    print("|---|---|" + "---|" * len(names))
+    fmt = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
+    for r in rows:
+        cells = " | ".join(f"{fmt(r[n]['curated_steady'])} / {fmt(r[n]['curated_under_way'])}" for n in names)
+        print(f"| {r['world']} | {r['curated_steady']} / {r['curated'] - r['curated_steady']} | {cells} |")
     if args.json:
         atomic_write_text(args.json, json.dumps({"split": args.split, "rows": rows}, indent=1) + "\n")
     return 0

@@ -29,6 +29,11 @@ def test_a_world_is_reported_for_all_and_curated_scenes_and_bad_input_fails_in_o
     row = json.loads(out.read_text())["rows"][0]
     assert row["logs"] == 2 and 0 < row["curated"] <= row["scenes"]
     assert set(row) >= {"constant_velocity", "full"} and row["full"]["all"] > 0
+    assert 0 <= row["curated_steady"] <= row["curated"]
+    steady, under_way = row["full"]["curated_steady"], row["full"]["curated_under_way"]
+    assert (steady is None) == (row["curated_steady"] == 0) and (under_way is None) == (
+        row["curated_steady"] == row["curated"]
+    )
     capsys.readouterr()
     assert status_predictivity.main(["--world", str(ci_world), "--inputs", "no_speed"]) == 2
     err = capsys.readouterr().err
