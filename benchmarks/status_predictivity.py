@@ -8,7 +8,9 @@ is the reference. The mean 4-s position error [m] is reported over all scenes an
 curated filter). A world whose status predicts the 4-s future to within a few metres is one where a blind planner
 does well; docs/benchmarks.md, "What the ego status carries". The curated scenes are also split by what the status
 shows at the scene's present: "steady" (|a_x| and |a_y| below STEADY_ACCEL: nothing under way yet) and "under way"
-(the ego already brakes, accelerates or turns), with each part's share and errors.
+(the ego already brakes, accelerates or turns), with each part's share and errors. ``--accel-noise BIAS,WHITE``
+[m/s^2] fits the status as a real accelerometer would log it: a per-log bias on a_x (road grade, uncalibrated
+gravity) and white noise on a_x and a_y per scene, both normal (seed 0).
 
 Usage: python benchmarks/status_predictivity.py --world W [W ...] [--split synthetic_train] [--curated YAML]
        [--inputs full,no_acceleration] [--folds 5] [--json FILE]
@@ -73,7 +75,27 @@ def scenes(world: Path, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return np.asarray(status, np.float64), np.asarray(target, np.float64), np.asarray(logs), tokens
 
 
-def world_row(world: Path, split: str, curated_yaml: Path | None, inputs: list[str], folds: int) -> dict:
+def with_accel_noise(status: np.ndarray, logs: np.ndarray, bias: float, white: float) -> np.ndarray:
+    """``status`` (N, 8) with a per-log normal bias of std ``bias`` on a_x and per-scene normal noise of std ``white``
+    on a_x and a_y [m/s^2] (seed 0); unchanged when both are 0."""
+    if bias == 0.0 and white == 0.0:
+        return status
+    rng = np.random.default_rng(0)
+    names, index = np.unique(logs, return_inverse=True)
+    out = status.copy()
+    out[:, 2] += rng.normal(0.0, bias, len(names))[index] + rng.normal(0.0, white, len(out))
+    out[:, 3] += rng.normal(0.0, white, len(out))
+    return out
+
+
+def world_row(
+    world: Path,
+    split: str,
+    curated_yaml: Path | None,
+    inputs: list[str],
+    folds: int,
+    accel_noise: tuple[float, float] = (0.0, 0.0),
+) -> dict:
     from prodrive.data.scene_filter import load_scene_filter
 
     status, target, logs, tokens = scenes(world, split)
@@ -87,6 +109,7 @@ def world_row(world: Path, split: str, curated_yaml: Path | None, inputs: list[s
     speed = np.linalg.norm(status[:, :2], axis=1)  # [m/s]
     cv = np.linalg.norm(target - np.stack([4.0 * speed, np.zeros(len(status))], 1), axis=1)  # straight at v for 4 s
     steady = cur & (np.abs(status[:, 2:4]) < STEADY_ACCEL).all(1)  # curated scenes with nothing under way yet
+    logged = with_accel_noise(status, logs, *accel_noise)  # what the fit reads (steady is the true state)
     row = {"world": str(world), "scenes": len(tokens), "curated": int(cur.sum()), "logs": len(set(logs))}
     row["curated_steady"] = int(steady.sum())
 
@@ -101,7 +124,7 @@ def world_row(world: Path, split: str, curated_yaml: Path | None, inputs: list[s
 
     row["constant_velocity"] = parts(cv)
     for name in inputs:
-        row[name] = parts(four_second_errors(status, target, logs, name, folds))
+        row[name] = parts(four_second_errors(logged, target, logs, name, folds))
     return row
 
 
@@ -112,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--curated", type=Path, default=None, help="curated scene filter (default: the split's)")
     ap.add_argument("--inputs", default="full,no_acceleration", help=f"comma list of {list(STATUS_INPUTS)}")
     ap.add_argument("--folds", type=int, default=5)
+    ap.add_argument(
+        "--accel-noise", default="0,0", metavar="BIAS,WHITE", help="accelerometer error [m/s^2]: per-log bias, white"
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     inputs = [s for s in args.inputs.split(",") if s]
@@ -119,7 +145,10 @@ def main(argv: list[str] | None = None) -> int:
         bad = [s for s in inputs if s not in STATUS_INPUTS]
         if bad:
             raise ValueError(f"--inputs: unknown {bad}; choose from {list(STATUS_INPUTS)}")
-        rows = [world_row(w, args.split, args.curated, inputs, args.folds) for w in args.world]
+        noise = tuple(float(x) for x in args.accel_noise.split(","))
+        if len(noise) != 2 or min(noise) < 0:
+            raise ValueError(f"--accel-noise: two stds >= 0 (BIAS,WHITE), got {args.accel_noise!r}")
+        rows = [world_row(w, args.split, args.curated, inputs, args.folds, noise) for w in args.world]
     except INPUT_ERRORS as e:
         print(f"error: {_one_line(e)}", file=sys.stderr)
         return 2
@@ -141,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
         cells = " | ".join(f"{fmt(r[n]['curated_steady'])} / {fmt(r[n]['curated_under_way'])}" for n in names)
         print(f"| {r['world']} | {r['curated_steady']} / {r['curated'] - r['curated_steady']} | {cells} |")
     if args.json:
-        atomic_write_text(args.json, json.dumps({"split": args.split, "rows": rows}, indent=1) + "\n")
+        record = {"split": args.split, "accel_noise": list(noise), "rows": rows}
+        atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")
     return 0
 
 

@@ -38,3 +38,16 @@ def test_a_world_is_reported_for_all_and_curated_scenes_and_bad_input_fails_in_o
     assert status_predictivity.main(["--world", str(ci_world), "--inputs", "no_speed"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and len(err.strip().splitlines()) == 1
+
+
+def test_accelerometer_noise_is_per_log_bias_plus_white_noise_and_spares_the_rest():
+    rng = np.random.default_rng(1)
+    status = rng.normal(size=(400, 8))
+    logs = np.repeat(np.array([f"log{k}" for k in range(4)]), 100)
+    assert status_predictivity.with_accel_noise(status, logs, 0.0, 0.0) is status
+    biased = status_predictivity.with_accel_noise(status, logs, 1.0, 0.0) - status
+    assert np.allclose(biased[:, [0, 1, 3, 4, 5, 6, 7]], 0.0)
+    per_log = biased[:, 2].reshape(4, 100)
+    assert np.allclose(per_log, per_log[:, :1]) and np.ptp(per_log[:, 0]) > 0  # one offset per log
+    white = status_predictivity.with_accel_noise(status, logs, 0.0, 0.5) - status
+    assert 0.4 < white[:, 2].std() < 0.6 and 0.4 < white[:, 3].std() < 0.6 and np.allclose(white[:, 4:], 0.0)
