@@ -157,7 +157,8 @@ def generate_log(args: tuple) -> dict:
     which costs DAC at a kerb): the row's ``expert_curve_inside`` says whether the kept attempt drove it. Last, if the
     best attempt's faults involve parked cars (navsim's straight-line TTC projection meets a car parked on the outside
     of a bend), that attempt is re-simulated with those bays empty, up to EMPTY_BAY_ROUNDS times (``empty_bays`` in
-    the row: the parked cars left out).
+    the row: the parked cars left out). In a world of ``expert_style`` "varied" the log's driver is drawn once and
+    drives every attempt (``driver`` in the row).
     """
     spec, cfg, out = args[:3]
     judge = args[3] if len(args) > 3 else None
