@@ -348,8 +348,10 @@ def test_the_uniform_driver_is_the_expert_every_earlier_world_drove_with():
     from prodrive.world.simulation import EGO_LATERAL_ACCEL, DriverStyle
 
     style, ego = DriverStyle(), EgoExpert(path=STRAIGHT, s=0.0, v=0.0, v0=10.0)
+    # the constants of the expert before driver styles existed (headway, acceleration, braking, bend look-ahead)
+    assert (ego.T, ego.a_max, ego.b, ego.curve_brake) == (1.5, 1.5, 2.0, 1.5)
     assert (style.headway, style.accel, style.decel, style.curve_brake) == (ego.T, ego.a_max, ego.b, ego.curve_brake)
-    assert style.speed_factor == 1.0 and style.curve_lateral_accel == EGO_LATERAL_ACCEL
+    assert style.speed_factor == 1.0 and style.curve_lateral_accel == EGO_LATERAL_ACCEL == 3.5
 
 
 def _following_gap(style) -> float:

@@ -348,14 +348,14 @@ class EgoExpert:
     stop_lines: list[tuple[float, int]] = field(default_factory=list)
     speed_caps: list[tuple[float, float, float]] = field(default_factory=list)
     # headway [s], jam distance [m]: near PDM-Closed's IDM (1.5 s, 1 m), chosen on held-out train logs (docs/world.md)
-    T: float = 1.5
+    T: float = DriverStyle.headway
     s0: float = 2.0
-    a_max: float = 1.5
-    b: float = 2.0
+    a_max: float = DriverStyle.accel
+    b: float = DriverStyle.decel
     a_min: float = -3.8
     jerk_up: float = 2.0
     jerk_down: float = 3.0
-    curve_brake: float = 1.5  # [m/s^2] the deceleration desired_speed looks ahead by (DriverStyle.curve_brake)
+    curve_brake: float = DriverStyle.curve_brake  # [m/s^2] the deceleration desired_speed looks ahead by
     states: list[tuple[float, float, float, float, float]] = field(default_factory=list)  # x, y, h, v, a (rear axle)
     curve_inside: float = 0.0  # [m] the inward shift in bends (:func:`curve_inside_cap`); 0 drives lane centres
     _inside: dict[int, LateralProfile] = field(default_factory=dict, repr=False)  # id(path) -> its profile
