@@ -10,10 +10,15 @@ does well; docs/benchmarks.md, "What the ego status carries". The curated scenes
 shows at the scene's present: "steady" (|a_x| and |a_y| below STEADY_ACCEL: nothing under way yet) and "under way"
 (the ego already brakes, accelerates or turns), with each part's share and errors. ``--accel-noise BIAS,WHITE``
 [m/s^2] fits the status as a real accelerometer would log it: a per-log bias on a_x (road grade, uncalibrated
-gravity) and white noise on a_x and a_y per scene, both normal (seed 0).
+gravity) and white noise on a_x and a_y per scene, both normal (seed 0). ``--pdms`` fits all 8 future poses the same
+way (24 regressors; the 4-s position's two are the ones fitted without it) and scores each curated scene's fitted
+trajectory with navsim's PDM score against the world's metric cache, beside the human's and constant velocity's
+(which reproduce the curation's rows): a blind planner's PDMS on held-out logs, without training one. It is a coarse
+proxy (a few hundred training scenes; on the 18-log probes of docs/world.md two worlds of the same maps and events,
+one driver against per-log drivers, differ by 5 points), so only a large difference between worlds means something.
 
 Usage: python benchmarks/status_predictivity.py --world W [W ...] [--split synthetic_train] [--curated YAML]
-       [--inputs full,no_acceleration] [--folds 5] [--json FILE]
+       [--inputs full,no_acceleration] [--folds 5] [--pdms] [--json FILE]
 """
 
 from __future__ import annotations
@@ -31,13 +36,15 @@ from prodrive.models.status import STATUS_INPUTS, hidden_entries
 
 CURATED = {"synthetic_train": "synthetic_navtrain", "synthetic_test": "synthetic_navtest"}
 STEADY_ACCEL = 0.3  # [m/s^2] below this in both axes the ego is cruising at the scene's present
+PDMS_FIELDS = ("no_at_fault_collisions", "drivable_area_compliance", "time_to_collision_within_bound", "ego_progress")
+PDMS_FIELDS += ("score",)
 
 
-def four_second_errors(
+def held_out_predictions(
     status: np.ndarray, target: np.ndarray, groups: np.ndarray, status_inputs: str, folds: int = 5
 ) -> np.ndarray:
-    """(N,) error [m] of the log-held-out prediction of ``target`` (N, 2) from ``status`` (N, 8) ``[v, a, command]``
-    with the entries ``status_inputs`` hides left out."""
+    """(N, D) log-held-out prediction of ``target`` (N, D) from ``status`` (N, 8) ``[v, a, command]`` with the
+    entries ``status_inputs`` hides left out: one regressor per column, fitted on the other folds' logs."""
     from sklearn.ensemble import GradientBoostingRegressor
     from sklearn.model_selection import GroupKFold
 
@@ -48,11 +55,41 @@ def four_second_errors(
             model = GradientBoostingRegressor(n_estimators=100, max_depth=3, random_state=0)
             model.fit(status[train][:, cols], target[train, k])
             pred[test, k] = model.predict(status[test][:, cols])
-    return np.linalg.norm(pred - target, axis=1)
+    return pred
+
+
+def four_second_errors(
+    status: np.ndarray, target: np.ndarray, groups: np.ndarray, status_inputs: str, folds: int = 5
+) -> np.ndarray:
+    """(N,) error [m] of the log-held-out prediction of ``target`` (N, 2), the position at 4 s."""
+    return np.linalg.norm(held_out_predictions(status, target, groups, status_inputs, folds) - target, axis=1)
+
+
+def scored(world: Path, split: str, tokens: list[str], logs: np.ndarray, poses: np.ndarray) -> list[dict]:
+    """navsim's PDM sub-scores (``prodrive.scoring``, navsim mode) of ``poses`` (N, 8, 3) [m, rad; ego frame], one
+    trajectory per scene of ``split``, against the world's metric cache."""
+    import torch
+
+    from prodrive.evaluation.cache import cache_file
+    from prodrive.scoring import SceneBatch, score_proposals
+    from prodrive.scoring.cache_io import load_manifest, read_verified
+    from prodrive.scoring.interchange import scene_from_interchange
+
+    cache = world / "metric_cache" / split
+    manifest = load_manifest(cache)
+    out = []
+    for start in range(0, len(tokens), 32):
+        batch = range(start, min(start + 32, len(tokens)))
+        blocks = [(read_verified(cache, manifest, str(logs[i]), tokens[i], True), i) for i in batch]
+        found = [scene_from_interchange(b, str(cache_file(cache, str(logs[i]), tokens[i]))) for b, i in blocks]
+        props = torch.tensor(poses[list(batch)], dtype=torch.float64)[:, None]  # (B, 1, 8, 3); ego frame
+        res = score_proposals(props, SceneBatch.collate(found))
+        out += [res.result(b, 0) for b in range(len(found))]
+    return out
 
 
 def scenes(world: Path, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
-    """status (N, 8), the human's position at 4 s (N, 2) [m] (ego frame), log names (N,), tokens (N)."""
+    """status (N, 8), the human's 8 future poses (N, 8, 3) [m, rad] (ego frame), log names (N,), tokens (N)."""
     from prodrive.agents.features import status_feature
     from prodrive.data.loader import SceneLoader
     from prodrive.data.paths import data_paths
@@ -69,7 +106,7 @@ def scenes(world: Path, split: str) -> tuple[np.ndarray, np.ndarray, np.ndarray,
         for tok in toks:
             scene = loader.get_scene_from_token(tok)
             status.append(status_feature(scene.get_agent_input(), "ego_mlp").numpy())
-            target.append(trajectory_target(scene).numpy()[-1, :2])  # (2,) x, y [m] at 4 s; ego frame
+            target.append(trajectory_target(scene).numpy())  # (8, 3) x, y [m], heading [rad] at 0.5-4 s; ego frame
             logs.append(log)
             tokens.append(tok)
     return np.asarray(status, np.float64), np.asarray(target, np.float64), np.asarray(logs), tokens
@@ -95,10 +132,12 @@ def world_row(
     inputs: list[str],
     folds: int,
     accel_noise: tuple[float, float] = (0.0, 0.0),
+    pdms: bool = False,
 ) -> dict:
     from prodrive.data.scene_filter import load_scene_filter
 
-    status, target, logs, tokens = scenes(world, split)
+    status, future, logs, tokens = scenes(world, split)
+    target = future[:, -1, :2]  # (N, 2) x, y [m] at 4 s; ego frame
     if len(set(logs)) < 2:
         raise ValueError(f"{world}: {split} has {len(set(logs))} log(s); the log-held-out fit needs 2 or more")
     curated_yaml = curated_yaml or world / "scene_filters" / f"{CURATED.get(split, split)}.yaml"
@@ -123,8 +162,26 @@ def world_row(
         return {k: float(v.mean()) if len(v) else None for k, v in means.items()}
 
     row["constant_velocity"] = parts(cv)
+    cur_idx = np.nonzero(cur)[0]
+
+    def pdms_of(poses: np.ndarray) -> dict[str, float]:  # mean sub-scores [0-100] over the curated scenes
+        rows = scored(world, split, [tokens[i] for i in cur_idx], logs[cur_idx], poses[cur_idx])
+        return {k: 100 * float(np.mean([r[k] for r in rows])) for k in PDMS_FIELDS}
+
+    if pdms:
+        row["pdms"] = {"human": pdms_of(future)}
+        times = np.arange(1, 9)[:, None] * 0.5  # (8, 1) [s]
+        straight = np.zeros_like(future)  # (N, 8, 3) straight on at the present speed; ego frame
+        straight[:, :, 0] = speed[:, None] * times[:, 0]
+        row["pdms"]["constant_velocity"] = pdms_of(straight)
     for name in inputs:
-        row[name] = parts(four_second_errors(logged, target, logs, name, folds))
+        if not pdms:
+            row[name] = parts(four_second_errors(logged, target, logs, name, folds))
+            continue
+        n = len(tokens)
+        pred = held_out_predictions(logged, future.reshape(n, 24), logs, name, folds).reshape(n, 8, 3)
+        row[name] = parts(np.linalg.norm(pred[:, -1, :2] - target, axis=1))  # the same fits as without --pdms
+        row["pdms"][name] = pdms_of(pred)
     return row
 
 
@@ -138,6 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--accel-noise", default="0,0", metavar="BIAS,WHITE", help="accelerometer error [m/s^2]: per-log bias, white"
     )
+    ap.add_argument(
+        "--pdms",
+        action="store_true",
+        help="also fit all 8 future poses and score the fits' trajectories on the curated scenes (navsim PDMS)",
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     inputs = [s for s in args.inputs.split(",") if s]
@@ -148,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         noise = tuple(float(x) for x in args.accel_noise.split(","))
         if len(noise) != 2 or min(noise) < 0:
             raise ValueError(f"--accel-noise: two stds >= 0 (BIAS,WHITE), got {args.accel_noise!r}")
-        rows = [world_row(w, args.split, args.curated, inputs, args.folds, noise) for w in args.world]
+        rows = [world_row(w, args.split, args.curated, inputs, args.folds, noise, args.pdms) for w in args.world]
     except INPUT_ERRORS as e:
         print(f"error: {_one_line(e)}", file=sys.stderr)
         return 2
@@ -169,6 +231,13 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         cells = " | ".join(f"{fmt(r[n]['curated_steady'])} / {fmt(r[n]['curated_under_way'])}" for n in names)
         print(f"| {r['world']} | {r['curated_steady']} / {r['curated'] - r['curated_steady']} | {cells} |")
+    if args.pdms:
+        print("\nPDMS of the log-held-out fits' 4-s trajectories on the curated scenes: NC / DAC / TTC / EP / PDMS")
+        print("| world | " + " | ".join(["human", *names]) + " |")
+        print("|---|" + "---|" * (len(names) + 1))
+        for r in rows:
+            cells = " | ".join(" / ".join(f"{r['pdms'][n][k]:.1f}" for k in PDMS_FIELDS) for n in ["human", *names])
+            print(f"| {r['world']} | {cells} |")
     if args.json:
         record = {"split": args.split, "accel_noise": list(noise), "rows": rows}
         atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
@@ -51,3 +52,21 @@ def test_accelerometer_noise_is_per_log_bias_plus_white_noise_and_spares_the_res
     assert np.allclose(per_log, per_log[:, :1]) and np.ptp(per_log[:, 0]) > 0  # one offset per log
     white = status_predictivity.with_accel_noise(status, logs, 0.0, 0.5) - status
     assert 0.4 < white[:, 2].std() < 0.6 and 0.4 < white[:, 3].std() < 0.6 and np.allclose(white[:, 4:], 0.0)
+
+
+def test_pdms_scores_the_human_and_constant_velocity_as_the_curation_did(ci_world, tmp_path):
+    import json
+
+    from prodrive.data.scene_filter import load_scene_filter
+
+    out = tmp_path / "p.json"
+    argv = ["--world", str(ci_world), "--split", "synthetic_test", "--inputs", "full", "--pdms", "--json", str(out)]
+    assert status_predictivity.main(argv) == 0
+    row = json.loads(out.read_text())["rows"][0]
+    curated = set(load_scene_filter(ci_world / "scene_filters" / "synthetic_navtest.yaml").tokens)
+    for agent in ("human", "constant_velocity"):
+        lines = (ci_world / "curation" / "synthetic_test" / f"{agent}.jsonl").read_text().splitlines()
+        rows = [r for r in map(json.loads, lines) if r["token"] in curated]
+        assert row["pdms"][agent]["score"] == pytest.approx(100 * np.mean([r["score"] for r in rows]), abs=1e-6)
+    assert 0.0 <= row["pdms"]["full"]["score"] <= 100.0
+    assert row["pdms"]["full"]["drivable_area_compliance"] >= row["pdms"]["full"]["score"]

@@ -156,3 +156,70 @@ def test_the_expert_style_is_checked_and_recorded_only_where_it_is_varied():
     assert config_record(world_config("small", expert_style="varied"))["expert_style"] == "varied"
     with pytest.raises(ConfigError, match="expert_style"):
         world_config("ci", expert_style="bold")
+
+
+def test_the_junction_size_is_checked_and_recorded_only_where_it_is_compact():
+    from prodrive.errors import ConfigError
+    from prodrive.world.config import config_record
+
+    assert "junction_size" not in config_record(world_config("small"))  # earlier worlds regenerate as they were
+    assert config_record(world_config("small", junction_size="compact"))["junction_size"] == "compact"
+    with pytest.raises(ConfigError, match="junction_size 'huge'"):
+        world_config("ci", junction_size="huge")
+
+
+def test_a_compact_junction_is_smaller_and_its_corners_are_off_the_road():
+    import shapely
+
+    from prodrive.world.tiles import build_tile, drivable_union
+
+    tiles = {
+        size: build_tile(
+            np.random.default_rng(4), "cross_junction", np.zeros(2), 1000, 500.0, "EPSG:32619", junction_size=size
+        )
+        for size in ("roomy", "compact")
+    }
+    lanes = max(arm.forward.num_lanes for arm in tiles["roomy"].roads)
+    half = lanes * tiles["roomy"].lane_width  # the widest arm's half-width [m]
+
+    def mouth(t):  # distance of the first arm's first reference point from the centre [m]
+        return float(np.linalg.norm(t.roads[0].reference[0] - t.junction.center))
+
+    assert mouth(tiles["roomy"]) == pytest.approx(half + 13.0)
+    assert mouth(tiles["compact"]) == pytest.approx(half + 6.0)
+
+    # along the bisector between two arms, the road ends 7 m / sqrt(2) sooner at the compact junction: a right turn
+    # cut short lands off the road there, on the roomy junction's intersection polygon still
+    def corner(t):  # [m] from the centre to the first point off the drivable area between arms 0 and 1
+        a0, a1 = t.junction.arm_angles[0], t.junction.arm_angles[1]
+        bis = np.array([np.cos((a0 + a1) / 2), np.sin((a0 + a1) / 2)])
+        road = drivable_union(t)
+        return next(
+            d for d in np.arange(0.0, 60.0, 0.25) if not road.contains(shapely.Point(*(t.junction.center + d * bis)))
+        )
+
+    assert corner(tiles["compact"]) < corner(tiles["roomy"]) - 4.5
+    # the ego's route still runs through connected lanes
+    assert len(tiles["compact"].ego_lane_ids) == 3
+
+
+def test_a_turn_share_of_one_makes_every_junction_route_turn_and_is_checked():
+    from prodrive.errors import ConfigError
+    from prodrive.world.config import config_record
+    from prodrive.world.tiles import build_tile
+
+    def turns(share):
+        out = []
+        for seed in range(12):
+            t = build_tile(
+                np.random.default_rng(seed), "t_junction", np.zeros(2), 1000, 500.0, "EPSG:32619", turn_share=share
+            )
+            out.append(t.connector_turn[t.ego_lane_ids[1]])
+        return out
+
+    assert set(turns(1.0)) <= {"left", "right"} and len(set(turns(1.0))) == 2
+    assert set(turns(0.0)) == {"straight"}
+    assert "junction_turn_share" not in config_record(world_config("small"))
+    assert config_record(world_config("small", junction_turn_share=0.8))["junction_turn_share"] == 0.8
+    with pytest.raises(ConfigError, match="junction_turn_share"):
+        world_config("ci", junction_turn_share=1.5)

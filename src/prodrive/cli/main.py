@@ -32,6 +32,10 @@ def _cmd_world(args: argparse.Namespace) -> int:
         overrides["expert_anticipation"] = args.expert_anticipation
     if args.expert_style is not None:
         overrides["expert_style"] = args.expert_style
+    if args.junction_size is not None:
+        overrides["junction_size"] = args.junction_size
+    if args.junction_turn_share is not None:
+        overrides["junction_turn_share"] = args.junction_turn_share
     cfg = world_config(args.preset, **overrides)
     t0 = time.perf_counter()
     if args.no_curate:
@@ -430,6 +434,21 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="uniform: one driver for every log (default); varied: each log draws its own desired speed, headway, "
         "acceleration, braking and cornering",
+    )
+    w.add_argument(
+        "--junction-size",
+        choices=["roomy", "compact", "varied"],
+        default=None,
+        help="roomy: arm mouths 13 m beyond the widest arm (default); compact: 6 m, city junctions where a turn at "
+        "the wrong place leaves the road; varied: 5-13 m, drawn per junction",
+    )
+    w.add_argument(
+        "--junction-turn-share",
+        type=float,
+        default=None,
+        metavar="P",
+        help="probability that the ego turns left or right at a junction (default: uniform over the junction's "
+        "movements, two in three turn)",
     )
     w.add_argument(
         "--threshold",

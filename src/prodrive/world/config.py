@@ -8,18 +8,23 @@ from prodrive.errors import ConfigError
 from prodrive.world.calibration import LidarConfig
 from prodrive.world.simulation import ANTICIPATION_STEP, EXPERT_STYLES
 from prodrive.world.simulation import EXPERT_ANTICIPATION as DEFAULT_ANTICIPATION
-from prodrive.world.tiles import ROAD_SHAPES
+from prodrive.world.tiles import JUNCTION_SIZES, ROAD_SHAPES
 
 
 def config_record(cfg: "WorldConfig") -> dict:
-    """``cfg`` as world.json and the resume plan record it: every field, but ``expert_anticipation`` and
-    ``expert_style`` only when they differ from what every earlier world drove with (:data:`DEFAULT_ANTICIPATION`,
-    "uniform"), so those worlds regenerate identically."""
+    """``cfg`` as world.json and the resume plan record it: every field, but ``expert_anticipation``,
+    ``expert_style``, ``junction_size`` and ``junction_turn_share`` only when they differ from what every earlier
+    world was made with (:data:`DEFAULT_ANTICIPATION`, "uniform", "roomy", None), so those worlds regenerate
+    identically."""
     out = asdict(cfg)
     if cfg.expert_anticipation == DEFAULT_ANTICIPATION:
         del out["expert_anticipation"]
     if cfg.expert_style == "uniform":
         del out["expert_style"]
+    if cfg.junction_size == "roomy":
+        del out["junction_size"]
+    if cfg.junction_turn_share is None:
+        del out["junction_turn_share"]
     return out
 
 
@@ -53,6 +58,13 @@ class WorldConfig:
             (each log draws its own driver: desired speed, headway, acceleration, braking, how fast it takes bends;
             ``world/simulation.py: DriverStyle``, recorded per log in world.json). Recorded in world.json only when
             "varied" (docs/world.md, "Who drives").
+        junction_size: "roomy" (arm mouths 13 m beyond the widest arm's half-width, every world before the field
+            existed), "compact" (6 m: city junctions, where a turn taken at the wrong place leaves the road) or
+            "varied" (5-13 m, drawn per junction); ``world/tiles.py: JUNCTION_SIZES``. Recorded in world.json only
+            when not "roomy" (docs/world.md, "Junction size and how often the route turns").
+        junction_turn_share: None (the ego's movement through a junction drawn uniformly from the junction's
+            movements: two in three turn; every world before the field) or the probability that it turns left or
+            right (``world/tiles.py: build_tile``). Recorded in world.json only when set (same section).
     """
 
     preset: str = "ci"
@@ -76,6 +88,8 @@ class WorldConfig:
     expert_curve_inside: bool = False
     expert_anticipation: float = DEFAULT_ANTICIPATION
     expert_style: str = "uniform"
+    junction_size: str = "roomy"
+    junction_turn_share: float | None = None
 
     def __post_init__(self) -> None:
         steps = self.expert_anticipation / ANTICIPATION_STEP
@@ -85,6 +99,10 @@ class WorldConfig:
             )
         if self.expert_style not in EXPERT_STYLES:
             raise ConfigError(f"expert_style {self.expert_style!r}: choose from {EXPERT_STYLES}")
+        if self.junction_turn_share is not None and not 0.0 <= self.junction_turn_share <= 1.0:
+            raise ConfigError(f"junction_turn_share must lie in [0, 1], got {self.junction_turn_share}")
+        if self.junction_size not in JUNCTION_SIZES:
+            raise ConfigError(f"junction_size {self.junction_size!r}: choose from {JUNCTION_SIZES}")
         if self.road_shapes not in ROAD_SHAPES:
             raise ConfigError(f"road_shapes {self.road_shapes!r}: choose from {ROAD_SHAPES}")
         if self.max_attempts < 1 or self.repair_attempts < 0:

@@ -123,7 +123,17 @@ def build_spec_tile(spec: LogSpec, cfg: WorldConfig, variant: int = 0) -> Tile:
     rng = np.random.default_rng([spec.seed, 1] if variant == 0 else [spec.seed, 1, variant])
     length = cfg.frames_per_log * 0.5 * 16.0 + 40.0
     shapes = cfg.road_shapes if variant == 0 else "arcs"
-    return build_tile(rng, spec.family, origin, (k + 1) * 100_000, length, crs, road_shapes=shapes)
+    return build_tile(
+        rng,
+        spec.family,
+        origin,
+        (k + 1) * 100_000,
+        length,
+        crs,
+        road_shapes=shapes,
+        junction_size=cfg.junction_size,
+        turn_share=cfg.junction_turn_share,
+    )
 
 
 EMPTY_BAY_ROUNDS = 2  # re-simulations of the best attempt with the parked cars its faults involve left out

@@ -28,6 +28,17 @@ FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction"
 # shapes nuPlan's cities have beside them: S-bends (two opposite arcs), compound curves (two radii one way) and
 # junctions whose side arms meet the through road at 75-105 degrees (docs/world.md, "Road shapes")
 ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied")
+# ``junction_size``: how far a junction's arm mouths (its stop lines) lie from its centre, beyond the widest arm's
+# half-width (n lanes each way: n lane widths). "roomy" (every world before the field): 10 m plus a walkway's width,
+# a junction some 40 m across, in which any path that turns more or less, sooner or later, stays on the
+# intersection polygon. "compact": 6 m, the crosswalk (1.0-4.5 m inside the mouth) and 1.5 m clear of the crossing
+# lanes, as city junctions are built (a 2 x 2-lane crossing about 26 m across, right turns of 7-8 m radius),
+# so that a path turning at the wrong place or by the wrong angle leaves the drivable area; "varied": a margin drawn
+# per junction from JUNCTION_MARGIN_RANGE, so that neither the turn's radius nor where it begins is the same in every
+# junction (docs/world.md, "Junction size and how often the route turns").
+JUNCTION_SIZES: tuple[str, ...] = ("roomy", "compact", "varied")
+JUNCTION_MARGIN: dict[str, float] = {"roomy": 10.0 + SIDEWALK_WIDTH, "compact": 6.0}  # [m] mouth beyond the arm
+JUNCTION_MARGIN_RANGE = (5.0, 13.0)  # [m] of a "varied" junction
 JUNCTION_SKEW = np.deg2rad(15.0)  # [rad] largest deviation of a "varied" junction's side arm from a right angle
 TILE_SPACING = 3000.0  # [m] between tile origins; tiles never overlap
 
@@ -146,6 +157,15 @@ def _junction_angles(rng: np.random.Generator, family: str, heading: float, road
     return angles
 
 
+def _junction_radius(rng: np.random.Generator, half_width: float, junction_size: str) -> float:
+    """[m] from a junction's centre to its arm mouths, for arms up to ``half_width`` [m] wide each side."""
+    if junction_size == "roomy":  # summed as it always was, so that roomy worlds regenerate bit for bit
+        return half_width + 10.0 + SIDEWALK_WIDTH
+    if junction_size == "varied":  # (a draw only here: the other sizes keep the tile's draws as they were)
+        return half_width + float(rng.uniform(*JUNCTION_MARGIN_RANGE))
+    return half_width + JUNCTION_MARGIN[junction_size]
+
+
 def build_tile(
     rng: np.random.Generator,
     family: str,
@@ -154,11 +174,17 @@ def build_tile(
     length: float,
     crs: str,
     road_shapes: str = "arcs",
+    junction_size: str = "roomy",
+    turn_share: float | None = None,
 ) -> Tile:
     """Build the tile of ``family`` around ``origin``; ``length`` [m] is how far the ego must be able to drive;
-    ``road_shapes`` one of :data:`ROAD_SHAPES`."""
+    ``road_shapes`` one of :data:`ROAD_SHAPES`, ``junction_size`` one of :data:`JUNCTION_SIZES`. The ego's movement
+    through a junction is drawn uniformly from the junction's movements, or, with ``turn_share`` in [0, 1], a left or
+    right turn with that probability (uniformly among the turns) and else straight on."""
     if road_shapes not in ROAD_SHAPES:
         raise ValueError(f"road_shapes {road_shapes!r}: choose from {ROAD_SHAPES}")
+    if junction_size not in JUNCTION_SIZES:
+        raise ValueError(f"junction_size {junction_size!r}: choose from {JUNCTION_SIZES}")
     b = NetworkBuilder(MapLayers(crs=crs), next_fid=fid_base)
     heading = float(rng.uniform(-np.pi, np.pi))
     speed = float(rng.choice([11.1, 13.4, 15.6]))  # 40, 48, 56 km/h
@@ -204,7 +230,7 @@ def build_tile(
         lanes = [(int(rng.choice([1, 2, 2, 3])),) * 2 for _ in angles]
         lanes = [(n, n) for (n, _) in lanes]
         max_lanes = max(n for n, _ in lanes)
-        radius = max_lanes * b.lane_width + 10.0 + SIDEWALK_WIDTH  # room for turns a tracked 2 Hz path can follow
+        radius = _junction_radius(rng, max_lanes * b.lane_width, junction_size)
         if road_shapes == "varied":
             # arms closer than a right angle get the mouth spacing a right angle would give them
             rel = sorted(float(np.mod(a - angles[0], 2 * np.pi)) for a in angles)
@@ -225,8 +251,15 @@ def build_tile(
         for arm in roads:
             kerbs.extend(b.add_sidewalks(arm))
         movements = sorted(junction.movements)
+
+        def turn_of(m: tuple[int, int]) -> str:
+            return b.connector_turn[next(c for c, _ in _connectors_of(b.layers, junction.movements[m]))]
+
+        if turn_share is not None:  # (a draw of its own: without it the tile's draws stay what they always were)
+            wanted = rng.random() < turn_share
+            movements = [m for m in movements if (turn_of(m) != "straight") == wanted] or movements
         i, j = movements[int(rng.integers(len(movements)))]
-        turn = b.connector_turn[next(c for c, _ in _connectors_of(b.layers, junction.movements[(i, j)]))]
+        turn = turn_of((i, j))
         inc = roads[i].backward
         n_in = inc.num_lanes
         k = (
@@ -295,6 +328,9 @@ def walkway_union(tile: Tile) -> Polygon:
 
 __all__ = [
     "FAMILIES",
+    "JUNCTION_MARGIN",
+    "JUNCTION_MARGIN_RANGE",
+    "JUNCTION_SIZES",
     "JUNCTION_SKEW",
     "ROAD_SHAPES",
     "TILE_SPACING",
