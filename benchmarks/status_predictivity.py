@@ -34,6 +34,9 @@ from prodrive.cli.main import INPUT_ERRORS, _one_line
 from prodrive.data.atomic import atomic_write_text
 from prodrive.models.status import STATUS_INPUTS, hidden_entries
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from turn_phases import TURN_AY, TURN_DEG  # noqa: E402
+
 CURATED = {"synthetic_train": "synthetic_navtrain", "synthetic_test": "synthetic_navtest"}
 STEADY_ACCEL = 0.3  # [m/s^2] below this in both axes the ego is cruising at the scene's present
 PDMS_FIELDS = ("no_at_fault_collisions", "drivable_area_compliance", "time_to_collision_within_bound", "ego_progress")
@@ -164,9 +167,22 @@ def world_row(
     row["constant_velocity"] = parts(cv)
     cur_idx = np.nonzero(cur)[0]
 
+    if pdms:  # each curated scene's road type and turn phase (benchmarks/turn_phases.py)
+        from turn_phases import scene_phases
+
+        phases, _ = scene_phases(world, CURATED.get(split, split), np.radians(TURN_DEG), TURN_AY)
+        keys = [" / ".join(phases.get(tokens[i], ("unknown", "unknown"))) for i in cur_idx]
+        row["phase_scenes"] = {k: keys.count(k) for k in sorted(set(keys))}
+
     def pdms_of(poses: np.ndarray) -> dict[str, float]:  # mean sub-scores [0-100] over the curated scenes
         rows = scored(world, split, [tokens[i] for i in cur_idx], logs[cur_idx], poses[cur_idx])
-        return {k: 100 * float(np.mean([r[k] for r in rows])) for k in PDMS_FIELDS}
+        out = {k: 100 * float(np.mean([r[k] for r in rows])) for k in PDMS_FIELDS}
+        for key in row["phase_scenes"]:  # "<road> / <phase>:<field>": the same means per road type and phase
+            part = [r for r, k in zip(rows, keys) if k == key]
+            out |= {
+                f"{key}:{f}": 100 * float(np.mean([r[f] for r in part])) for f in ("drivable_area_compliance", "score")
+            }
+        return out
 
     if pdms:
         row["pdms"] = {"human": pdms_of(future)}
@@ -238,6 +254,17 @@ def main(argv: list[str] | None = None) -> int:
         for r in rows:
             cells = " | ".join(" / ".join(f"{r['pdms'][n][k]:.1f}" for k in PDMS_FIELDS) for n in ["human", *names])
             print(f"| {r['world']} | {cells} |")
+        print(f"\nthe same fits per road type and turn phase (turn: the human's heading changes by {TURN_DEG} degrees")
+        print(f"or more in 4 s; turning: |a_y| >= {TURN_AY} m/s^2 at t = 0; benchmarks/turn_phases.py): DAC / PDMS")
+        print("| world | road / phase | scenes | " + " | ".join(["human", *names]) + " |")
+        print("|---|---|---|" + "---|" * (len(names) + 1))
+        for r in rows:
+            for key, n in r["phase_scenes"].items():
+                cells = " | ".join(
+                    f"{r['pdms'][m][key + ':drivable_area_compliance']:.0f} / {r['pdms'][m][key + ':score']:.0f}"
+                    for m in ["human", *names]
+                )
+                print(f"| {r['world']} | {key} | {n} | {cells} |")
     if args.json:
         record = {"split": args.split, "accel_noise": list(noise), "rows": rows}
         atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")

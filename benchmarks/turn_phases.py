@@ -29,6 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ttc_margin import diagnostic_parser, human_rows, read_agents, require_world  # noqa: E402
 
 PHASES = ("turn ahead", "turning", "no turn")
+TURN_DEG = 15.0  # [deg] heading change within 4 s that makes a turn (the defaults of --turn-deg and --ay)
+TURN_AY = 0.3  # [m/s^2] |a_y| at t = 0 from which the ego is turning
 
 
 def phase(heading_4s: float, a_y: float, turn_rad: float, ay_min: float) -> str:
@@ -82,8 +84,10 @@ def table(phases: dict[str, tuple[str, str]], agents: dict[str, dict[str, dict]]
 
 def main(argv: list[str] | None = None) -> int:
     ap = diagnostic_parser(__doc__)
-    ap.add_argument("--turn-deg", type=float, default=15.0, help="heading change within 4 s that makes a turn [deg]")
-    ap.add_argument("--ay", type=float, default=0.3, help="|a_y| at t = 0 from which the ego is turning [m/s^2]")
+    ap.add_argument(
+        "--turn-deg", type=float, default=TURN_DEG, help="heading change within 4 s that makes a turn [deg]"
+    )
+    ap.add_argument("--ay", type=float, default=TURN_AY, help="|a_y| at t = 0 from which the ego is turning [m/s^2]")
     args = ap.parse_args(argv)
     try:
         require_world(args.world)

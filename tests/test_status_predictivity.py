@@ -70,3 +70,8 @@ def test_pdms_scores_the_human_and_constant_velocity_as_the_curation_did(ci_worl
         assert row["pdms"][agent]["score"] == pytest.approx(100 * np.mean([r["score"] for r in rows]), abs=1e-6)
     assert 0.0 <= row["pdms"]["full"]["score"] <= 100.0
     assert row["pdms"]["full"]["drivable_area_compliance"] >= row["pdms"]["full"]["score"]
+    # the per road type and turn phase parts cover every curated scene once, and their scene-weighted mean is the whole
+    parts = row["phase_scenes"]
+    assert sum(parts.values()) == row["curated"] == len(curated)
+    weighted = sum(n * row["pdms"]["human"][f"{k}:score"] for k, n in parts.items()) / row["curated"]
+    assert weighted == pytest.approx(row["pdms"]["human"]["score"], abs=1e-6)

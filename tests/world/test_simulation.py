@@ -385,3 +385,107 @@ def test_drawn_drivers_lie_in_their_ranges_and_a_longer_headway_follows_further_
     close, far = (_following_gap(DriverStyle(headway=t)) for t in (1.0, 2.0))
     # IDM's equilibrium gap s0 + v T: 8 m more at 8 m/s for one more second of headway
     assert far - close == pytest.approx(8.0, abs=1.5) and close > 2.0 + 8.0 * 1.0 - 1.5
+
+
+def _straight_log(seed: int, events: list[str], **kw):
+    """(tile, simulated 60-frame log world) on a straight road tile."""
+    from prodrive.maps.api import MapAPI
+    from prodrive.world.scenario import build_log_world
+    from prodrive.world.tiles import build_tile
+
+    tile = build_tile(np.random.default_rng([seed, 1]), "straight", np.zeros(2), 10_000, 520.0, "EPSG:32611", "varied")
+    api = MapAPI.from_layers("us-ma-boston", tile.layers)
+    return tile, build_log_world(np.random.default_rng([seed, 2]), tile, api, 60, events, **kw)
+
+
+def test_a_stop_and_go_leader_brakes_again_and_again_and_the_expert_follows_without_contact():
+    from prodrive.world.checks import expert_collisions
+
+    for seed in (0, 1, 2):
+        _, world = _straight_log(seed, ["lead_brake"], anticipation=1.0, leader_braking="stop_and_go")
+        onsets = world.info["lead_brake_onsets"]
+        assert len(onsets) >= 2, seed  # several brake onsets in one 30 s log
+        assert world.info["lead_brake_time"] == pytest.approx(onsets[0], abs=0.11)
+        leader = world.tracks[0]
+        assert leader.braking[[round(t / 0.1) + 3 for t in onsets]].all(), seed  # brake lights show every onset
+        assert not expert_collisions(world), seed
+        a = world.ego_states[:, 4]  # (S,) the expert's acceleration [m/s^2]
+        # the ego's acceleration reverses several times: braking phases alternate with pulling away
+        signs = np.sign(np.where(np.abs(a) > 0.5, a, 0.0))
+        changes = np.count_nonzero(np.diff(signs[signs != 0]))
+        assert changes >= 2, seed
+
+
+def test_the_default_leader_brakes_once_and_the_option_is_checked_and_recorded_only_where_set():
+    from prodrive.errors import ConfigError
+    from prodrive.world.config import config_record, world_config
+
+    _, world = _straight_log(0, ["lead_brake"])
+    assert "lead_brake_onsets" not in world.info  # the once-braking leader of every earlier world
+    assert "leader_braking" not in config_record(world_config("small"))
+    assert config_record(world_config("small", leader_braking="stop_and_go"))["leader_braking"] == "stop_and_go"
+    with pytest.raises(ConfigError, match="leader_braking 'sometimes'"):
+        world_config("ci", leader_braking="sometimes")
+
+
+def test_a_cautious_driver_takes_the_same_junction_turn_slower():
+    from prodrive.maps.api import MapAPI
+    from prodrive.world.scenario import build_log_world, lane_sequence_path
+    from prodrive.world.simulation import DriverStyle
+    from prodrive.world.tiles import build_tile
+
+    tile = build_tile(
+        np.random.default_rng([3, 1]), "t_junction", np.zeros(2), 10_000, 520.0, "EPSG:32611", turn_share=1.0
+    )
+    api = MapAPI.from_layers("us-ma-boston", tile.layers)
+    path, spans = lane_sequence_path(api, tile.ego_lane_ids)
+    s0, s1 = spans[1][:2]
+
+    def turning_speed(a_lat):  # the expert's highest speed in the middle third of the turn connector [m/s]
+        w = build_log_world(
+            np.random.default_rng([3, 2]),
+            tile,
+            api,
+            60,
+            ["crossing_traffic"],
+            style=DriverStyle(turn_lateral_accel=a_lat),
+        )
+        s = path.project(w.ego_states[:, :2])[0]
+        on = (s > s0 + (s1 - s0) / 3) & (s < s1 - (s1 - s0) / 3)
+        assert on.sum() > 5  # the log reaches and drives the turn
+        return float(w.ego_states[on, 3].max())
+
+    fast, slow = turning_speed(1.2), turning_speed(0.5)
+    assert slow < 0.8 * fast  # the turn's radius no longer sets one speed (sqrt(0.5 / 1.2) = 0.65)
+
+
+def test_a_slowdown_ramps_the_desired_speed_down_holds_and_recovers():
+    from prodrive.world.agents import SLOWDOWN_RAMPS, slowdown_factor
+
+    down, hold, up = SLOWDOWN_RAMPS
+    sd = ((10.0, 0.3),)
+    assert slowdown_factor(sd, 9.0) == 1.0 and slowdown_factor(sd, 10.0 + down + hold + up + 0.1) == 1.0
+    assert slowdown_factor(sd, 10.0 + down / 2) == pytest.approx(0.65)
+    assert slowdown_factor(sd, 10.0 + down + hold / 2) == pytest.approx(0.3)
+    assert slowdown_factor(sd, 10.0 + down + hold + up / 2) == pytest.approx(0.65)
+    assert slowdown_factor(((10.0, 0.3), (11.0, 0.5)), 12.0) == pytest.approx(1.0 - 0.7 * 2.0 / down)  # lowest wins
+
+
+def test_stop_and_go_traffic_keeps_the_traffic_of_the_log_and_makes_it_slow_down_again_and_again():
+    from prodrive.world.checks import expert_collisions
+
+    _, steady = _straight_log(5, ["static_objects"], anticipation=1.0)
+    _, sg = _straight_log(5, ["static_objects"], anticipation=1.0, leader_braking="stop_and_go")
+    bg = [t for t in sg.tracks if not t.scripted]
+    assert bg and len(bg) == len([t for t in steady.tracks if not t.scripted])
+
+    # the same cars start where they started (the slow-downs come from a child stream of the log's generator)
+    def start(w):  # the background cars' first recorded positions
+        return sorted(tuple(np.round(t.xyhv[t.valid][0, :2], 6)) for t in w.tracks if not t.scripted and t.valid[0])
+
+    assert start(sg) == start(steady)
+    moving = [t for t in bg if t.valid.sum() > 100 and t.xyhv[t.valid, 3].max() > 5.0]
+    # a car that drives most of the log slows to under 70 % of its top speed at least once and speeds up again
+    dips = [t for t in moving if t.xyhv[t.valid, 3].min() < 0.7 * t.xyhv[t.valid, 3].max()]
+    assert len(dips) >= len(moving) // 2
+    assert not expert_collisions(sg)

@@ -223,3 +223,15 @@ def test_a_turn_share_of_one_makes_every_junction_route_turn_and_is_checked():
     assert config_record(world_config("small", junction_turn_share=0.8))["junction_turn_share"] == 0.8
     with pytest.raises(ConfigError, match="junction_turn_share"):
         world_config("ci", junction_turn_share=1.5)
+
+
+def test_the_junction_turn_speed_is_checked_and_recorded_only_where_it_is_varied():
+    from prodrive.errors import ConfigError
+    from prodrive.world.config import config_record
+    from prodrive.world.simulation import TURN_LATERAL_ACCEL, TURN_LATERAL_ACCEL_RANGE
+
+    assert TURN_LATERAL_ACCEL_RANGE[1] == TURN_LATERAL_ACCEL  # never faster than navsim's tracked replay allows
+    assert "junction_turn_speed" not in config_record(world_config("small"))
+    assert config_record(world_config("small", junction_turn_speed="varied"))["junction_turn_speed"] == "varied"
+    with pytest.raises(ConfigError, match="junction_turn_speed 'fast'"):
+        world_config("ci", junction_turn_speed="fast")

@@ -36,6 +36,10 @@ def _cmd_world(args: argparse.Namespace) -> int:
         overrides["junction_size"] = args.junction_size
     if args.junction_turn_share is not None:
         overrides["junction_turn_share"] = args.junction_turn_share
+    if args.junction_turn_speed is not None:
+        overrides["junction_turn_speed"] = args.junction_turn_speed
+    if args.leader_braking is not None:
+        overrides["leader_braking"] = args.leader_braking
     cfg = world_config(args.preset, **overrides)
     t0 = time.perf_counter()
     if args.no_curate:
@@ -449,6 +453,21 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="P",
         help="probability that the ego turns left or right at a junction (default: uniform over the junction's "
         "movements, two in three turn)",
+    )
+    w.add_argument(
+        "--junction-turn-speed",
+        choices=["fixed", "varied"],
+        default=None,
+        help="fixed: every junction turn at 1.2 m/s^2 lateral (default); varied: each log's expert turns at its own "
+        "0.5-1.2 m/s^2, so the turning speed does not give the radius away",
+    )
+    w.add_argument(
+        "--leader-braking",
+        choices=["once", "stop_and_go"],
+        default=None,
+        help="once: a lead_brake leader brakes hard once, background cars keep their speed (default); stop_and_go: "
+        "that leader brakes, holds and pulls away again and again, and every background car slows down and speeds up "
+        "again and again",
     )
     w.add_argument(
         "--threshold",

@@ -67,6 +67,23 @@ class LaneChange:
     offset0: float
 
 
+#: [s] how long a slow-down of :class:`PathFollower` takes to reach its low, holds it, and takes to recover
+SLOWDOWN_RAMPS = (2.5, 2.0, 4.0)
+
+
+def slowdown_factor(slowdowns: tuple[tuple[float, float], ...], t: float) -> float:
+    """The desired-speed factor in (0, 1] at time ``t`` [s] of ``(t0, factor)`` slow-downs (the lowest applies)."""
+    down, hold, up = SLOWDOWN_RAMPS
+    out = 1.0
+    for t0, factor in slowdowns:
+        u = t - t0
+        if u <= 0.0 or u >= down + hold + up:
+            continue
+        depth = min(u / down, 1.0) if u < down + hold else 1.0 - (u - down - hold) / up
+        out = min(out, 1.0 - (1.0 - factor) * depth)
+    return out
+
+
 @dataclass
 class PathFollower:
     """A vehicle driving along a path with IDM longitudinal control (state at the box centre).
@@ -89,6 +106,8 @@ class PathFollower:
     idm_b: float = 2.0
     start_time: float = 0.0  # parked until then
     active: bool = True
+    # (t0, factor) slow-downs of the desired speed: from t0 [s] it falls to factor x v0 (SLOWDOWN_RAMPS) and recovers
+    slowdowns: tuple[tuple[float, float], ...] = ()
 
     def lateral_offset(self, t: float) -> tuple[float, float]:
         """Lateral offset [m] and its time derivative [m/s] at time t."""
@@ -112,8 +131,9 @@ class PathFollower:
         dh = np.arctan2(doff, max(self.v, 0.5)) if doff else 0.0
         return np.array([xy[0], xy[1], h + dh])
 
-    def desired_speed(self) -> float:
-        v0 = self.v0
+    def desired_speed(self, t: float | None = None) -> float:
+        """IDM's desired speed [m/s]: v0 under the path's speed caps 25 m ahead and, at time ``t``, the slow-downs."""
+        v0 = self.v0 * (slowdown_factor(self.slowdowns, t) if t is not None and self.slowdowns else 1.0)
         for s0, s1, vmax in self.speed_caps:
             if self.s < s1 and self.s + 25.0 > s0:
                 v0 = min(v0, vmax)

@@ -6,16 +6,17 @@ from dataclasses import asdict, dataclass, field, replace
 
 from prodrive.errors import ConfigError
 from prodrive.world.calibration import LidarConfig
-from prodrive.world.simulation import ANTICIPATION_STEP, EXPERT_STYLES
+from prodrive.world.scenario import LEADER_BRAKING
+from prodrive.world.simulation import ANTICIPATION_STEP, EXPERT_STYLES, JUNCTION_TURN_SPEEDS
 from prodrive.world.simulation import EXPERT_ANTICIPATION as DEFAULT_ANTICIPATION
 from prodrive.world.tiles import JUNCTION_SIZES, ROAD_SHAPES
 
 
 def config_record(cfg: "WorldConfig") -> dict:
     """``cfg`` as world.json and the resume plan record it: every field, but ``expert_anticipation``,
-    ``expert_style``, ``junction_size`` and ``junction_turn_share`` only when they differ from what every earlier
-    world was made with (:data:`DEFAULT_ANTICIPATION`, "uniform", "roomy", None), so those worlds regenerate
-    identically."""
+    ``expert_style``, ``junction_size``, ``junction_turn_share``, ``junction_turn_speed`` and ``leader_braking`` only
+    when they differ from what every earlier world was made with (:data:`DEFAULT_ANTICIPATION`, "uniform", "roomy",
+    None, "fixed", "once"), so those worlds regenerate identically."""
     out = asdict(cfg)
     if cfg.expert_anticipation == DEFAULT_ANTICIPATION:
         del out["expert_anticipation"]
@@ -25,6 +26,10 @@ def config_record(cfg: "WorldConfig") -> dict:
         del out["junction_size"]
     if cfg.junction_turn_share is None:
         del out["junction_turn_share"]
+    if cfg.leader_braking == "once":
+        del out["leader_braking"]
+    if cfg.junction_turn_speed == "fixed":
+        del out["junction_turn_speed"]
     return out
 
 
@@ -65,6 +70,14 @@ class WorldConfig:
         junction_turn_share: None (the ego's movement through a junction drawn uniformly from the junction's
             movements: two in three turn; every world before the field) or the probability that it turns left or
             right (``world/tiles.py: build_tile``). Recorded in world.json only when set (same section).
+        junction_turn_speed: "fixed" (every junction turn at TURN_LATERAL_ACCEL, 1.2 m/s^2, so the turning speed
+            sqrt(1.2 R) gives the radius away; every world before the field) or "varied" (each log's expert turns at
+            its own 0.5-1.2 m/s^2, ``world/simulation.py: TURN_LATERAL_ACCEL_RANGE``, recorded per log). Recorded in
+            world.json only when "varied" (docs/world.md, "How fast the expert turns").
+        leader_braking: how traffic ahead brakes: "once" (a ``lead_brake`` leader brakes once, background cars
+            keep their desired speed; every world before the field) or "stop_and_go" (that leader brakes again and
+            again, every background car's desired speed dips again and again; ``world/scenario.py:
+            LEADER_BRAKING``). Recorded in world.json only when "stop_and_go" (docs/world.md, "Stop-and-go traffic").
     """
 
     preset: str = "ci"
@@ -90,6 +103,8 @@ class WorldConfig:
     expert_style: str = "uniform"
     junction_size: str = "roomy"
     junction_turn_share: float | None = None
+    junction_turn_speed: str = "fixed"
+    leader_braking: str = "once"
 
     def __post_init__(self) -> None:
         steps = self.expert_anticipation / ANTICIPATION_STEP
@@ -103,6 +118,10 @@ class WorldConfig:
             raise ConfigError(f"junction_turn_share must lie in [0, 1], got {self.junction_turn_share}")
         if self.junction_size not in JUNCTION_SIZES:
             raise ConfigError(f"junction_size {self.junction_size!r}: choose from {JUNCTION_SIZES}")
+        if self.junction_turn_speed not in JUNCTION_TURN_SPEEDS:
+            raise ConfigError(f"junction_turn_speed {self.junction_turn_speed!r}: choose from {JUNCTION_TURN_SPEEDS}")
+        if self.leader_braking not in LEADER_BRAKING:
+            raise ConfigError(f"leader_braking {self.leader_braking!r}: choose from {LEADER_BRAKING}")
         if self.road_shapes not in ROAD_SHAPES:
             raise ConfigError(f"road_shapes {self.road_shapes!r}: choose from {ROAD_SHAPES}")
         if self.max_attempts < 1 or self.repair_attempts < 0:

@@ -6,7 +6,7 @@ import datetime as dt
 import json
 import os
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -27,7 +27,7 @@ from prodrive.world.checks import expert_collisions
 from prodrive.world.config import WorldConfig, config_record
 from prodrive.world.frames import build_frames, render_sensors
 from prodrive.world.scenario import FAMILY_EVENTS, build_log_world
-from prodrive.world.simulation import DriverStyle
+from prodrive.world.simulation import TURN_LATERAL_ACCEL_RANGE, DriverStyle
 from prodrive.world.tiles import TILE_SPACING, Tile, build_tile
 
 #: Synthetic filter name -> NAVSIM data split folder.
@@ -179,6 +179,9 @@ def generate_log(args: tuple) -> dict:
     tile = build_spec_tile(spec, cfg, variant)
     # the log's driver: its own stream, so the map, the events and the traffic draws stay those of a uniform world
     style = DriverStyle.draw(np.random.default_rng([spec.seed, 5])) if cfg.expert_style == "varied" else DriverStyle()
+    if cfg.junction_turn_speed == "varied":
+        a_turn = float(np.random.default_rng([spec.seed, 6]).uniform(*TURN_LATERAL_ACCEL_RANGE))
+        style = replace(style, turn_lateral_accel=a_turn)
     api = MapAPI.from_layers(spec.location, tile.layers)
     rig = build_camera_rig(cfg.camera_width, cfg.camera_height)
 
@@ -218,6 +221,7 @@ def generate_log(args: tuple) -> dict:
             curve_inside=inside,
             anticipation=cfg.expert_anticipation,
             style=style,
+            leader_braking=cfg.leader_braking,
         )
         collisions = expert_collisions(world)
         if collisions:
@@ -261,6 +265,7 @@ def generate_log(args: tuple) -> dict:
             empty_bays=empty,
             anticipation=cfg.expert_anticipation,
             style=style,
+            leader_braking=cfg.leader_braking,
         )
         collisions = expert_collisions(world)
         if collisions:
@@ -286,7 +291,7 @@ def generate_log(args: tuple) -> dict:
         np.random.default_rng([spec.seed, 4]), world, frames, root / "sensor_blobs" / data_split, rig, cfg.lidar
     )
     write_log(root / "navsim_logs" / data_split, spec.log_name, frames)
-    return {
+    row = {
         "log_name": spec.log_name,
         "split": spec.split,
         "family": spec.family,
@@ -312,7 +317,12 @@ def generate_log(args: tuple) -> dict:
         "parked_vehicles": int(sum(1 for t in world.tracks if t.parked)),
         "roadside": tile.roadside.counts() | {"styles": list(tile.roadside.styles), "parking_bays": len(tile.bays)},
         "focus_time": round(float(world.info.get("focus_time", 0.0)), 1),
-    } | ({"driver": style.record()} if cfg.expert_style == "varied" else {})
+    }
+    if cfg.expert_style == "varied":
+        row["driver"] = style.record()
+    if cfg.junction_turn_speed == "varied":
+        row["turn_lateral_accel"] = round(style.turn_lateral_accel, 3)
+    return row
 
 
 #: The generator's content revision, recorded in world.json and in the resume plan: bumped whenever the same config

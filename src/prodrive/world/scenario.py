@@ -25,6 +25,12 @@ from prodrive.world.simulation import (
 )
 from prodrive.world.tiles import Tile
 
+#: How traffic ahead brakes: "once" (the leader of a ``lead_brake`` event brakes hard once, to a stop or a crawl, then
+#: drives on; background cars keep their desired speed; every world before the option) or "stop_and_go" (that leader
+#: brakes again and again through the log, :func:`_stop_and_go_leader`, and every background car's desired speed
+#: dips again and again, :func:`draw_slowdowns`: the ego's acceleration reverses within the 4 s a scene plans).
+LEADER_BRAKING = ("once", "stop_and_go")
+
 #: Which events each family can host.
 FAMILY_EVENTS: dict[str, tuple[str, ...]] = {
     "straight": ("lead_brake", "cut_in", "stopped_vehicle", "jaywalk", "static_objects"),
@@ -267,6 +273,7 @@ class EventContext:
     adjacent: dict[int, PolylinePath]  # lane index -> lane baseline (straight families)
     v_ego: float
     ego_center_s: float  # ego box centre along route_path at t = 0
+    leader_braking: str = "once"  # how a lead_brake leader brakes: LEADER_BRAKING
     scripted: list[TrackRecord] = field(default_factory=list)
     info: dict = field(default_factory=dict)
     clear_ahead: bool = False
@@ -285,7 +292,11 @@ class EventContext:
 
 
 def _lead_brake(c: EventContext) -> None:
-    """A leader ahead in the ego's lane brakes hard (to a stop or a crawl), holds, then drives on."""
+    """A leader ahead in the ego's lane brakes hard (to a stop or a crawl), holds, then drives on; with
+    ``c.leader_braking == "stop_and_go"`` it does so again and again (:func:`_stop_and_go_leader`)."""
+    if c.leader_braking == "stop_and_go":
+        _stop_and_go_leader(c)
+        return
     rng = c.rng
     c.clear_ahead = True
     t_b = float(rng.uniform(2.5, min(12.0, c.duration - 4.0)))
@@ -309,6 +320,70 @@ def _lead_brake(c: EventContext) -> None:
     rec = _new_record(rng, "vehicle", c.steps, _vehicle_size(rng), True)
     c.scripted.append(_script(rec, c.route_path, c.ego_center_s + gap0, c.v_ego, c.v_ego, c.steps, brake))
     c.info["lead_brake_time"] = t_b
+
+
+#: [s] first brake onset of a stop-and-go leader after the log's start, and the cruise between one pull-away and the
+#: next brake onset
+STOP_AND_GO_FIRST = (1.5, 6.0)
+STOP_AND_GO_GAP = (1.0, 5.0)
+
+
+def _stop_and_go_leader(c: EventContext) -> None:
+    """A leader in the ego's lane that brakes, holds and pulls away again and again through the log, as in a queue:
+    each time it brakes at 2-4.5 m/s^2 to a stop (half the time), a crawl or 40-70 % of the ego's speed, holds there
+    1-4 s (none after a slow-down), then accelerates at 0.8-1.8 m/s^2 to 40-90 % of the ego's start speed and
+    cruises 1-5 s (:data:`STOP_AND_GO_GAP`) before the next onset (docs/world.md, "Stop-and-go traffic").
+
+    Every onset is drawn from the leader's state, not the clock, so the ego's acceleration reverses several times a log
+    at moments the ego status does not show in advance; brake lights (:meth:`TrackRecord.braking`) show each onset to
+    the cameras.
+    """
+    rng = c.rng
+    c.clear_ahead = True
+    gap0 = c.v_ego * float(rng.uniform(1.8, 2.6)) + 6.0
+    cycles = []
+    for _ in range(8):  # more than a 30 s log can hold
+        kind = rng.random()
+        v_end = 0.0 if kind < 0.5 else float(rng.uniform(0.1, 0.25) if kind < 0.7 else rng.uniform(0.4, 0.7)) * c.v_ego
+        cycles.append(
+            {
+                "decel": float(rng.uniform(2.0, 4.5)),
+                "v_end": v_end,
+                "hold": float(rng.uniform(1.0, 4.0)) if v_end < 0.3 * c.v_ego else 0.0,
+                "accel": float(rng.uniform(0.8, 1.8)),
+                "v_go": float(rng.uniform(0.4, 0.9)) * c.v_ego,
+                "cruise": float(rng.uniform(*STOP_AND_GO_GAP)),
+            }
+        )
+    t_first = float(rng.uniform(*STOP_AND_GO_FIRST))
+    st = {"i": 0, "phase": "cruise", "t_next": t_first, "t_phase": 0.0, "v_des": c.v_ego}
+    onsets: list[float] = []
+
+    def control(t, v, cycles=cycles, st=st, onsets=onsets):
+        cy = cycles[min(st["i"], len(cycles) - 1)]
+        if st["phase"] == "cruise" and t >= st["t_next"] and st["i"] < len(cycles):
+            # a slow-down always sheds at least 40 % of the speed it starts from
+            st["phase"], st["t_phase"], st["v_end"] = "brake", t, min(cy["v_end"], 0.6 * v)
+            onsets.append(round(t, 1))
+        if st["phase"] == "brake":
+            if v > st["v_end"] + 0.05:
+                return -cy["decel"]
+            st["phase"], st["t_phase"] = "hold", t
+        if st["phase"] == "hold":
+            if t < st["t_phase"] + cy["hold"]:
+                return float(np.clip(-2.0 * v, -cy["decel"], 0.0)) if cy["v_end"] == 0.0 else 0.0
+            st["phase"], st["v_des"] = "go", cy["v_go"]
+        if st["phase"] == "go":
+            if v < st["v_des"] - 0.3:
+                return cy["accel"]
+            st["phase"], st["t_next"] = "cruise", t + cy["cruise"]
+            st["i"] += 1
+        return float(np.clip(0.6 * (st["v_des"] - v), -1.0, 1.0))
+
+    rec = _new_record(rng, "vehicle", c.steps, _vehicle_size(rng), True)
+    c.scripted.append(_script(rec, c.route_path, c.ego_center_s + gap0, c.v_ego, c.v_ego, c.steps, control))
+    c.info["lead_brake_time"] = t_first
+    c.info["lead_brake_onsets"] = onsets
 
 
 def _cut_in(c: EventContext) -> None:
@@ -508,6 +583,7 @@ def build_log_world(
     empty_bays: frozenset[str] = frozenset(),
     anticipation: float = EXPERT_ANTICIPATION,
     style: DriverStyle = DriverStyle(),
+    leader_braking: str = "once",
 ) -> LogWorld:
     """Simulate one log of ``num_frames`` 2 Hz frames on ``tile`` with the given events (:data:`EVENT_REGISTRY`).
 
@@ -517,6 +593,7 @@ def build_log_world(
     spawn near the empty bay). ``anticipation`` [s]: how far into the scripted actors' futures the expert sees
     (:func:`~prodrive.world.simulation.simulate`). ``style``: the log's driver (the defaults: the one driver of
     "uniform" worlds); its speed factor scales the start speed, the desired speed and the lanes' limit caps.
+    ``leader_braking``: how traffic ahead brakes (:data:`LEADER_BRAKING`).
     """
     unknown = [e for e in events if e not in EVENT_REGISTRY]
     if unknown:
@@ -555,7 +632,7 @@ def build_log_world(
         lane_index=ego_k,
         stop_lines=ego_stop_lines,
         speed_caps=path_speed_caps(route_path, lane_caps, a_lat=style.curve_lateral_accel)
-        + (turn_speed_caps(route_path, spans[1][:2]) if junction else []),
+        + (turn_speed_caps(route_path, spans[1][:2], a_lat=style.turn_lateral_accel) if junction else []),
         curve_inside=curve_inside_cap(tile.lane_width) if curve_inside and not junction else 0.0,
         T=style.headway,
         a_max=style.accel,
@@ -574,6 +651,7 @@ def build_log_world(
         adjacent,
         v_ego,
         s_ego + PACIFICA.rear_axle_to_center,
+        leader_braking,
     )
     for ev in events:
         if EVENT_REGISTRY[ev].applies(ctx):
@@ -592,7 +670,11 @@ def build_log_world(
                 scripted.append(_walker(rng, steps, pts, float(rng.uniform(1.0, 1.5)), 0.0))
     scripted += [r for r in _parked_cars(rng, tile, steps, scripted) if r.token not in empty_bays]
     # Background traffic: every lane of every road, plus entries over time.
-    followers = _background_traffic(rng, tile, api, steps, ego, ctx.clear_ahead, scripted)
+    # stop-and-go traffic draws its slow-downs from a child stream, so the traffic's placement stays that of "once"
+    slowdowns = (
+        np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0]) if leader_braking == "stop_and_go" else None
+    )
+    followers = _background_traffic(rng, tile, api, steps, ego, ctx.clear_ahead, scripted, slowdowns)
     simulate(tile, ego, followers, scripted, steps, anticipation)
     tracks = scripted + [f.record for f in followers]
     ego_states = np.asarray(ego.states)
@@ -650,9 +732,34 @@ def _focus_time(events, info, ego_states, tile, scripted) -> float:
     return 0.5 * len(ego_states) * DT
 
 
+#: [s] the interval between the starts of one background car's slow-downs in stop-and-go traffic, and the range of
+#: the factor its desired speed falls to
+SLOWDOWN_INTERVAL = (5.0, 12.0)
+SLOWDOWN_FACTOR = (0.15, 0.6)
+
+
+def draw_slowdowns(rng: np.random.Generator, duration: float) -> tuple[tuple[float, float], ...]:
+    """(t0, factor) slow-downs of one background car over a log of ``duration`` [s] in stop-and-go traffic
+    (:func:`~prodrive.world.agents.slowdown_factor`): the first 0-8 s in, then every :data:`SLOWDOWN_INTERVAL`."""
+    out, t = [], float(rng.uniform(0.0, 8.0))
+    while t < duration:
+        out.append((round(t, 1), float(rng.uniform(*SLOWDOWN_FACTOR))))
+        t += float(rng.uniform(*SLOWDOWN_INTERVAL))
+    return tuple(out)
+
+
 def _background_traffic(
-    rng, tile: Tile, api: MapAPI, steps: int, ego: EgoExpert, clear_ahead: bool, scripted: list[TrackRecord]
+    rng,
+    tile: Tile,
+    api: MapAPI,
+    steps: int,
+    ego: EgoExpert,
+    clear_ahead: bool,
+    scripted: list[TrackRecord],
+    slowdown_rng: np.random.Generator | None = None,
 ) -> list[PathFollower]:
+    """Background cars on every route of the tile, placed at t = 0 and arriving over time (IDM followers). With
+    ``slowdown_rng`` every car's desired speed dips again and again (:func:`draw_slowdowns`): stop-and-go traffic."""
     routes: list[list[int]] = []
     if tile.junction is None:
         for road in tile.roads:
@@ -721,4 +828,7 @@ def _background_traffic(
             )
             followers.append(f)
             t += float(rng.uniform(4.0, 10.0)) / density
+    if slowdown_rng is not None:
+        for f in followers:
+            f.slowdowns = draw_slowdowns(slowdown_rng, steps * DT)
     return followers

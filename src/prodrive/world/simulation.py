@@ -257,6 +257,12 @@ EGO_LATERAL_ACCEL = 3.5  # [m/s^2] the expert's curve speed cap (traffic keeps 2
 #: ``benchmarks/tracker_turns.py``).
 TURN_LATERAL_ACCEL = 1.2
 TURN_EXIT_HOLD = 15.0
+#: [m/s^2] the range a world of ``junction_turn_speed`` "varied" draws each log's junction-turn lateral acceleration
+#: from: at most the replay's bound, down to a cautious driver's, so that the turning speed no longer gives the turn's
+#: radius away (docs/world.md, "How fast the expert turns").
+TURN_LATERAL_ACCEL_RANGE = (0.5, TURN_LATERAL_ACCEL)
+#: ``WorldConfig.junction_turn_speed``: "fixed" (TURN_LATERAL_ACCEL for every log) or "varied" (drawn per log).
+JUNCTION_TURN_SPEEDS = ("fixed", "varied")
 
 
 def path_speed_caps(
@@ -306,7 +312,9 @@ class DriverStyle:
         headway: IDM time headway T [s]. accel / decel: IDM comfortable acceleration a and braking b [m/s^2].
         curve_lateral_accel: [m/s^2] the lateral acceleration bends are taken at (v <= sqrt(a_lat / |kappa|)).
         curve_brake: [m/s^2] the deceleration the expert looks ahead by to enter a bend at its speed.
-    Junction turns keep TURN_LATERAL_ACCEL for every driver: navsim's tracked replay bounds it.
+        turn_lateral_accel: [m/s^2] the lateral acceleration junction turns are taken at; never above
+            TURN_LATERAL_ACCEL, which navsim's tracked replay bounds. Not part of the "varied" draw
+            (:data:`DRIVER_STYLE_RANGES`): ``WorldConfig.junction_turn_speed`` draws it on its own.
     The defaults are the one driver of "uniform" worlds.
     """
 
@@ -316,6 +324,7 @@ class DriverStyle:
     decel: float = 2.0
     curve_lateral_accel: float = EGO_LATERAL_ACCEL
     curve_brake: float = 1.5
+    turn_lateral_accel: float = TURN_LATERAL_ACCEL
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> "DriverStyle":
@@ -684,7 +693,7 @@ def _step_follower(f: PathFollower, tile: Tile, obs: Obstacles, t: float) -> Non
         red += f.idm_s0 - STOP_LINE_MARGIN
     if red < gap:
         gap, v_lead = red, 0.0
-    a = idm_accel(f.v, f.desired_speed(), gap, v_lead, f.idm_T, f.idm_s0, f.idm_a, f.idm_b)
+    a = idm_accel(f.v, f.desired_speed(t), gap, v_lead, f.idm_T, f.idm_s0, f.idm_a, f.idm_b)
     a = float(np.clip(a, -6.0, f.idm_a))
     a = float(np.clip(a, f.a - 4.0 * DT, f.a + 3.0 * DT))
     f.s, f.v, f.a = advance(f.s, f.v, a)
