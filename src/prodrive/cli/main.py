@@ -417,10 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--width", type=int, default=None, help="camera width [px] (height = width * 9 / 16)")
     w.add_argument(
         "--road-shapes",
-        choices=["arcs", "varied"],
+        choices=["arcs", "varied", "winding"],
         default=None,
         help="arcs: one arc per curve, right-angled junctions (the preset's default); varied: S-bends, compound "
-        "curves, skewed junction arms",
+        "curves, skewed junction arms; winding: varied's junctions, every curve tile a road of bend after bend",
     )
     w.add_argument(
         "--expert-curve-inside", action="store_true", help="the expert keeps to the inside of its lane in bends"

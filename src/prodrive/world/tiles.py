@@ -26,8 +26,9 @@ from prodrive.world.roadside import RoadsideStructure, build_roadside
 FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction", "carpark")
 # ``road_shapes``: "arcs" draws one circular arc per curve tile and junction arms at right angles; "varied" adds the
 # shapes nuPlan's cities have beside them: S-bends (two opposite arcs), compound curves (two radii one way) and
-# junctions whose side arms meet the through road at 75-105 degrees (docs/world.md, "Road shapes")
-ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied")
+# junctions whose side arms meet the through road at 75-105 degrees (docs/world.md, "Road shapes"); "winding" keeps
+# varied's junctions and makes every curve tile a road of bend after bend (:func:`_winding_segments`)
+ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied", "winding")
 # ``junction_size``: how far a junction's arm mouths (its stop lines) lie from its centre, beyond the widest arm's
 # half-width (n lanes each way: n lane widths). "roomy" (every world before the field): 10 m plus a walkway's width,
 # a junction some 40 m across, in which any path that turns more or less, sooner or later, stays on the
@@ -143,6 +144,31 @@ def _curve_segments(rng: np.random.Generator, total: float, road_shapes: str) ->
     return [*segments, (max(total - pre - curve_len - 60.0, 60.0), 0.0)]
 
 
+#: A "winding" curve tile: the straight before its first bend [m], each bend's radius [m] and turn [rad], the straight
+#: between two bends [m]; bends alternate in direction, so the road keeps its general heading
+WINDING_PRE = (15.0, 45.0)
+WINDING_RADIUS = (40.0, 120.0)
+WINDING_TURN = (np.radians(25.0), np.radians(60.0))
+WINDING_GAP = (10.0, 50.0)
+
+
+def _winding_segments(rng: np.random.Generator, total: float) -> list[tuple[float, float]]:
+    """(length [m], curvature [1/m]) segments of a winding curve tile, ``total`` metres or more: bend after bend, each
+    one way then the other (:data:`WINDING_RADIUS`, :data:`WINDING_TURN`), short straights between, so that a bend
+    begins within the 4 s of most scenes and nothing in the ego status at its start says which way or how sharp."""
+    pre = float(rng.uniform(*WINDING_PRE))
+    segments: list[tuple[float, float]] = [(pre, 0.0)]
+    sign, used = float(rng.choice([-1, 1])), pre
+    while used < total - 60.0:
+        k = sign / float(rng.uniform(*WINDING_RADIUS))
+        bend = [*_curvature_ramp(0.0, k), (float(rng.uniform(*WINDING_TURN)) / abs(k), k), *_curvature_ramp(k, 0.0)]
+        bend.append((float(rng.uniform(*WINDING_GAP)), 0.0))
+        segments += bend
+        used += sum(length for length, _ in bend)
+        sign = -sign
+    return [*segments, (60.0, 0.0)]
+
+
 def _junction_angles(rng: np.random.Generator, family: str, heading: float, road_shapes: str) -> list[float]:
     """Arm directions [rad]: the through road at ``heading`` and its opposite, side arms at right angles ("arcs") or
     up to :data:`JUNCTION_SKEW` off them ("varied")."""
@@ -150,7 +176,7 @@ def _junction_angles(rng: np.random.Generator, family: str, heading: float, road
         angles = [heading + np.pi, heading, heading + rng.choice([np.pi / 2, -np.pi / 2])]
     else:
         angles = [heading + k * np.pi / 2 for k in range(4)]
-    if road_shapes == "varied":
+    if road_shapes != "arcs":
         side = [2] if family == "t_junction" else [1, 3]
         for k in side:
             angles[k] = angles[k] + float(rng.uniform(-JUNCTION_SKEW, JUNCTION_SKEW))
@@ -199,7 +225,8 @@ def build_tile(
         total = length + 120.0
         start = origin - 60.0 * np.array([np.cos(heading), np.sin(heading)])
         if family == "curve":
-            ref = arc_reference(start, heading, _curve_segments(rng, total, road_shapes))
+            segments = _winding_segments(rng, total) if road_shapes == "winding" else None
+            ref = arc_reference(start, heading, segments or _curve_segments(rng, total, road_shapes))
         else:
             ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
         road = b.add_road(ref, n_fwd, n_bwd, speed)
@@ -231,7 +258,7 @@ def build_tile(
         lanes = [(n, n) for (n, _) in lanes]
         max_lanes = max(n for n, _ in lanes)
         radius = _junction_radius(rng, max_lanes * b.lane_width, junction_size)
-        if road_shapes == "varied":
+        if road_shapes != "arcs":
             # arms closer than a right angle get the mouth spacing a right angle would give them
             rel = sorted(float(np.mod(a - angles[0], 2 * np.pi)) for a in angles)
             gap = float(np.min(np.diff([*rel, rel[0] + 2 * np.pi])))
