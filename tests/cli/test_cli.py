@@ -70,3 +70,10 @@ def test_outputs_default_to_the_navsim_experiment_root(ci_world, tmp_path, monke
     assert (tmp_path / "exp" / "eval" / "constant_velocity" / "constant_velocity.csv").is_file()
     monkeypatch.delenv("NAVSIM_EXP_ROOT")
     assert main(["cache-metrics", "--data", str(ci_world), "--split", "synthetic_test"]) == 2
+
+
+def test_a_bad_family_weight_stops_the_world_command_with_one_line(tmp_path, capsys):
+    assert main(["world", "--out", str(tmp_path / "w"), "--family-weights", "roundabout=1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown family 'roundabout'" in err and "Traceback" not in err
+    assert not (tmp_path / "w").exists()

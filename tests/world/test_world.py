@@ -1,4 +1,5 @@
 import filecmp
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -66,6 +67,54 @@ def test_plans_cover_every_family_and_report_the_mix():
     assert fam == {"straight", "curve", "t_junction", "cross_junction", "carpark"}
     tiles = {(s.location, s.tile_index) for s in specs}
     assert len(tiles) == len(specs)  # every log has its own map area
+
+
+def test_family_weights_set_the_plan_and_a_weight_of_zero_leaves_a_family_out():
+    from prodrive.world.config import PRESETS, parse_family_weights
+
+    base = PRESETS["medium"].family_weights
+    weights = parse_family_weights("curve=0.45,carpark=0", base)
+    assert dict(weights) == {"straight": 0.25, "curve": 0.45, "t_junction": 0.2, "cross_junction": 0.2, "carpark": 0}
+    cfg = world_config("medium", family_weights=weights)
+    train = Counter(s.family for s in plan_logs(cfg, seed=0) if s.split == "synthetic_train")
+    assert sum(train.values()) == cfg.num_train_logs and "carpark" not in train
+    assert train["curve"] == round(340 * 0.45 / 1.1)
+    # the preset's weights plan what they always planned
+    default = Counter(s.family for s in plan_logs(world_config("medium"), seed=0) if s.split == "synthetic_train")
+    assert default == {"straight": 85, "curve": 68, "t_junction": 68, "cross_junction": 68, "carpark": 51}
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("curve", "expected NAME=WEIGHT"),
+        ("curve=lots", "expected NAME=WEIGHT"),
+        ("roundabout=1", "unknown family 'roundabout'"),
+    ],
+)
+def test_a_malformed_family_weight_is_refused_naming_the_flag(text, match):
+    from prodrive.errors import ConfigError
+    from prodrive.world.config import PRESETS, parse_family_weights
+
+    with pytest.raises(ConfigError, match=match):
+        parse_family_weights(text, PRESETS["ci"].family_weights)
+
+
+@pytest.mark.parametrize(
+    ("weights", "match"),
+    [
+        ((("curve", -1.0), ("straight", 1.0)), "must be finite"),
+        ((("curve", float("nan")),), "must be finite"),
+        ((("curve", 0.0), ("straight", 0.0)), "not all 0"),
+        ((("curve", 1.0), ("curve", 2.0)), "named twice"),
+        ((("spiral", 1.0),), "unknown: \\['spiral'\\]"),
+    ],
+)
+def test_family_weights_are_checked_in_the_config(weights, match):
+    from prodrive.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        world_config("ci", family_weights=weights)
 
 
 def test_near_plane_clipping_keeps_the_visible_part():

@@ -14,7 +14,7 @@ from prodrive.errors import ProdriveError
 
 def _cmd_world(args: argparse.Namespace) -> int:
     from prodrive.evaluation.curation import generate_benchmark_world
-    from prodrive.world.config import world_config
+    from prodrive.world.config import PRESETS, parse_family_weights, world_config
     from prodrive.world.generator import generate_world
 
     overrides = {}
@@ -40,6 +40,8 @@ def _cmd_world(args: argparse.Namespace) -> int:
         overrides["junction_turn_speed"] = args.junction_turn_speed
     if args.leader_braking is not None:
         overrides["leader_braking"] = args.leader_braking
+    if args.family_weights is not None:
+        overrides["family_weights"] = parse_family_weights(args.family_weights, PRESETS[args.preset].family_weights)
     cfg = world_config(args.preset, **overrides)
     t0 = time.perf_counter()
     if args.no_curate:
@@ -468,6 +470,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="once: a lead_brake leader brakes hard once, background cars keep their speed (default); stop_and_go: "
         "that leader brakes, holds and pulls away again and again, and every background car slows down and speeds up "
         "again and again",
+    )
+    w.add_argument(
+        "--family-weights",
+        default=None,
+        metavar="NAME=W,...",
+        help="relative frequency of road families, e.g. curve=0.4,carpark=0 (families not named keep the preset's "
+        "weight: straight 0.25, curve 0.2, t_junction 0.2, cross_junction 0.2, carpark 0.15; 0 leaves one out)",
     )
     w.add_argument(
         "--threshold",

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, replace
 
 from prodrive.errors import ConfigError
 from prodrive.world.calibration import LidarConfig
-from prodrive.world.scenario import LEADER_BRAKING
+from prodrive.world.scenario import FAMILY_EVENTS, LEADER_BRAKING
 from prodrive.world.simulation import ANTICIPATION_STEP, EXPERT_STYLES, JUNCTION_TURN_SPEEDS
 from prodrive.world.simulation import EXPERT_ANTICIPATION as DEFAULT_ANTICIPATION
 from prodrive.world.tiles import JUNCTION_SIZES, ROAD_SHAPES
@@ -41,7 +42,8 @@ class WorldConfig:
         preset: name of the preset this config came from.
         num_train_logs / num_test_logs: logs per split. frames_per_log: 2 Hz frames per log (scenes = frames - 13).
         camera_width / camera_height: rendered resolution [px] (intrinsics scale from nuPlan's 1920 x 1080).
-        lidar: the LiDAR rig. family_weights: relative frequency of each road family.
+        lidar: the LiDAR rig. family_weights: relative frequency of each road family (weight 0 leaves
+            a family out).
         secondary_event_prob: chance of a second, independent event (jaywalker, roadwork) on road families.
         max_attempts: re-simulations allowed for a log whose expert collides or is faulted by the expert check
             (half on the log's map, half on a regenerated one; then the log is reported).
@@ -126,6 +128,16 @@ class WorldConfig:
             raise ConfigError(f"leader_braking {self.leader_braking!r}: choose from {LEADER_BRAKING}")
         if self.road_shapes not in ROAD_SHAPES:
             raise ConfigError(f"road_shapes {self.road_shapes!r}: choose from {ROAD_SHAPES}")
+        names = [name for name, _ in self.family_weights]
+        unknown = sorted(set(names) - set(FAMILY_EVENTS))
+        if unknown or len(set(names)) != len(names):
+            raise ConfigError(
+                f"family_weights {names}: each of {tuple(FAMILY_EVENTS)} at most once"
+                + (f" (unknown: {unknown})" if unknown else " (a family named twice)")
+            )
+        weights = [w for _, w in self.family_weights]
+        if not all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in weights) or sum(weights) <= 0:
+            raise ConfigError(f"family_weights {list(self.family_weights)}: weights must be finite, >= 0, not all 0")
         if self.max_attempts < 1 or self.repair_attempts < 0:
             raise ConfigError(
                 f"max_attempts must be >= 1 and repair_attempts >= 0, got {self.max_attempts} / {self.repair_attempts}"
@@ -167,3 +179,22 @@ def world_config(preset: str, **overrides) -> WorldConfig:
     if preset not in PRESETS:
         raise ValueError(f"unknown world preset {preset!r}; choose from {sorted(PRESETS)}")
     return replace(PRESETS[preset], **overrides)
+
+
+def parse_family_weights(text: str, base: tuple[tuple[str, float], ...]) -> tuple[tuple[str, float], ...]:
+    """``base`` (a preset's ``family_weights``) with the weights ``text`` names, e.g. ``"curve=0.4,carpark=0"``;
+    a family ``text`` does not name keeps its weight, and weight 0 leaves a family out. The result is checked by
+    :class:`WorldConfig` like any other."""
+    weights = dict(base)
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            weight = float(value)
+        except ValueError:
+            weight = None
+        if not sep or weight is None:
+            raise ConfigError(f"--family-weights {text!r}: expected NAME=WEIGHT[,NAME=WEIGHT...], got {item!r}")
+        if name.strip() not in FAMILY_EVENTS:
+            raise ConfigError(f"--family-weights: unknown family {name.strip()!r}; choose from {tuple(FAMILY_EVENTS)}")
+        weights[name.strip()] = weight
+    return tuple(weights.items())

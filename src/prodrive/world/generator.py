@@ -73,10 +73,11 @@ def plan_logs(cfg: WorldConfig, seed: int) -> list[LogSpec]:
     for split_idx, (split, n) in enumerate(
         (("synthetic_train", cfg.num_train_logs), ("synthetic_test", cfg.num_test_logs))
     ):
-        # stratified: each family gets round(n * w) logs (at least one when n >= number of families)
+        # stratified: each family gets round(n * w) logs (at least one when n >= number of families of weight > 0;
+        # a family of weight 0 gets none)
         counts = np.floor(weights * n).astype(int)
-        if n >= len(names):
-            counts = np.maximum(counts, 1)
+        if n >= np.count_nonzero(weights):
+            counts = np.maximum(counts, weights > 0)
         while counts.sum() < n:
             counts[int(np.argmax(weights * n - counts))] += 1
         while counts.sum() > n:
