@@ -15,7 +15,7 @@ from prodrive.world.tiles import FAMILIES, JUNCTION_SKEW, build_tile, drivable_u
     "family, road_shapes",
     [(f, "arcs") for f in FAMILIES]
     + [(f, "varied") for f in ("curve", "t_junction", "cross_junction")]
-    + [("curve", "winding")],
+    + [("curve", "winding"), ("curve", "twisty")],
 )
 def test_roadside_never_stands_on_the_drivable_area(family, road_shapes):
     tile = build_tile(
@@ -145,17 +145,17 @@ def test_varied_road_shapes_add_s_bends_compound_curves_and_skewed_junction_arms
     assert max(skews) > np.deg2rad(10.0)
 
 
-def test_a_winding_road_bends_again_and_again_each_way_in_turn():
-    from prodrive.world.tiles import WINDING_GAP, WINDING_RADIUS, _winding_segments
+@pytest.mark.parametrize("shape", ["winding", "twisty"])
+def test_a_winding_road_bends_again_and_again_each_way_in_turn(shape):
+    from prodrive.world.tiles import _BENDS, _winding_segments
 
+    radius, _, gap = _BENDS[shape]
     for seed in range(8):
-        segments = _winding_segments(np.random.default_rng(seed), 640.0)
+        segments = _winding_segments(np.random.default_rng(seed), 640.0, shape)
         assert sum(length for length, _ in segments) >= 640.0
         held = [k for length, k in segments if abs(k) > 1e-4 and length > 3.0]  # each bend's constant part
         assert len(held) >= 4  # a bend within the 4 s of most scenes of a 30 s log
         assert (np.sign(held[1:]) != np.sign(held[:-1])).all()  # one way, then the other
-        assert (np.abs(held) <= 1 / WINDING_RADIUS[0] + 1e-9).all() and (
-            np.abs(held) >= 1 / WINDING_RADIUS[1] - 1e-9
-        ).all()
+        assert (np.abs(held) <= 1 / radius[0] + 1e-9).all() and (np.abs(held) >= 1 / radius[1] - 1e-9).all()
         straights = [length for length, k in segments[1:-1] if k == 0.0]
-        assert all(WINDING_GAP[0] <= g <= WINDING_GAP[1] for g in straights)
+        assert all(gap[0] <= g <= gap[1] for g in straights)

@@ -27,8 +27,9 @@ FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction"
 # ``road_shapes``: "arcs" draws one circular arc per curve tile and junction arms at right angles; "varied" adds the
 # shapes nuPlan's cities have beside them: S-bends (two opposite arcs), compound curves (two radii one way) and
 # junctions whose side arms meet the through road at 75-105 degrees (docs/world.md, "Road shapes"); "winding" keeps
-# varied's junctions and makes every curve tile a road of bend after bend (:func:`_winding_segments`)
-ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied", "winding")
+# varied's junctions and makes every curve tile a road of bend after bend (:func:`_winding_segments`); "twisty" the
+# same with tighter bends closer together
+ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied", "winding", "twisty")
 # ``junction_size``: how far a junction's arm mouths (its stop lines) lie from its centre, beyond the widest arm's
 # half-width (n lanes each way: n lane widths). "roomy" (every world before the field): 10 m plus a walkway's width,
 # a junction some 40 m across, in which any path that turns more or less, sooner or later, stays on the
@@ -150,19 +151,27 @@ WINDING_PRE = (15.0, 45.0)
 WINDING_RADIUS = (40.0, 120.0)
 WINDING_TURN = (np.radians(25.0), np.radians(60.0))
 WINDING_GAP = (10.0, 50.0)
+#: A "twisty" curve tile: the same, with tighter bends and shorter straights between them, so that the bend the ego is
+#: in at a scene's start often reverses within its 4 s (neither a straight line nor the present bend keeps the road)
+TWISTY_RADIUS = (25.0, 60.0)
+TWISTY_TURN = (np.radians(35.0), np.radians(75.0))
+TWISTY_GAP = (0.0, 15.0)
+#: (radius, turn, gap) ranges of each road shape whose curve tiles wind
+_BENDS = {"winding": (WINDING_RADIUS, WINDING_TURN, WINDING_GAP), "twisty": (TWISTY_RADIUS, TWISTY_TURN, TWISTY_GAP)}
 
 
-def _winding_segments(rng: np.random.Generator, total: float) -> list[tuple[float, float]]:
+def _winding_segments(rng: np.random.Generator, total: float, shape: str = "winding") -> list[tuple[float, float]]:
     """(length [m], curvature [1/m]) segments of a winding curve tile, ``total`` metres or more: bend after bend, each
-    one way then the other (:data:`WINDING_RADIUS`, :data:`WINDING_TURN`), short straights between, so that a bend
-    begins within the 4 s of most scenes and nothing in the ego status at its start says which way or how sharp."""
+    one way then the other (``shape``'s ranges in :data:`_BENDS`), short straights between, so that a bend begins
+    within the 4 s of most scenes and nothing in the ego status at its start says which way or how sharp."""
+    radius, turn, gap = _BENDS[shape]
     pre = float(rng.uniform(*WINDING_PRE))
     segments: list[tuple[float, float]] = [(pre, 0.0)]
     sign, used = float(rng.choice([-1, 1])), pre
     while used < total - 60.0:
-        k = sign / float(rng.uniform(*WINDING_RADIUS))
-        bend = [*_curvature_ramp(0.0, k), (float(rng.uniform(*WINDING_TURN)) / abs(k), k), *_curvature_ramp(k, 0.0)]
-        bend.append((float(rng.uniform(*WINDING_GAP)), 0.0))
+        k = sign / float(rng.uniform(*radius))
+        bend = [*_curvature_ramp(0.0, k), (float(rng.uniform(*turn)) / abs(k), k), *_curvature_ramp(k, 0.0)]
+        bend.append((float(rng.uniform(*gap)), 0.0))
         segments += bend
         used += sum(length for length, _ in bend)
         sign = -sign
@@ -225,7 +234,7 @@ def build_tile(
         total = length + 120.0
         start = origin - 60.0 * np.array([np.cos(heading), np.sin(heading)])
         if family == "curve":
-            segments = _winding_segments(rng, total) if road_shapes == "winding" else None
+            segments = _winding_segments(rng, total, road_shapes) if road_shapes in _BENDS else None
             ref = arc_reference(start, heading, segments or _curve_segments(rng, total, road_shapes))
         else:
             ref = arc_reference(start, heading, [(total, 0.0)], step=5.0)
