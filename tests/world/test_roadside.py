@@ -15,7 +15,7 @@ from prodrive.world.tiles import FAMILIES, JUNCTION_SKEW, build_tile, drivable_u
     "family, road_shapes",
     [(f, "arcs") for f in FAMILIES]
     + [(f, "varied") for f in ("curve", "t_junction", "cross_junction")]
-    + [("curve", "winding"), ("curve", "twisty")],
+    + [("curve", shape) for shape in ("winding", "twisty", "spaced")],
 )
 def test_roadside_never_stands_on_the_drivable_area(family, road_shapes):
     tile = build_tile(
@@ -145,7 +145,7 @@ def test_varied_road_shapes_add_s_bends_compound_curves_and_skewed_junction_arms
     assert max(skews) > np.deg2rad(10.0)
 
 
-@pytest.mark.parametrize("shape", ["winding", "twisty"])
+@pytest.mark.parametrize("shape", ["winding", "twisty", "spaced"])
 def test_a_winding_road_bends_again_and_again_each_way_in_turn(shape):
     from prodrive.world.tiles import _BENDS, _winding_segments
 
@@ -154,7 +154,7 @@ def test_a_winding_road_bends_again_and_again_each_way_in_turn(shape):
         segments = _winding_segments(np.random.default_rng(seed), 640.0, shape)
         assert sum(length for length, _ in segments) >= 640.0
         held = [k for length, k in segments if abs(k) > 1e-4 and length > 3.0]  # each bend's constant part
-        assert len(held) >= 4  # a bend within the 4 s of most scenes of a 30 s log
+        assert len(held) >= (3 if shape == "spaced" else 4)  # several bends in the 270 m or so a 30 s log drives
         assert (np.sign(held[1:]) != np.sign(held[:-1])).all()  # one way, then the other
         assert (np.abs(held) <= 1 / radius[0] + 1e-9).all() and (np.abs(held) >= 1 / radius[1] - 1e-9).all()
         straights = [length for length, k in segments[1:-1] if k == 0.0]

@@ -419,11 +419,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--width", type=int, default=None, help="camera width [px] (height = width * 9 / 16)")
     w.add_argument(
         "--road-shapes",
-        choices=["arcs", "varied", "winding", "twisty"],
+        choices=["arcs", "varied", "winding", "twisty", "spaced"],
         default=None,
         help="arcs: one arc per curve, right-angled junctions (the preset's default); varied: S-bends, compound "
         "curves, skewed junction arms; winding: varied's junctions, every curve tile a road of bend after bend; "
-        "twisty: winding with tighter bends (radius 25-60 m) closer together",
+        "twisty: winding with tighter bends (radius 25-60 m) closer together; spaced: winding with 35-70 m of straight "
+        "between the bends",
     )
     w.add_argument(
         "--expert-curve-inside", action="store_true", help="the expert keeps to the inside of its lane in bends"

@@ -56,7 +56,7 @@ class WorldConfig:
             (docs/world.md "Road shapes"); ``ci`` keeps "arcs", and the studies recorded on arcs worlds name it.
             "winding": varied's junctions, and every curve tile bend after bend (``world/tiles.py:
             _winding_segments``; docs/world.md, "Road shapes"); "twisty": the same with tighter bends (radius 25-60
-            m) closer together (0-15 m of straight between).
+            m) closer together (0-15 m of straight between); "spaced": bends with 35-70 m of straight between.
         expert_curve_inside: the expert keeps to the inside of its lane in bends of road tiles
             (``world/simulation.py: curve_inside_profile``).
         expert_anticipation: [s] how far into the scripted actors' true futures the expert sees (0.5 s steps;

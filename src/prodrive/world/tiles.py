@@ -28,8 +28,8 @@ FAMILIES: tuple[str, ...] = ("straight", "curve", "t_junction", "cross_junction"
 # shapes nuPlan's cities have beside them: S-bends (two opposite arcs), compound curves (two radii one way) and
 # junctions whose side arms meet the through road at 75-105 degrees (docs/world.md, "Road shapes"); "winding" keeps
 # varied's junctions and makes every curve tile a road of bend after bend (:func:`_winding_segments`); "twisty" the
-# same with tighter bends closer together
-ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied", "winding", "twisty")
+# same with tighter bends closer together, "spaced" with long straights between the bends
+ROAD_SHAPES: tuple[str, ...] = ("arcs", "varied", "winding", "twisty", "spaced")
 # ``junction_size``: how far a junction's arm mouths (its stop lines) lie from its centre, beyond the widest arm's
 # half-width (n lanes each way: n lane widths). "roomy" (every world before the field): 10 m plus a walkway's width,
 # a junction some 40 m across, in which any path that turns more or less, sooner or later, stays on the
@@ -156,8 +156,17 @@ WINDING_GAP = (10.0, 50.0)
 TWISTY_RADIUS = (25.0, 60.0)
 TWISTY_TURN = (np.radians(35.0), np.radians(75.0))
 TWISTY_GAP = (0.0, 15.0)
+#: A "spaced" curve tile: bends with straights long enough between them (35-70 m, about 4 s) that the ego drives
+#: steady before each one, so that more scenes have a bend ahead that the status at their start does not show
+SPACED_RADIUS = (40.0, 90.0)
+SPACED_TURN = (np.radians(40.0), np.radians(80.0))
+SPACED_GAP = (35.0, 70.0)
 #: (radius, turn, gap) ranges of each road shape whose curve tiles wind
-_BENDS = {"winding": (WINDING_RADIUS, WINDING_TURN, WINDING_GAP), "twisty": (TWISTY_RADIUS, TWISTY_TURN, TWISTY_GAP)}
+_BENDS = {
+    "winding": (WINDING_RADIUS, WINDING_TURN, WINDING_GAP),
+    "twisty": (TWISTY_RADIUS, TWISTY_TURN, TWISTY_GAP),
+    "spaced": (SPACED_RADIUS, SPACED_TURN, SPACED_GAP),
+}
 
 
 def _winding_segments(rng: np.random.Generator, total: float, shape: str = "winding") -> list[tuple[float, float]]:
