@@ -200,10 +200,15 @@ def diagnose(
 
 
 def summary(
-    slows: dict[str, bool], faults: dict[str, dict], rows: dict[str, dict[str, dict]], braking: dict[str, bool]
+    slows: dict[str, bool],
+    faults: dict[str, dict],
+    rows: dict[str, dict[str, dict]],
+    braking: dict[str, bool],
+    family_of: dict[str, str] | None = None,
 ) -> dict:
-    """Per agent: PDMS with / without a slowing leader, and fault counts per class (NC, TTC with NC passed); the
-    share of the scenes of each group where the ego already brakes at t = 0."""
+    """Per agent: PDMS with / without a slowing leader, and fault counts per class (NC, TTC with NC passed), overall
+    and, given ``family_of`` (token -> family), per family; the share of the scenes of each group where the ego
+    already brakes at t = 0."""
     with_leader = [t for t, s in slows.items() if s]
     without = [t for t, s in slows.items() if not s]
     share = lambda toks: float(np.mean([braking[t] for t in toks])) if toks else None  # noqa: E731
@@ -216,14 +221,20 @@ def summary(
     for name, agent_rows in rows.items():
         mean = lambda toks: 100 * float(np.mean([agent_rows[t]["score"] for t in toks])) if toks else None  # noqa: E731
         counts = {c: {"NC": 0, "TTC": 0} for c in CLASSES}
-        for fault, cls in faults.get(name, {}).values():
+        by_family: dict[str, dict[str, dict[str, int]]] = {}
+        for tok, (fault, cls) in faults.get(name, {}).items():
             counts[cls][fault] += 1
+            if family_of is not None:
+                fam = by_family.setdefault(family_of.get(tok, "unknown"), {})
+                fam.setdefault(cls, {"NC": 0, "TTC": 0})[fault] += 1
         out["agents"][name] = {
             "pdms": mean(list(slows)),
             "pdms_slowing_leader": mean(with_leader),
             "pdms_other": mean(without),
             "faults": {c: v for c, v in counts.items() if v["NC"] or v["TTC"]},
         }
+        if family_of is not None:
+            out["agents"][name]["faults_by_family"] = dict(sorted(by_family.items()))
     return out
 
 
@@ -238,11 +249,12 @@ def main(argv: list[str] | None = None) -> int:
         require_world(args.world)
         agents = read_agents(args.agent)
         slows, braking, faults, human = diagnose(args.world, args.split, agents, args.ahead, args.lane, args.lag)
-        report = summary(slows, faults, {"human": human, **agents}, braking)
         families = log_families(args.world)
+        family_of = {tok: families.get(row["log_name"], "unknown") for tok, row in human.items()}
+        report = summary(slows, faults, {"human": human, **agents}, braking, family_of)
         per_family: dict[str, list[int]] = {}  # family -> [scenes, with a slowing leader]
         for tok, flag in slows.items():
-            c = per_family.setdefault(families.get(human[tok]["log_name"], "unknown"), [0, 0])
+            c = per_family.setdefault(family_of[tok], [0, 0])
             c[0] += 1
             c[1] += flag
         report["slowing_leader_by_family"] = dict(sorted(per_family.items()))

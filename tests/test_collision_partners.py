@@ -92,3 +92,11 @@ def test_the_summary_splits_pdms_by_the_leader_flag_and_counts_faults_per_class(
     x = out["agents"]["x"]
     assert x["pdms_slowing_leader"] == pytest.approx(20.0) and x["pdms_other"] == pytest.approx(80.0)
     assert x["faults"] == {"slowing leader": {"NC": 1, "TTC": 0}, "walker": {"NC": 0, "TTC": 1}}
+    assert "faults_by_family" not in x
+    fam = cp.summary(
+        slows, faults, rows, {"a": True, "b": True, "c": False}, {"a": "curve", "b": "curve", "c": "straight"}
+    )
+    assert fam["agents"]["x"]["faults_by_family"] == {
+        "curve": {"slowing leader": {"NC": 1, "TTC": 0}},
+        "straight": {"walker": {"NC": 0, "TTC": 1}},
+    }
