@@ -57,7 +57,7 @@ def standstill_collisions(
         "solved": len(solved),
         "nc_fails": len(fails),
         "standstills": len(ahead),
-        "by_family": dict(sorted(Counter(families.get(human[t]["log_name"], "?") for t in fails).items())),
+        "by_family": dict(sorted(Counter(families.get(human[t]["log_name"], "unknown") for t in fails).items())),
         "median_ahead_m": float(np.median(ahead)) if ahead else None,
     }
 

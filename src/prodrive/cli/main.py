@@ -477,8 +477,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--family-weights",
         default=None,
         metavar="NAME=W,...",
-        help="relative frequency of road families, e.g. curve=0.4,carpark=0 (families not named keep the preset's "
-        "weight: straight 0.25, curve 0.2, t_junction 0.2, cross_junction 0.2, carpark 0.15; 0 leaves one out)",
+        help="relative frequency of road families, e.g. curve=0.4,carpark=0: families not named keep the preset's "
+        "weight (docs/world.md, 'The family mix'), 0 leaves one out",
     )
     w.add_argument(
         "--threshold",

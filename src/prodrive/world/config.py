@@ -189,13 +189,14 @@ def parse_family_weights(text: str, base: tuple[tuple[str, float], ...]) -> tupl
     weights = dict(base)
     for item in text.split(","):
         name, sep, value = item.partition("=")
+        name = name.strip()
         try:
             weight = float(value)
         except ValueError:
             weight = None
         if not sep or weight is None:
             raise ConfigError(f"--family-weights {text!r}: expected NAME=WEIGHT[,NAME=WEIGHT...], got {item!r}")
-        if name.strip() not in FAMILY_EVENTS:
-            raise ConfigError(f"--family-weights: unknown family {name.strip()!r}; choose from {tuple(FAMILY_EVENTS)}")
-        weights[name.strip()] = weight
+        if name not in FAMILY_EVENTS:
+            raise ConfigError(f"--family-weights: unknown family {name!r}; choose from {tuple(FAMILY_EVENTS)}")
+        weights[name] = weight
     return tuple(weights.items())
